@@ -1,0 +1,37 @@
+"""`piperack` command line: one entry point, one module per subcommand (imported on demand)."""
+from __future__ import annotations
+
+import importlib
+import sys
+
+# name -> (module exposing main(argv) -> int, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    'model': ('piperack.cli.model_cmd', 'print the robot model summary and start-pose geometry'),
+    'urdf': ('piperack.urdf', 'regenerate urdf/ from config/robot.yaml'),
+    'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
+    'main': ('piperack.cli.main_job', 'the main job of `make run`'),
+}
+
+
+def _usage() -> str:
+    width = max(len(n) for n in COMMANDS)
+    lines = ['usage: piperack COMMAND [ARGS...]', '', 'commands:']
+    lines += [f'  {name:<{width}}  {help_}' for name, (_, help_) in sorted(COMMANDS.items())]
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ('-h', '--help'):
+        print(_usage())
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f'piperack: unknown command "{name}"\n\n{_usage()}', file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    return int(module.main(rest) or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,224 @@
+"""Typed configuration loaded from ROS 2 parameter YAML.
+
+Every configuration file of piperack is a ROS 2 parameter file::
+
+    node_name:            # or /** for parameters shared by every node
+      ros__parameters:
+        section:
+          key: value
+
+so the same file drives `ros2 run ... --ros-args --params-file` and an offline run.  This module turns
+such a file into frozen dataclasses, strictly: an unknown key, a missing required key or a value of the
+wrong type raises :class:`ConfigError` naming the key path and the file.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any, Mapping, TypeVar
+
+import yaml
+
+T = TypeVar('T')
+
+SHARED_NODE = '/**'
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown, or of the wrong type (message names key and file)."""
+
+
+def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 parameter YAML file into ``{node_name: parameters}``.
+
+    Raises ConfigError if the file is missing, is not YAML, or is not in ``node: ros__parameters:`` form.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f'{path}: configuration file not found')
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f'{path}: top level must map node names to "ros__parameters"')
+    nodes: dict[str, dict[str, Any]] = {}
+    for node, body in raw.items():
+        if not isinstance(body, dict) or set(body) != {'ros__parameters'}:
+            raise ConfigError(f'{path}: node "{node}" must contain exactly one key "ros__parameters"')
+        params = body['ros__parameters'] or {}
+        if not isinstance(params, dict):
+            raise ConfigError(f'{path}: "{node}.ros__parameters" must be a mapping')
+        nodes[str(node)] = params
+    return nodes
+
+
+def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep-merge two parameter trees; values of ``override`` win."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def node_parameters(path: str | Path, node: str) -> dict[str, Any]:
+    """Parameters of ``node`` in the file: the shared ``/**`` block merged with the node's own block."""
+    nodes = read_parameter_file(path)
+    return merge(nodes.get(SHARED_NODE, {}), nodes.get(node, {}))
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Flatten a parameter tree to ROS 2 dotted names (``mpc.horizon``)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = value
+    return out
+
+
+def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Inverse of :func:`flatten`."""
+    tree: dict[str, Any] = {}
+    for name, value in flat.items():
+        node = tree
+        *parents, leaf = name.split('.')
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, '__name__', None) or str(tp).replace('typing.', '')
+
+
+def _convert(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert it (lists to tuples, ints to floats)."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(value, arg, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if len(errors) == 1 else f'{where}: {value!r} matches none of {tp}')
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(f'{where}: {value!r} is not one of {list(args)}')
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f'{where}: expected a mapping for {tp.__name__}, got {type(value).__name__}')
+        return build(tp, value, where)
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f'{where}: expected a list, got {type(value).__name__} {value!r}')
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f'{where}: expected {len(args)} values, got {len(value)}')
+            return tuple(_convert(v, a, f'{where}[{i}]') for i, (v, a) in enumerate(zip(value, args)))
+        item = args[0] if args else Any
+        return tuple(_convert(v, item, f'{where}[{i}]') for i, v in enumerate(value))
+    if origin is dict or tp is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(f'{where}: expected a mapping, got {type(value).__name__}')
+        vt = args[1] if args else Any
+        return {str(k): _convert(v, vt, f'{where}.{k}') for k, v in value.items()}
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f'{where}: expected bool, got {type(value).__name__} {value!r}')
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f'{where}: expected a number, got {type(value).__name__} {value!r}')
+        if not math.isfinite(value):
+            raise ConfigError(f'{where}: expected a finite number, got {value!r}')
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f'{where}: expected an integer, got {type(value).__name__} {value!r}')
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f'{where}: expected a string, got {type(value).__name__} {value!r}')
+        return value
+    raise ConfigError(f'{where}: unsupported field type {_type_name(tp)}')
+
+
+def build(cls: type[T], data: Mapping[str, Any], where: str = '') -> T:
+    """Build dataclass ``cls`` from a mapping, strictly.
+
+    ``where`` prefixes every error (``file.yaml: mpc.horizon``).  Fields with defaults may be omitted.
+    A dataclass may define ``validate(self)`` raising ValueError for out-of-range values; its message
+    is re-raised as ConfigError with the location.
+    """
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
+    sep = '.' if where and not where.endswith(': ') else ''
+    if unknown:
+        known = ', '.join(sorted(fields))
+        raise ConfigError(f'{where}{sep}{unknown[0]}: unknown key (known keys: {known})')
+    kwargs = {}
+    for name, field in fields.items():
+        key = f'{where}{sep}{name}'
+        if name in data:
+            kwargs[name] = _convert(data[name], hints[name], key)
+        elif field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
+            raise ConfigError(f'{key}: required key is missing')
+    obj = cls(**kwargs)
+    validate = getattr(obj, 'validate', None)
+    if callable(validate):
+        try:
+            validate()
+        except ValueError as exc:
+            raise ConfigError(f'{where}: {exc}' if where else str(exc)) from exc
+    return obj
+
+
+def load(cls: type[T], path: str | Path, node: str, section: str | None = None,
+         overrides: Mapping[str, Any] | None = None) -> T:
+    """Load ``cls`` from ``node`` (merged with ``/**``) in a parameter file.
+
+    ``section`` selects a sub-tree (``'mpc'``); ``overrides`` are dotted names relative to it.
+    """
+    params = node_parameters(path, node)
+    where = f'{path}: '
+    if section is not None:
+        if section not in params:
+            raise ConfigError(f'{path}: {section}: required section is missing (node "{node}")')
+        params = params[section]
+        where = f'{path}: {section}'
+    if overrides:
+        params = merge(params, unflatten(overrides))
+    return build(cls, params, where)
+
+
+def to_dict(obj: Any) -> Any:
+    """Dataclass tree to plain YAML/JSON-able values (tuples become lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
