@@ -38,6 +38,7 @@ class RobotModel:
     joint_names: tuple[str, ...]
     rover_mass: float
     rover_com: np.ndarray  # rover CoM in S [m]
+    arm_mass: float        # sum of the arm links' masses [kg]
     lower: np.ndarray
     upper: np.ndarray
     effort_limit: np.ndarray
@@ -48,10 +49,6 @@ class RobotModel:
     def n(self) -> int:
         """Number of arm joints (the paper's n = 21)."""
         return self.arm.nv
-
-    @property
-    def arm_mass(self) -> float:
-        return float(sum(self.arm.inertias[i].mass for i in range(1, self.arm.njoints)))
 
     @property
     def total_mass(self) -> float:
@@ -85,6 +82,7 @@ def load_robot_model(urdf_path: str | Path | None = None) -> RobotModel:
     return RobotModel(
         arm=arm, full=full, ee_frame=arm.getFrameId(EE_FRAME),
         joint_names=tuple(arm.names[1:]), rover_mass=float(base.mass), rover_com=np.array(base.lever),
+        arm_mass=float(sum(arm.inertias[i].mass for i in range(1, arm.njoints))),
         lower=np.array(arm.lowerPositionLimit), upper=np.array(arm.upperPositionLimit),
         effort_limit=np.array(arm.effortLimit), velocity_limit=np.array(arm.velocityLimit),
         urdf_path=path)
@@ -156,9 +154,8 @@ def body_jacobian(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarr
 
 
 def mass_matrix(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
-    """B(q) of eq. (3), symmetric n x n [kg m^2]."""
-    B = pin.crba(model.arm, data.arm, q)
-    return np.triu(B) + np.triu(B, 1).T
+    """B(q) of eq. (3), symmetric n x n [kg m^2] (Pinocchio's Python crba fills both triangles)."""
+    return pin.crba(model.arm, data.arm, q).copy()
 
 
 def _set_gravity(model: RobotModel, data: ModelData, roll: float) -> None:
@@ -201,8 +198,7 @@ def arm_com_jacobian(model: RobotModel, data: ModelData, q: np.ndarray) -> np.nd
 
 def robot_com(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
     """Whole-robot CoM C_0 (rover + arm) in S [m]."""
-    m_arm = model.arm_mass
-    return (model.rover_mass * model.rover_com + m_arm * arm_com(model, data, q)) / model.total_mass
+    return (model.rover_mass * model.rover_com + model.arm_mass * arm_com(model, data, q)) / model.total_mass
 
 
 def robot_com_jacobian(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
