@@ -10,6 +10,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'urdf': ('piperack.urdf', 'regenerate urdf/ from config/robot.yaml'),
     'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
     'main': ('piperack.cli.main_job', 'the main job of `make run`'),
+    'deploy': ('piperack.deploy.cli', 'run a node with the DDS settings of its host (multi-host)'),
 }
 
 
