@@ -1,0 +1,53 @@
+# Case 2 of the paper (Sec. 8.2): inspection of the adjacent pipe from below while the MPC balances
+# the rover.  ONE file for the whole scenario, in ROS 2 parameter form (`node: ros__parameters:`).
+#
+# Layout (keep it tidy):
+#   /**           values several nodes share.  `scenario:` is loaded strictly by
+#                 piperack.core.case2.ScenarioConfig: extend that class to add a key there, or add
+#                 your own shared sub-map beside `scenario:`.
+#   <node_name>   one block per node (planner_node, mpc_node, arm_controller_node, plant_node, ...),
+#                 holding only that node's parameters.  Add new node blocks at the end.
+# Units: m, s, rad, N.  Positions (y, z) are in the world frame W (pipes along x).  ROS parameters
+# have no lists of maps: repeated items are named sub-maps.
+/**:
+  ros__parameters:
+    scenario:
+      name: case2_inspection
+      description_file: robot.yaml       # robot and pipe rack, relative to this file
+      initial_theta: -0.1745             # theta_0, whole-robot CoM angle about the support pipe [rad]
+      seed: 7                            # every random draw of a run (measurement noise)
+      force_reference:                   # f_des(t) along the probe z axis (Fig. 9): quintic ramps
+        levels_N: [3.0, 6.0, 9.0]
+        ramp_start_s: [11.0, 23.0, 37.0]  # first ramp at the end of the 11 s trajectory
+        ramp_duration_s: 2.0
+
+planner_node:
+  ros__parameters:
+    use_sim_time: true
+    publish_rate_hz: 100.0               # /planner/ee_trajectory samples per second (control rate)
+    planner:                             # Algorithm 1 in the sagittal plane (docs/PLANNER.md)
+      grid:
+        origin: [-2.2, 1.3]              # (y, z) of the grid's lower corner: a 2 m box around S
+        size: [2.0, 2.0]
+        resolution: 0.05
+        connectivity: 4                  # 4 or 8
+      robot_radius: 0.0275               # half-width of an arm module
+      safety_margin: 0.01                # obstacles are inflated by robot_radius + safety_margin
+      # extra_obstacles:                 # further rack parts, true shapes, named sub-maps:
+      #   beam:      {shape: rectangle, lower: [-2.0, 1.4], upper: [-0.4, 1.45]}
+      #   cable_run: {shape: circle, center: [-1.9, 2.6], radius: 0.05}
+    timing:
+      mode: given                        # given (below) or limits (from `limits`)
+      unfold_s: 6.0                      # rest -> first inspection configuration
+      path_s: 2.0                        # through the planned waypoints (1 s + 1 s in the paper)
+      path_split: equal                  # equal or length (shares of path_s per planned segment)
+      approach_s: 1.5                    # up to the inspection pose
+      hold_s: 1.5
+      limits:
+        max_speed: 0.2
+        max_acceleration: 0.5
+        max_angular_speed: 1.0
+        max_angular_acceleration: 2.0
+    final_pose:
+      standoff: 0.01                     # probe tip below the inspected pipe's surface
+      approach_length: 0.10              # vertical last segment, from below

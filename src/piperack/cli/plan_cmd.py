@@ -1,0 +1,101 @@
+"""`piperack plan SCENARIO.yaml --out DIR`: the Case-2 E-E plan (Sec. 5) as DIR/plan.json and the
+potential map DIR/potential_map.png (the paper's Fig. 4)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from piperack.core.case2 import Case2Plan, plan_case2, plan_to_json
+from piperack.core.config import ConfigError
+from piperack.core.planner import BLOCKED, UNREACHED, Circle, PlanningError
+
+
+def draw_potential_map(plan: Case2Plan, path: Path) -> None:
+    """Fig. 4: potential heat map, inflated obstacles, raw cell path, simplified path, start and goal."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle as CirclePatch, Rectangle as RectanglePatch
+
+    planned = plan.path
+    grid = planned.grid
+    (y0, z0), (y1, z1) = grid.bounds()
+    potential = np.ma.masked_where(planned.potential < 0, planned.potential.astype(float))
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    image = ax.imshow(potential.T, origin='lower', extent=(y0, y1, z0, z1), cmap='viridis',
+                      interpolation='nearest')
+    blocked = np.ma.masked_where(planned.potential != BLOCKED, np.ones(grid.shape))
+    ax.imshow(blocked.T, origin='lower', extent=(y0, y1, z0, z1), cmap='Greys', vmin=0, vmax=1.6,
+              interpolation='nearest')
+    unreached = np.ma.masked_where(planned.potential != UNREACHED, np.ones(grid.shape))
+    ax.imshow(unreached.T, origin='lower', extent=(y0, y1, z0, z1), cmap='Reds', vmin=0, vmax=3,
+              interpolation='nearest')
+    fig.colorbar(image, ax=ax, label='potential (cells to goal)', fraction=0.046, pad=0.04)
+    for o in planned.obstacles:
+        if isinstance(o, Circle):
+            ax.add_patch(CirclePatch(o.center, o.radius, fill=False, color='white', lw=1.5))
+            ax.add_patch(CirclePatch(o.center, o.radius + planned.inflation, fill=False, color='white',
+                                     ls=':', lw=1.2))
+        else:
+            w, h = o.upper[0] - o.lower[0], o.upper[1] - o.lower[1]
+            ax.add_patch(RectanglePatch(o.lower, w, h, fill=False, color='white', lw=1.5))
+    raw = np.array(planned.raw)
+    simple = np.array(planned.waypoints)
+    ax.plot(raw[:, 0], raw[:, 1], 'k.-', lw=1.0, ms=4, label=f'cell path ({len(planned.cells)} cells)')
+    ax.plot(simple[:, 0], simple[:, 1], '-', color='orange', lw=2.0,
+            label=f'simplified ({len(simple)} waypoints)')
+    goal = plan.waypoints[-1][1:]
+    ax.plot([simple[-1, 0], goal[0]], [simple[-1, 1], goal[1]], '--', color='orange', lw=1.5,
+            label='approach from below')
+    ax.plot(*simple[0], 'o', color='red', ms=8, label='start')
+    ax.plot(*simple[-1], 'o', color='red', ms=8, mfc='none', label='goal cell point')
+    ax.plot(*goal, '^', color='red', ms=8, label='inspection pose')
+    ax.set_xlabel('y in W [m]')
+    ax.set_ylabel('z in W [m]')
+    ax.set_title(f'Navigation function, x = {plan.plane_x:.3f} m, '
+                 f'{grid.resolution:.3g} m cells, {planned.connectivity}-connected', fontsize=10)
+    ax.set_aspect('equal')
+    ax.legend(loc='lower right', fontsize=7, framealpha=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _parse_set(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition('=')
+        if not sep or not name:
+            raise ConfigError(f'--set {item!r}: expected NAME=VALUE')
+        out[name] = yaml.safe_load(value)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='piperack plan', description=__doc__.splitlines()[0])
+    parser.add_argument('scenario', type=Path, help='scenario parameter file (config/case2_inspection.yaml)')
+    parser.add_argument('--out', type=Path, required=True, help='output directory')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='override a parameter (planner.grid.connectivity=8, scenario.initial_theta=0)')
+    args = parser.parse_args(argv)
+    try:
+        plan = plan_case2(args.scenario, _parse_set(args.set))
+    except (ConfigError, PlanningError) as exc:
+        print(f'piperack plan: {exc}', file=sys.stderr)
+        return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    result = plan_to_json(plan)
+    (args.out / 'plan.json').write_text(json.dumps(result, indent=2) + '\n')
+    draw_potential_map(plan, args.out / 'potential_map.png')
+    checks = result['checks']
+    print(f"plan: {len(result['waypoints'])} waypoints, {result['duration_s']:.2f} s, "
+          f"cell path {len(plan.path.cells)} cells -> {len(plan.path.waypoints)} waypoints; "
+          f"min probe clearance {checks['min_probe_clearance_m']:.4f} m, "
+          f"reach margin {checks['reach_margin_m']:.4f} m; wrote {args.out}/plan.json, "
+          f"{args.out}/potential_map.png")
+    return 0
