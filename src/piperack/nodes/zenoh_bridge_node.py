@@ -1,0 +1,339 @@
+"""zenoh_bridge_node: ROS 2 topics -> Zenoh for remote monitoring (zenoh-bridge-ros2dds conventions).
+
+Run: ``zenoh_bridge_node --ros-args --params-file config/zenoh_bridge.yaml``.  Parameters live under
+``zenoh_bridge_node.ros__parameters.bridge`` and are loaded strictly into
+:class:`piperack.bridge.routes.BridgeConfig` before anything starts, so a malformed endpoint, an
+invalid regular expression or a missing type ends the process with exit code 2 and a message naming the
+parameter.
+
+Threads: the ROS executor runs only callbacks that never wait on Zenoh — a raw subscription callback
+counts, downsamples and appends the CDR bytes to a bounded :class:`~piperack.bridge.routes.DropQueue`
+(dropping, and counting, when full).  One worker thread owns every Zenoh call (declarations, puts,
+tokens, connectivity).  Zenoh reconnects by itself to the ``connect`` endpoints after a router restart;
+publishers and tokens survive it.  Zenoh -> ROS happens only for the topics that ``zenoh_to_ros`` names.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from piperack.bridge.routes import (BridgeConfig, QosKey, RateLimiter, RouteStats, DropQueue, max_frequency,
+                                    plugin_token, route_token, topic_to_key)
+from piperack.bridge.session import open_session, session_config
+from piperack.core.config import ConfigError, build, merge, node_parameters
+
+NODE_NAME = 'zenoh_bridge_node'
+SECTION = 'bridge'
+ZERO_HASH = 'RIHS01_' + '0' * 64
+
+
+# ----------------------------------------------------------------------------------- configuration
+def params_files(argv: list[str]) -> list[str]:
+    """The ``--params-file`` arguments after ``--ros-args``, in order."""
+    files, in_ros = [], False
+    for i, arg in enumerate(argv):
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--' and in_ros:
+            in_ros = False
+        elif in_ros and arg == '--params-file' and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
+
+
+def load_config(files: list[str]) -> BridgeConfig:
+    """Merge the ``bridge`` section of this node (and ``/**``) over all files; defaults if none."""
+    params: dict[str, Any] = {}
+    for path in files:
+        params = merge(params, node_parameters(path, NODE_NAME).get(SECTION, {}))
+    where = f'{", ".join(files) or "defaults"}: {SECTION}'
+    config = build(BridgeConfig, params, where)
+    for i, (_, ros_type) in enumerate(config.writes_topics):
+        try:
+            message_class(ros_type)
+        except LookupError as exc:
+            raise ConfigError(f'{where}.zenoh_to_ros[{i}]: {exc}') from None
+    return config
+
+
+def message_class(ros_type: str) -> type:
+    """The Python class of ``pkg/msg/Type``; LookupError if it is not installed."""
+    package, _, name = ros_type.split('/')
+    try:
+        module = importlib.import_module(f'{package}.msg')
+    except ImportError:
+        raise LookupError(f'type {ros_type!r} not found: no Python module {package}.msg') from None
+    cls = getattr(module, name, None)
+    if cls is None:
+        raise LookupError(f'type {ros_type!r} not found: {package}.msg has no {name}')
+    return cls
+
+
+def rihs01_from_typestore(ros_type: str) -> str | None:
+    """RIHS01 hash of a Jazzy type from the rosbags typestore (same value as rosidl's), None if unknown."""
+    from rosbags.typesys import Stores, get_typestore
+    try:
+        return get_typestore(Stores.ROS2_JAZZY).hash_rihs01(ros_type)
+    except KeyError:
+        return None
+
+
+# -------------------------------------------------------------------------------------------- routes
+@dataclass
+class Route:
+    """One forwarded topic.  ``stats`` counters are written by one thread each (no lock needed)."""
+    kind: str  # 'MP' (ROS -> Zenoh) or 'MS' (Zenoh -> ROS)
+    topic: str
+    ros_type: str
+    key: str
+    qos: QosKey
+    limiter: RateLimiter
+    stats: RouteStats = field(default_factory=RouteStats)
+    announced: bool = True
+    ros_handle: Any = None  # the rclpy subscription or publisher
+
+
+class ZenohWorker(threading.Thread):
+    """Owns the Zenoh session's publishers and tokens; serves the queue until stopped."""
+
+    def __init__(self, session: zenoh.Session, queue: DropQueue[tuple[Route, bytes]]) -> None:
+        super().__init__(name='zenoh-worker', daemon=True)
+        self.session = session
+        self.queue = queue
+        self.stop_event = threading.Event()
+        self.zid = str(session.zid())
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._tokens: dict[str, zenoh.LivelinessToken] = {}
+        self.routers: tuple[str, ...] = ()
+        self.peers: tuple[str, ...] = ()
+        self._own_token = session.liveliness().declare_token(plugin_token(self.zid))
+
+    def token_key(self, route: Route) -> str:
+        return route_token(route.kind, self.zid, route.key, route.ros_type, route.qos)  # type: ignore[arg-type]
+
+    def run(self) -> None:
+        last_info = 0.0
+        while not self.stop_event.is_set():
+            control, data = self.queue.get(timeout=0.1)
+            if control is not None:
+                self._handle(*control)  # type: ignore[misc]
+            elif data is not None:
+                route, payload = data
+                self._publishers[route.topic].put(payload)
+                route.stats.forwarded += 1
+            now = time.monotonic()
+            if now - last_info > 0.5:
+                last_info = now
+                info = self.session.info
+                self.routers = tuple(str(z) for z in info.routers_zid())
+                self.peers = tuple(str(z) for z in info.peers_zid())
+
+    def _handle(self, action: str, route: Route) -> None:
+        if action == 'declare' and route.kind == 'MP':
+            self._publishers[route.topic] = self.session.declare_publisher(
+                route.key, encoding=zenoh.Encoding.APPLICATION_CDR,
+                congestion_control=zenoh.CongestionControl.DROP)
+        if action in ('declare', 'announce'):
+            self._tokens[route.topic] = self.session.liveliness().declare_token(self.token_key(route))
+        elif action == 'retire' and route.topic in self._tokens:
+            self._tokens.pop(route.topic).undeclare()
+
+    def close(self) -> None:
+        self.stop_event.set()
+        self.join(timeout=2.0)
+        for token in self._tokens.values():
+            token.undeclare()
+        self._own_token.undeclare()
+
+
+def reader_qos(infos: list[Any], depth: int) -> QosKey:
+    """QoS of the bridge's reader for a topic's publishers (as the plugin adapts a discovered writer's):
+    reliable unless a publisher is best effort, transient local only if every publisher is."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    hashes = {str(i.topic_type_hash) for i in infos} - {ZERO_HASH}
+    return QosKey('reliable' if reliable else 'best_effort', 'transient_local' if latched else 'volatile',
+                  'keep_last', depth, type_hash=min(hashes) if hashes else None)
+
+
+def rclpy_qos(qos: QosKey) -> Any:
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+        reliability=ReliabilityPolicy.RELIABLE if qos.reliability == 'reliable' else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
+
+
+# ---------------------------------------------------------------------------------------------- node
+def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
+    """Build the rclpy node (rclpy must be initialised)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.node import Node
+
+    class ZenohBridgeNode(Node):
+        def __init__(self) -> None:
+            super().__init__(NODE_NAME)
+            self.config = config
+            self.filter = config.topic_filter
+            self.rate_limits = config.rate_limits
+            self.queue: DropQueue[tuple[Route, bytes]] = DropQueue(config.queue_size)
+            self.worker = ZenohWorker(session, self.queue)
+            self.routes: dict[str, Route] = {}
+            self.unusable: dict[str, str] = {}  # topic -> why it is not forwarded (reported, not fatal)
+            self.writes = dict(config.writes_topics)
+            self._zenoh_subscribers = []
+            self.diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            for topic, ros_type in config.writes_topics:
+                self._add_zenoh_to_ros(topic, ros_type)
+            self.worker.start()
+            self.create_timer(config.discovery_period, self.discover)
+            self.create_timer(config.diagnostics_period, self.publish_diagnostics)
+            self.get_logger().info(
+                f'zid {self.worker.zid}, mode {config.mode}, listen {list(config.listen)}, '
+                f'connect {list(config.connect)}, namespace {config.namespace}')
+            self.discover()
+
+        def _add_zenoh_to_ros(self, topic: str, ros_type: str) -> None:
+            qos = QosKey('reliable', 'volatile', 'keep_last', 10, type_hash=rihs01_from_typestore(ros_type))
+            publisher = self.create_publisher(message_class(ros_type), topic, rclpy_qos(qos))
+            route = Route('MS', topic, ros_type, topic_to_key(config.namespace, topic), qos,
+                          RateLimiter(None), ros_handle=publisher)
+
+            def on_sample(sample: zenoh.Sample, route: Route = route) -> None:
+                # zenoh's thread: rclpy publish does not wait on the executor
+                route.stats.received += 1
+                route.ros_handle.publish(sample.payload.to_bytes())
+                route.stats.forwarded += 1
+
+            self._zenoh_subscribers.append(session.declare_subscriber(route.key, on_sample))
+            self.routes[topic] = route
+            self.queue.put_control(('declare', route))
+
+        def discover(self) -> None:
+            for topic, types in self.get_topic_names_and_types():
+                if topic in self.writes or not self.filter.selects(topic):
+                    continue
+                infos = self.get_publishers_info_by_topic(topic)
+                route = self.routes.get(topic)
+                if route is not None:
+                    if bool(infos) != route.announced:
+                        route.announced = bool(infos)
+                        self.queue.put_control(('announce' if infos else 'retire', route))
+                    continue
+                if not infos or topic in self.unusable:
+                    continue
+                if len(types) != 1:
+                    self._unusable(topic, f'published with several types {types}')
+                    continue
+                try:
+                    cls = message_class(types[0])
+                except LookupError as exc:
+                    self._unusable(topic, str(exc))
+                    continue
+                self._add_ros_to_zenoh(topic, types[0], cls, infos)
+
+        def _unusable(self, topic: str, why: str) -> None:
+            self.unusable[topic] = why
+            self.get_logger().warning(f'{topic} not forwarded: {why}')
+
+        def _add_ros_to_zenoh(self, topic: str, ros_type: str, cls: type, infos: list[Any]) -> None:
+            qos = reader_qos(infos, config.subscription_depth)
+            if qos.type_hash is None:
+                qos = QosKey(qos.reliability, qos.durability, qos.history, qos.depth,
+                             type_hash=rihs01_from_typestore(ros_type))
+            route = Route('MP', topic, ros_type, topic_to_key(config.namespace, topic), qos,
+                          RateLimiter(max_frequency(self.rate_limits, topic)))
+            queue = self.queue
+
+            def on_message(data: bytes, route: Route = route) -> None:
+                route.stats.received += 1
+                if not route.limiter.admit(time.monotonic()):
+                    route.stats.downsampled += 1
+                elif not queue.put((route, data)):
+                    route.stats.dropped += 1
+
+            route.ros_handle = self.create_subscription(cls, topic, on_message, rclpy_qos(qos), raw=True)
+            self.routes[topic] = route
+            queue.put_control(('declare', route))
+            self.get_logger().info(f'route {topic} [{ros_type}] -> {route.key}')
+
+        def publish_diagnostics(self) -> None:
+            worker = self.worker
+            connected = bool(worker.routers or worker.peers)
+            drops = sum(r.stats.dropped for r in self.routes.values())
+            level = DiagnosticStatus.OK
+            message = 'forwarding'
+            if config.connect and not connected:
+                level, message = DiagnosticStatus.WARN, 'not connected to any router or peer (retrying)'
+            elif drops:
+                level, message = DiagnosticStatus.WARN, f'{drops} samples dropped (queue full)'
+            values = {'zid': worker.zid, 'mode': config.mode, 'listen': ' '.join(config.listen),
+                      'connect': ' '.join(config.connect), 'routers': ' '.join(worker.routers),
+                      'peers': ' '.join(worker.peers), 'queue_length': str(len(self.queue)),
+                      'queue_capacity': str(config.queue_size), 'dropped': str(drops)}
+            values.update({f'not_forwarded {t}': why for t, why in self.unusable.items()})
+            statuses = [DiagnosticStatus(level=level, name=NODE_NAME, message=message, hardware_id=worker.zid,
+                                         values=[KeyValue(key=k, value=v) for k, v in values.items()])]
+            for route in self.routes.values():
+                stats = route.stats.as_dict()
+                statuses.append(DiagnosticStatus(
+                    level=DiagnosticStatus.WARN if route.stats.dropped else DiagnosticStatus.OK,
+                    name=f'{NODE_NAME}: {route.topic}', hardware_id=worker.zid,
+                    message=f'{"ROS -> Zenoh" if route.kind == "MP" else "Zenoh -> ROS"} {route.key}',
+                    values=[KeyValue(key='type', value=route.ros_type), KeyValue(key='key', value=route.key)]
+                    + [KeyValue(key=k, value=str(v)) for k, v in stats.items()]))
+            msg = DiagnosticArray(status=statuses)
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self.diagnostics.publish(msg)
+
+        def close(self) -> None:
+            for subscriber in self._zenoh_subscribers:
+                subscriber.undeclare()
+            self.worker.close()
+
+    return ZenohBridgeNode()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else argv)
+    try:
+        config = load_config(params_files(argv))
+        session = open_session(session_config(
+            config.mode, config.listen if config.mode == 'peer' else (), config.connect,
+            config.reconnect_period, config.zenoh_config))
+    except (ConfigError, ValueError) as exc:
+        print(f'{Path(argv[0]).name if argv else NODE_NAME}: configuration error: {exc}', file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = make_node(config, session)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        session.close()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
