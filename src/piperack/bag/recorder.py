@@ -114,6 +114,10 @@ class BagRecorder:
             topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=list(offered_qos))
         self.stats[topic] = TopicStats()
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A key of the bag's custom data (metadata.yaml), stored from the next checkpoint on."""
+        self._writer.set_custom_data(key, value)
+
     def receive_time_ns(self, topic: str, data: bytes) -> int:
         """Sim time of reception: the latest /clock (this message's own stamp when it is one)."""
         if topic == self.clock_topic:

@@ -1,0 +1,77 @@
+"""Replay of a recorded bag onto ROS topics: the raw CDR bytes, paced by the bag's sim-time stamps.
+
+Publishers take the QoS each topic was recorded with (the first offered profile: latched topics stay
+transient-local), and publish serialized bytes (``Publisher.publish(bytes)``, no deserialisation).  The
+bag's /clock is replayed with everything else; a bag without /clock gets one synthesised from the
+message stamps (at most one per 10 ms of sim time), so sim-time nodes can run from a recording.
+"""
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+from typing import Sequence
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import QosDurability, QosReliability
+
+from piperack.bag.recorder import TYPESTORE
+from piperack.nodes.recorder_node import message_class
+
+CLOCK = '/clock'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+SYNTHETIC_CLOCK_PERIOD_NS = 10_000_000
+
+
+def publisher_qos(offered) -> QoSProfile:
+    """The recorded profile as an rclpy QoS (reliable/volatile, depth 10 when none was recorded)."""
+    if not offered:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10)
+    q = offered[0]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(1, q.depth),
+                      reliability=ReliabilityPolicy.BEST_EFFORT if q.reliability == QosReliability.BEST_EFFORT
+                      else ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if q.durability == QosDurability.TRANSIENT_LOCAL
+                      else DurabilityPolicy.VOLATILE)
+
+
+def selected(topic: str, patterns: Sequence[str]) -> bool:
+    return not patterns or topic == CLOCK or any(re.fullmatch(p, topic) for p in patterns)
+
+
+def clock_bytes(stamp_ns: int) -> bytes:
+    clock = TYPESTORE.types[CLOCK_TYPE](clock=TYPESTORE.types['builtin_interfaces/msg/Time'](
+        sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000))
+    return bytes(TYPESTORE.serialize_cdr(clock, CLOCK_TYPE))
+
+
+def replay(node: Node, bag_dir: str | Path, *, rate: float = 1.0, topics: Sequence[str] = (),
+           wait_s: float = 0.0) -> dict[str, int]:
+    """Publish the bag's messages (topics matching any regex of ``topics``; all by default) at
+    ``rate`` times the recorded speed (0: as fast as possible), ``wait_s`` after creating the
+    publishers so subscribers can match them.  Returns messages sent per topic."""
+    from rosbags.highlevel import AnyReader
+    sent: dict[str, int] = {}
+    with AnyReader([Path(bag_dir)], default_typestore=TYPESTORE) as reader:
+        conns = [c for c in reader.connections if selected(c.topic, topics)]
+        pubs = {c.topic: node.create_publisher(message_class(c.msgtype), c.topic,
+                                               publisher_qos(c.ext.offered_qos_profiles)) for c in conns}
+        has_clock = CLOCK in pubs
+        if not has_clock:
+            pubs[CLOCK] = node.create_publisher(message_class(CLOCK_TYPE), CLOCK, publisher_qos(()))
+        time.sleep(wait_s)
+        start_wall, first, last_clock = time.monotonic(), None, None
+        for conn, stamp, raw in reader.messages(connections=conns):
+            first = stamp if first is None else first
+            if rate > 0:
+                delay = start_wall + (stamp - first) * 1e-9 / rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            if not has_clock and (last_clock is None or stamp - last_clock >= SYNTHETIC_CLOCK_PERIOD_NS):
+                pubs[CLOCK].publish(clock_bytes(stamp))
+                sent[CLOCK] = sent.get(CLOCK, 0) + 1
+                last_clock = stamp
+            pubs[conn.topic].publish(bytes(raw))
+            sent[conn.topic] = sent.get(conn.topic, 0) + 1
+    return sent

@@ -1,0 +1,34 @@
+"""`piperack replay BAG_DIR [--rate R] [--topics REGEX ...]`: republish a bag onto ROS topics with /clock."""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog='piperack replay', description=__doc__)
+    ap.add_argument('bag', type=Path, help='rosbag2 directory (MCAP storage)')
+    ap.add_argument('--rate', type=float, default=1.0, help='speed relative to the recording (0: no pacing)')
+    ap.add_argument('--topics', nargs='*', default=[], help='regexes of topics to replay (default: all)')
+    ap.add_argument('--wait', type=float, default=1.0,
+                    help='seconds to wait after creating the publishers, for subscribers to discover them')
+    ap.add_argument('--linger', type=float, default=1.0,
+                    help='seconds to keep the publishers alive at the end (latched topics, last samples)')
+    args = ap.parse_args(argv)
+    import rclpy
+    from piperack.bag.replay import replay
+    rclpy.init()
+    node = rclpy.create_node('piperack_replay')
+    try:
+        # Publishers are created inside replay(); discovery runs in the middleware's own threads.
+        sent = replay(node, args.bag, rate=args.rate, topics=args.topics, wait_s=args.wait)
+        time.sleep(args.linger)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    for topic, n in sorted(sent.items()):
+        print(f'{topic}: {n}')
+    return 0

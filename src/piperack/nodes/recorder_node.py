@@ -1,0 +1,134 @@
+"""recorder_node: records allow-listed topics into a rosbag2 bag (version 9, MCAP) through rosbags.
+
+Parameters (ROS 2, ``recorder_node: ros__parameters``):
+  ``bag_path`` (str, required): the bag directory to create; an existing path is refused.
+  ``topics`` (str): regular expression of the topic names to record (``re.fullmatch``); default every
+  contract topic of docs/INTERFACES.md, /clock and /diagnostics.
+  ``discovery_period_s`` (float, 0.5): how often the graph is searched for new topics (wall time).
+  ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
+
+Subscriptions are ``raw=True`` (CDR bytes, no deserialisation) with the QoS the publishers offer
+(transient-local when every publisher is, so latched plans are caught; best-effort when any
+publisher is) and a deep history; the publishers' offered profiles are recorded.  Receive stamps
+are sim time (the latest /clock; see piperack.bag.recorder, which also owns the 1 s flush policy).
+Lost messages reported by the middleware (message-lost events) are counted, shown on /diagnostics and
+stored in the bag's custom data at close.  SIGINT/SIGTERM close the bag.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import re
+
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from piperack.bag.recorder import BagRecorder, qos_profile
+from piperack.core.config import ConfigError
+from piperack.nodes.common import PiperackNode, main_for
+
+CONTRACT_TOPICS = ('/clock', '/joint_states', '/rover/odom', '/probe/wrench', '/plant/truth',
+                   '/rover/wheel_torques', '/mpc/stabilizing_force', '/mpc/status', '/arm/joint_torques',
+                   '/arm/status', '/planner/ee_trajectory', '/planner/path', '/diagnostics')
+# Every contract topic, plus any topic added later under the contract's namespaces.
+DEFAULT_TOPICS = r'/(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
+SUBSCRIPTION_DEPTH = 1000
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Name``."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _ns(duration) -> int:
+    return int(duration.nanoseconds)
+
+
+class RecorderNode(PiperackNode):
+    def __init__(self) -> None:
+        super().__init__('recorder_node')
+        params = {n: p.value for n, p in self.get_parameters_by_prefix('').items()}
+        bag_path = params.get('bag_path')
+        if not bag_path:
+            raise ConfigError('recorder_node: parameter "bag_path" is required')
+        self._pattern = re.compile(str(params.get('topics', DEFAULT_TOPICS)))
+        custom = {k: str(params[k]) for k in ('scenario', 'seed') if k in params}
+        if 'overrides' in params:
+            custom['overrides'] = json.dumps(json.loads(str(params['overrides'])))
+        self.recorder = BagRecorder(bag_path, custom_data=custom)
+        self.lost = 0
+        self._recorded: dict[str, object] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(params.get('discovery_period_s', 0.5)), self.discover, clock=steady)
+        self.create_timer(0.1, self._flush, clock=steady)
+        self.create_timer(1.0, self._report, clock=steady)
+        self.discover()
+
+    def _offered(self, topic: str):
+        infos = self.get_publishers_info_by_topic(topic)
+        profiles = [qos_profile(int(i.qos_profile.history), i.qos_profile.depth, int(i.qos_profile.reliability),
+                                int(i.qos_profile.durability), deadline_ns=_ns(i.qos_profile.deadline),
+                                lifespan_ns=_ns(i.qos_profile.lifespan),
+                                liveliness=int(i.qos_profile.liveliness),
+                                liveliness_lease_ns=_ns(i.qos_profile.liveliness_lease_duration))
+                    for i in infos]
+        return infos, profiles
+
+    def discover(self) -> None:
+        """Subscribe to every newly published topic matching the allow-list."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not self._pattern.fullmatch(topic):
+                continue
+            infos, offered = self._offered(topic)
+            if not infos:
+                continue
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            msgtype = types[0]
+            self.recorder.add_topic(topic, msgtype, offered)
+            events = SubscriptionEventCallbacks(message_lost=self._on_lost)
+            self._recorded[topic] = self.create_subscription(
+                message_class(msgtype), topic, lambda data, t=topic: self.recorder.write(t, data), qos,
+                event_callbacks=events, raw=True)
+            self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+    def _on_lost(self, info) -> None:
+        self.lost += int(info.total_count_change)
+
+    def _flush(self) -> None:
+        self.recorder.poll()
+
+    def _report(self) -> None:
+        written = sum(s.written for s in self.recorder.stats.values())
+        values = dict(bag=str(self.recorder.path), topics=len(self._recorded), messages=written,
+                      lost=self.lost, checkpoints=self.recorder.checkpoints)
+        if self.lost:
+            self.diagnostics.report('WARN', f'{self.lost} messages lost', **values)
+        else:
+            self.diagnostics.report('OK', 'recording', **values)
+
+    def close(self) -> None:
+        written = sum(s.written for s in self.recorder.stats.values())
+        self.recorder.set_custom_data('messages_lost', str(self.lost))
+        self.recorder.close()
+        self.get_logger().info(f'closed {self.recorder.path}: {written} messages, {self.lost} lost')
+
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        try:
+            executor.spin()
+        finally:
+            self.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_for(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
