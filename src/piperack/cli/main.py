@@ -7,9 +7,12 @@ import sys
 # name -> (module exposing main(argv) -> int, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     'model': ('piperack.cli.model_cmd', 'print the robot model summary and start-pose geometry'),
+    'plan': ('piperack.cli.plan_cmd', 'plan the Case-2 E-E trajectory: plan.json + potential_map.png'),
     'urdf': ('piperack.urdf', 'regenerate urdf/ from config/robot.yaml'),
     'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
     'main': ('piperack.cli.main_job', 'the main job of `make run`'),
+    'analyze': ('piperack.cli.analyze_cmd', 'metrics, the paper\'s figures and a report from a bag'),
+    'replay': ('piperack.cli.replay_cmd', 'republish a bag onto ROS topics with /clock'),
     'deploy': ('piperack.deploy.cli', 'run a node with the DDS settings of its host (multi-host)'),
 }
 
