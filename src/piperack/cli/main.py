@@ -14,6 +14,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'analyze': ('piperack.cli.analyze_cmd', 'metrics, the paper\'s figures and a report from a bag'),
     'replay': ('piperack.cli.replay_cmd', 'republish a bag onto ROS topics with /clock'),
     'deploy': ('piperack.deploy.cli', 'run a node with the DDS settings of its host (multi-host)'),
+    'telemetry': ('piperack.cli.telemetry_cmd', 'remote monitoring over Zenoh: live table, JSON lines, plot'),
+    'zenoh-router': ('piperack.cli.router_cmd', 'a Zenoh router for multi-host monitoring'),
 }
 
 
