@@ -105,7 +105,10 @@ class Segment:
         psi_local = pin.log3(self.start.rotation.T @ self.end.rotation)
         phi = self.start.rotation @ psi_local
         dp = self.displacement
-        pose = pin.SE3(self.start.rotation @ pin.exp3(s * psi_local), self.start.translation + s * dp)
+        if s == 0.0 or s == 1.0:   # the knots themselves, exactly (no log3/exp3 round trip)
+            pose = (self.start if s == 0.0 else self.end).copy()
+        else:
+            pose = pin.SE3(self.start.rotation @ pin.exp3(s * psi_local), self.start.translation + s * dp)
         twist = np.concatenate([dp * ds / T, phi * ds / T])
         acceleration = np.concatenate([dp * dds / T ** 2, phi * dds / T ** 2])
         return TrajectorySample(float(t), pose, twist, acceleration, 'world')
