@@ -154,6 +154,18 @@ def test_no_path_raises_planning_error(model):
         plan_case2(SCENARIO, wall, model=model)
 
 
+def _circle(name, y, z, r):
+    key = f'planner.extra_obstacles.{name}'
+    return {f'{key}.shape': 'circle', f'{key}.center': [y, z], f'{key}.radius': r}
+
+
+def test_unplanned_segments_are_checked_too(model):
+    with pytest.raises(PlanningError, match=r'unfold segment from the rest pose .* passes -0\.0100 m from "lamp"'):
+        plan_case2(SCENARIO, _circle('lamp', -1.4855, 2.462, 0.01), model=model)
+    with pytest.raises(PlanningError, match=r'approach segment .* passes -?0\.0030 m from "sensor"'):
+        plan_case2(SCENARIO, _circle('sensor', -1.71, 1.865, 0.003), model=model)
+
+
 def test_bad_keys_name_key_and_file(model):
     with pytest.raises(ConfigError, match=r'case2_inspection.yaml: planner_node.planner.grid.resolutoin: unknown key'):
         plan_case2(SCENARIO, {'planner.grid.resolutoin': 0.1}, model=model)

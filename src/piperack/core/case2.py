@@ -42,12 +42,14 @@ from piperack.core import geometry
 from piperack.core import model as rm
 from piperack.core.force_profile import ForceProfile
 from piperack.core.params import Description, load_description
-from piperack.core.planner import Circle, Obstacle, PlannedPath, PlannerConfig, plan_path, polyline_length
+from piperack.core.planner import (Circle, Obstacle, PlannedPath, PlannerConfig, PlanningError, plan_path,
+                                   polyline_length, segment_clearance)
 from piperack.core.time_law import MotionLimits, PoseTrajectory, sample_uniformly, segment_duration
 from piperack.core.trajectory import TrajectorySample
 
 PLANNER_NODE = 'planner_node'
 TILT_JOINT = 'arm_joint_2'
+SUPPORT, INSPECTED = 'support_pipe', 'inspected_pipe'   # obstacle names of the two pipes
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,25 @@ def inspection_pose(pipe_center: tuple[float, float], pipe_radius: float, x: flo
     return pin.SE3(np.eye(3), np.array([x, pipe_center[0], pipe_center[1] - pipe_radius - standoff]))
 
 
+def _check_unplanned_segments(rest: np.ndarray, first: np.ndarray, approach: np.ndarray, goal: np.ndarray,
+                              obstacles: tuple[Obstacle, ...], inflation: float) -> None:
+    """The two segments Algorithm 1 does not plan must stay outside the inflated obstacles: the unfold
+    (rest -> first inspection pose), and the approach except against the inspected pipe, which it
+    meets from below by construction, ending ``standoff`` from its surface.  Exact, in y-z."""
+    for o in obstacles:
+        d = segment_clearance(rest[1:], first[1:], [o])
+        if d <= inflation:
+            raise PlanningError(f'unfold segment from the rest pose (y={rest[1]:.4f}, z={rest[2]:.4f}) to the '
+                                f'first inspection pose (y={first[1]:.4f}, z={first[2]:.4f}) m passes {d:.4f} m '
+                                f'from "{o.name}" (needs > {inflation:.4f} m)')
+    for o in obstacles:
+        d = segment_clearance(approach[1:], goal[1:], [o])
+        if o.name != INSPECTED and d <= inflation:
+            raise PlanningError(f'approach segment from (y={approach[1]:.4f}, z={approach[2]:.4f}) up to the '
+                                f'inspection pose (y={goal[1]:.4f}, z={goal[2]:.4f}) m passes {d:.4f} m from '
+                                f'"{o.name}" (needs > {inflation:.4f} m)')
+
+
 def plan_case2(scenario_path: str | Path, overrides: Mapping[str, Any] | None = None,
                model: rm.RobotModel | None = None) -> Case2Plan:
     """Build the Case-2 plan from a scenario file (see the module docstring).  Raises PlanningError
@@ -208,10 +229,12 @@ def plan_case2(scenario_path: str | Path, overrides: Mapping[str, Any] | None = 
     T_goal = inspection_pose(rack.inspected.center, rack.inspected.radius, x, fp.standoff)
     approach = T_goal.translation - np.array([0.0, 0.0, fp.approach_length])
 
-    obstacles = (Circle(rack.support.center, rack.support.radius, 'support_pipe'),
-                 Circle(rack.inspected.center, rack.inspected.radius, 'inspected_pipe'),
+    obstacles = (Circle(rack.support.center, rack.support.radius, SUPPORT),
+                 Circle(rack.inspected.center, rack.inspected.radius, INSPECTED),
                  *cfg.node.planner.obstacles())
     planned = plan_path(T_first.translation[1:], approach[1:], cfg.node.planner, obstacles)
+    _check_unplanned_segments(T_rest.translation, T_first.translation, approach, T_goal.translation,
+                              obstacles, cfg.node.planner.inflation)
 
     # Knots from the first inspection pose on, with orientations on one geodesic by path length.
     positions = [T_first.translation] + [np.array([x, p[0], p[1]]) for p in planned.waypoints[1:]] \
