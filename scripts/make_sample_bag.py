@@ -7,7 +7,7 @@
 With ``--source`` it excerpts a recorded bag: every message of the labelled topics, /clock and
 /diagnostics in [start, start + duration) of sim time, one in ``--every`` of the bulky ones
 (/joint_states, /rover/odom, ...) and the latched /planner/* messages whatever their time; the run's
-plan.json is copied when it sits beside the source bag.  Writes OUT_BAG_DIR (zstd chunks) and
+plan.json is copied when it sits in or beside the source bag.  Writes OUT_BAG_DIR (zstd chunks) and
 OUT_BAG_DIR.metrics.json = the metrics ``piperack analyze`` must reproduce.
 """
 from __future__ import annotations
@@ -72,14 +72,16 @@ def main(argv: list[str] | None = None) -> int:
                 else synthetic_messages(plan))
     custom = {'scenario': f'excerpt of {args.source.name}' if args.source else 'synthetic Case-2 shape',
               'seed': '7'}
-    with BagRecorder(args.out, custom_data=custom, compress=True, record_wall_clock=False) as rec:
+    # One checkpoint at the end: fewer, larger zstd chunks keep the committed sample small.
+    with BagRecorder(args.out, custom_data=custom, compress=True, record_wall_clock=False,
+                     checkpoint_period_ns=2 ** 62) as rec:
         for stamp, topic, typ, data, qos in messages:
             rec.add_topic(topic, typ, qos)
             rec.write(topic, data, stamp_ns=stamp)
-    if args.source is None:
+    if args.source is not None:
+        plan = analyze.load_plan(args.source)
+    if plan is not None:
         (args.out / 'plan.json').write_text(json.dumps(plan) + '\n')
-    elif (args.source.parent / 'plan.json').is_file():
-        shutil.copy(args.source.parent / 'plan.json', args.out / 'plan.json')
     result = analyze.bag_metrics(analyze.read_bag(args.out))
     expected = args.out.with_name(args.out.name + '.metrics.json')
     expected.write_text(json.dumps(result, indent=2, sort_keys=True) + '\n')

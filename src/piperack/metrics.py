@@ -62,9 +62,10 @@ def percentiles_ms(samples: np.ndarray) -> dict[str, float | None]:
 
 
 def theta_metrics(truth: Columns, settings: MetricSettings = MetricSettings()) -> dict[str, float]:
-    """theta_initial/final, steady-state error (mean |theta| over the final window), max |theta| [rad]."""
+    """theta_initial/final, steady-state error (mean |theta| over the final window, which starts strictly
+    after t_end - window: 200 samples for 2 s at 100 Hz), max |theta| [rad]."""
     t, theta = truth['t'], truth['theta']
-    final = t >= t[-1] - settings.steady_window_s
+    final = t > t[-1] - settings.steady_window_s + 1e-6  # 1 us of slack: stamps are whole ns
     return {'theta_initial_rad': float(theta[0]), 'theta_final_rad': float(theta[-1]),
             'theta_ss_error_rad': float(np.mean(np.abs(theta[final]))),
             'theta_max_abs_rad': float(np.max(np.abs(theta)))}

@@ -9,9 +9,9 @@ Checkpoint policy (docs/BAGS.md): :meth:`BagRecorder.checkpoint` closes the pend
 that chunk, a complete MCAP summary and footer behind the data already on disk, in one ``pwrite``,
 and then ``metadata.yaml`` (atomically, by rename).  The next checkpoint writes its chunk over the
 previous summary.  Between checkpoints the file on disk is a complete, readable bag of everything up
-to the last checkpoint.  :meth:`BagRecorder.write` checkpoints once 1 s of sim time or of wall time
+to the last checkpoint.  :meth:`BagRecorder.write` checkpoints once 0.5 s of sim time or of wall time
 has passed since the last one, and the node calls :meth:`BagRecorder.poll` from a timer so an idle
-stream is also flushed: a SIGKILL loses at most the last second of data.
+stream is also flushed: a SIGKILL loses less than the last second of data.
 """
 from __future__ import annotations
 
@@ -27,7 +27,9 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 from rosbags.typesys import Stores, get_typestore
 
 BAG_VERSION = 9
-CHECKPOINT_PERIOD_NS = 1_000_000_000
+# Half the 1 s loss bound: a checkpoint falls due 0.5 s after the previous one and happens at the next
+# message (100 Hz streams) or the node's next poll (0.1 s timer), so a kill loses < 1 s with margin.
+CHECKPOINT_PERIOD_NS = 500_000_000
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -138,7 +140,7 @@ class BagRecorder:
         self.poll(wall_ns)
 
     def poll(self, wall_ns: int | None = None) -> bool:
-        """Checkpoint when 1 s of sim or wall time passed since the last one; True if it did."""
+        """Checkpoint when a period of sim or wall time passed since the last one; True if it did."""
         wall = time.monotonic_ns() if wall_ns is None else wall_ns
         if (self.sim_now_ns - self._last_sim_ns >= self.checkpoint_period_ns
                 or wall - self._last_wall_ns >= self.checkpoint_period_ns):

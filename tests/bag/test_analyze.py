@@ -1,0 +1,86 @@
+"""piperack analyze: metrics from a bag equal metrics from the in-memory series; the committed sample
+reproduces its stored metrics; every figure and the report are written."""
+import json
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+from piperack import metrics
+from piperack.bag import analyze, synthetic
+from piperack.bag.recorder import BagRecorder, qos_profile
+from piperack.cli import main as cli
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE = ROOT / 'bags' / 'samples' / 'case2_excerpt'
+RELIABLE = qos_profile(history=1, depth=10, reliability=1, durability=2)
+
+
+def assert_close(a, b, path=''):
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            assert_close(a[k], b[k], f'{path}.{k}')
+    elif isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        assert math.isclose(a, b, rel_tol=0.0, abs_tol=1e-9), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+
+
+def test_metrics_from_bag_equal_metrics_from_memory(tmp_path):
+    run = synthetic.synthetic_run(duration_s=8.0, seed=3)
+    with BagRecorder(tmp_path / 'bag', record_wall_clock=False) as rec:
+        for _, topic, typ, data in synthetic.serialized(run):
+            rec.add_topic(topic, typ, [RELIABLE])
+            rec.write(topic, data)
+    s = run.series
+    memory = metrics.summarize(s['/plant/truth'], s['/mpc/status'], s['/arm/status'])
+    from_bag = analyze.bag_metrics(analyze.read_bag(tmp_path / 'bag'))
+    for key in ('scenario', 'overrides', 'seed'):
+        from_bag.pop(key)
+    assert from_bag == memory  # exactly: the same doubles travel through CDR
+
+
+def test_sample_bag_reproduces_stored_metrics_and_writes_every_figure(tmp_path):
+    expected = json.loads((SAMPLE.parent / 'case2_excerpt.metrics.json').read_text())
+    assert cli.main(['analyze', str(SAMPLE), '--out', str(tmp_path)]) == 0
+    got = json.loads((tmp_path / 'metrics.json').read_text())
+    assert_close(got, expected)
+    report = (tmp_path / 'report.md').read_text()
+    for name in analyze.FIGURES:
+        assert (tmp_path / name).stat().st_size > 10_000
+        assert f']({name})' in report
+    assert '0.0269' in report and 'theta_ss_error_rad' in report and 'over the planner' in report
+
+
+def test_without_plan_the_path_is_plotted_alone(tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    (bag / 'plan.json').unlink()
+    analyze.analyze(bag, tmp_path / 'out')
+    assert (tmp_path / 'out' / 'ee_path.png').is_file()
+    assert 'path is shown alone' in (tmp_path / 'out' / 'report.md').read_text()
+
+
+def test_bag_without_status_topics_is_refused(tmp_path):
+    with BagRecorder(tmp_path / 'bag') as rec:
+        rec.add_topic('/clock', 'rosgraph_msgs/msg/Clock', [RELIABLE])
+    with pytest.raises(ValueError, match='labelled topics'):
+        analyze.bag_metrics(analyze.read_bag(tmp_path / 'bag'))
+
+
+def test_sample_script_excerpts_a_source_bag(tmp_path):
+    """The integrator's path: the same script excerpting a recorded bag (here the sample itself)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('make_sample_bag', ROOT / 'scripts' / 'make_sample_bag.py')
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / 'excerpt'
+    assert script.main([str(out), '--source', str(SAMPLE), '--start', '0', '--duration', '100',
+                        '--every', '1']) == 0
+    got = json.loads((tmp_path / 'excerpt.metrics.json').read_text())
+    want = json.loads((SAMPLE.parent / 'case2_excerpt.metrics.json').read_text())
+    got.pop('scenario'), want.pop('scenario')
+    assert_close(got, want)
+    assert json.loads((out / 'plan.json').read_text()) == json.loads((SAMPLE / 'plan.json').read_text())
