@@ -1,0 +1,207 @@
+"""Collision avoidance of Section 7.2, eq. (16): the skeleton algorithm (De Santis et al. [36]).
+
+Skeleton.  Each arm link k = 2..n is a capsule of radius ``link_radius`` around the segment from the
+origin of joint k to the origin of joint k+1 (the probe link n: from joint n to the probe tip); link 1
+(the turret) has zero length (joints 1 and 2 intersect) and is covered by link 2.  All points in S.
+
+Distances (clearances, [m]):
+- link-pipe: the pipes are cylinders along world x, which is also x of S (the rover rolls about x), so
+  the clearance is the 2-D distance in the y-z plane of S from the segment to the pipe axis, minus the
+  pipe radius R_p and the link radius;
+- link-link: the distance between the two segments minus both radii, for links at least
+  ``self_min_separation`` apart along the chain (closer ones overlap by construction: the 0.055 m module
+  cubes are longer than the 0.0525 m module pitch).
+The two links at the probe end are exempt from the inspected pipe: the task brings them into contact.
+
+Repulsive force (16): f_i = h(d) (p_a - p_b) / ||p_a - p_b|| at the closest point p_a of the link axis,
+(and -f_i at p_b for a link-link pair), with amplitude
+- pipes, exponential:  h(d) = k1 (exp(k2 xi) - 1),  xi = (d_start - d) / (d_start - d0),
+- self, sigmoid:       h(d) = k1 (s(d) - s(d_start)) / (1 - s(d_start)),  s(d) = 1 / (1 + exp(k2 (d - d_m))),
+                       d_m = (d0 + d_start) / 2,
+both zero for d >= d_start, continuous there (the sigmoid is shifted so that it is exactly zero at its
+activation distance, never attractive) and increasing as d decreases.  d in m, k1 in N, k2 in 1 (pipes,
+xi is dimensionless) or 1/m (sigmoid).
+
+Generalised force: tau_av = sum_i J_i(p_i)^T f_i, J_i the point Jacobian of the link carrying p_i.
+It is evaluated in O(n) from the joint Jacobians in S (``pin.computeJointJacobians``): each force is the
+spatial force (f, p x f) at S's origin, accumulated per link, summed from the tip down the serial chain
+and projected on each joint's motion axis (tau_j = S_j . sum over links k >= j).  This equals
+J_p^T f with J_p = J_lin - [p]x J_ang (tested against Pinocchio's frame Jacobians).  The acceleration
+u_av = B^-1 tau_av enters eq. (17) at the third priority.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass(frozen=True)
+class AvoidanceParams:
+    """Eq. (16) gains and distances (paper Sec. 8.2 values)."""
+
+    k1_pipe: float = 0.8
+    k2_pipe: float = 0.8
+    k1_self: float = 1.5
+    k2_self: float = 35.0
+    d_start: float = 0.164
+    d0: float = 0.03
+    link_radius: float = 0.0275
+    self_min_separation: int = 3
+    contact_end_links: int = 2
+
+    def validate(self) -> None:
+        if not 0.0 < self.d0 < self.d_start:
+            raise ValueError(f'need 0 < d0 < d_start, got d0={self.d0}, d_start={self.d_start}')
+        for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
+        if self.self_min_separation < 2:
+            raise ValueError(f'self_min_separation: must be >= 2 (adjacent links share a joint), '
+                             f'got {self.self_min_separation}')
+
+
+def pipe_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
+    """Exponential profile h(d) for the pipes [N]."""
+    xi = (p.d_start - np.asarray(d, dtype=float)) / (p.d_start - p.d0)
+    return np.where(xi > 0.0, p.k1_pipe * np.expm1(p.k2_pipe * np.maximum(xi, 0.0)), 0.0)
+
+
+def self_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
+    """Sigmoid profile h(d) for link-link pairs [N], exactly zero at and beyond d_start."""
+    d = np.asarray(d, dtype=float)
+    dm = 0.5 * (p.d0 + p.d_start)
+    s_start = 1.0 / (1.0 + np.exp(p.k2_self * (p.d_start - dm)))
+    s = 1.0 / (1.0 + np.exp(np.clip(p.k2_self * (d - dm), -60.0, 60.0)))
+    return np.where(d < p.d_start, p.k1_self * (s - s_start) / (1.0 - s_start), 0.0)
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """Which links carry capsules and which pairs are checked (fixed for a model)."""
+
+    seg_joint: np.ndarray    # (m,) Pinocchio joint id of the link carrying segment s (its start joint)
+    pair_a: np.ndarray       # (p,) self pairs: segment indices a < b
+    pair_b: np.ndarray
+    inspected_ok: np.ndarray  # (m,) bool: segment checked against the inspected pipe
+
+
+def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
+    """Skeleton of a serial arm model (joint k's parent is k-1); the last segment ends at the tip."""
+    n = arm.njoints - 1
+    if any(arm.parents[j] != j - 1 for j in range(1, arm.njoints)):
+        raise ValueError('the skeleton algorithm here assumes a serial chain')
+    links = np.arange(2, n + 1)
+    a, b = np.triu_indices(len(links), k=params.self_min_separation)
+    inspected_ok = links <= n - params.contact_end_links
+    return Skeleton(links, a, b, inspected_ok)
+
+
+@dataclass(frozen=True)
+class AvoidanceResult:
+    """Eq. (16) evaluated at one configuration."""
+
+    tau: np.ndarray               # (n,) sum_i J_i^T f_i [N m]
+    pipe_distance: np.ndarray     # (m, 2) clearance of each segment to [support, inspected] pipe [m]
+    self_distance: np.ndarray     # (p,) clearance of each checked link pair [m]
+    active_pipe: int              # number of active link-pipe repulsions
+    active_self: int              # number of active link-link repulsions
+
+    @property
+    def min_pipe_distance(self) -> float:
+        return float(np.min(self.pipe_distance))
+
+    @property
+    def min_self_distance(self) -> float:
+        return float(np.min(self.self_distance)) if self.self_distance.size else float('inf')
+
+
+def segment_points(data: pin.Data, tip: np.ndarray, sk: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Segment end points (m, 3) in S from the joint placements (after forward kinematics)."""
+    origins = np.array([data.oMi[j].translation for j in range(len(data.oMi))])
+    starts = origins[sk.seg_joint]
+    ends = np.vstack([origins[sk.seg_joint[1:]], tip])
+    return starts, ends
+
+
+def _closest_to_axis(starts: np.ndarray, ends: np.ndarray, center_yz: np.ndarray):
+    """Closest point of each segment to a line along x through (y, z) = center: (point, distance)."""
+    a, d = starts[:, 1:], ends[:, 1:] - starts[:, 1:]
+    dd = np.einsum('ij,ij->i', d, d)
+    t = np.clip(np.einsum('ij,ij->i', center_yz - a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    p = starts + t[:, None] * (ends - starts)
+    r = p[:, 1:] - center_yz
+    return p, r, np.sqrt(np.einsum('ij,ij->i', r, r))
+
+
+def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points between segments [p1, q1] and [p2, q2], vectorised over rows (Ericson, 5.1.9)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.einsum('ij,ij->i', d1, d1)
+    e = np.einsum('ij,ij->i', d2, d2)
+    f = np.einsum('ij,ij->i', d2, r)
+    c = np.einsum('ij,ij->i', d1, r)
+    b = np.einsum('ij,ij->i', d1, d2)
+    denom = a * e - b * b
+    tiny = 1e-12
+    s = np.where(denom > tiny * a * e, np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
+    t = (b * s + f) / np.where(e > tiny, e, 1.0)
+    s = np.where(t < 0.0, np.clip(-c / np.where(a > tiny, a, 1.0), 0.0, 1.0), s)
+    s = np.where(t > 1.0, np.clip((b - c) / np.where(a > tiny, a, 1.0), 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    return p1 + s[:, None] * d1, p2 + t[:, None] * d2
+
+
+def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,
+                      pipe_radius: np.ndarray, params: AvoidanceParams) -> AvoidanceResult:
+    """tau_av of eq. (16) for the current placements and joint Jacobians in ``data``.
+
+    ``pipes_yz`` (2, 2): (y, z) in S of the [support, inspected] pipe axes; ``pipe_radius`` (2,).
+    Needs ``pin.computeJointJacobians`` (which also places the joints) to have been called.
+    """
+    starts, ends = segment_points(data, tip, sk)
+    r_link = params.link_radius
+    m = len(sk.seg_joint)
+    nj = len(data.oMi)
+    wrench = np.zeros((nj, 6))
+    pipe_d = np.empty((m, 2))
+    active_pipe = 0
+    for k in range(2):
+        p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
+        pipe_d[:, k] = dist - pipe_radius[k] - r_link
+        if k == 1:
+            pipe_d[~sk.inspected_ok, k] = np.inf
+        h = pipe_amplitude(pipe_d[:, k], params)
+        on = h > 0.0
+        if np.any(on):
+            active_pipe += int(np.count_nonzero(on))
+            f = np.zeros((m, 3))
+            f[:, 1:] = (h / np.maximum(dist, 1e-9))[:, None] * r
+            _accumulate(wrench, sk.seg_joint[on], p[on], f[on])
+    pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
+    diff = pa - pb
+    cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
+    self_d = cdist - 2.0 * r_link
+    h = self_amplitude(self_d, params)
+    on = h > 0.0
+    if np.any(on):
+        f = (h[on] / np.maximum(cdist[on], 1e-9))[:, None] * diff[on]
+        _accumulate(wrench, sk.seg_joint[sk.pair_a[on]], pa[on], f)
+        _accumulate(wrench, sk.seg_joint[sk.pair_b[on]], pb[on], -f)
+    tau = joint_torques_from_link_wrenches(data, wrench)
+    return AvoidanceResult(tau, pipe_d, self_d, active_pipe, int(np.count_nonzero(on)))
+
+
+def _accumulate(wrench: np.ndarray, joints: np.ndarray, points: np.ndarray, forces: np.ndarray) -> None:
+    """Add the spatial forces (f, p x f) at S's origin to the links they act on."""
+    w = np.hstack([forces, np.cross(points, forces)])
+    np.add.at(wrench, joints, w)
+
+
+def joint_torques_from_link_wrenches(data: pin.Data, wrench: np.ndarray) -> np.ndarray:
+    """tau_j = S_j . sum_{k >= j} W_k for a serial chain; W_k (6,) spatial force on link k at S's
+    origin in S, S_j the j-th column of the joint Jacobian in S (``data.J`` after computeJointJacobians)."""
+    suffix = np.cumsum(wrench[::-1], axis=0)[::-1]
+    return np.einsum('ij,ji->i', suffix[1:], data.J)

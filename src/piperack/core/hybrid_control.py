@@ -1,0 +1,277 @@
+"""Hybrid motion/force control with prioritised redundancy resolution, Section 7, eqs. (11)-(17).
+
+One controller step maps the arm state (q, q'), the rover's roll and roll rate, the desired E-E motion
+(a :class:`~piperack.core.trajectory.TrajectorySample`), the desired probe force, the MPC's request and
+the measured probe wrench to joint torques.  Everything is computed in the arm model's frame S (the
+rover body) and the probe-tip frame B, with Pinocchio's [linear; angular] order.  docs/HYBRID_CONTROL.md
+gives the derivation and every decision where the paper is silent or wrong; in brief:
+
+- (11) P = diag(1, 1, 1 - lambda, 1, 1, 1) in B (z linear = the probing axis = element 2), lambda a
+  cosine step of the probe tip's distance to the inspected pipe's surface, optionally low-passed.
+- (13) u_v = J# (P (V'_ref + K_D (V_ref - V_b) + K_P log6(T_b^-1 T_bd)) - J' q'), J = J_b (LOCAL),
+  J# = B^-1 J^T Lambda, Lambda = (J B^-1 J^T)^-1 damped near singularities (:mod:`redundancy`);
+  V_ref = Ad_X V_d (X = T_b^-1 T_bd) and V'_ref = Ad_X V'_d - V_b x V_ref, its exact time derivative;
+  J' q' is Pinocchio's frame acceleration at q'' = 0.
+- (12) tau_fc = J^T (I - P) F_des + J^T Lambda (I - P) (K_Pf e_F + K_If int e_F): the force feed-forward
+  through the statics, the PI correction as an acceleration through Lambda (the paper multiplies the
+  feed-forward by Lambda too, which is not dimensionally consistent).  Anti-windup: the integral is
+  frozen while any torque saturates and reset when lambda reaches 0 (contact lost).
+- (15), (17) q'' = u_v + N_1 u_stab + N_aug u_av: priority 2 is the rover-stabilising task of
+  :mod:`stabilization_task`, priority 3 the avoidance of :mod:`avoidance` plus a joint damping of the
+  remaining self-motion, in the null space of J_aug = [J_b; J_sigma].
+- (14) tau = B q'' + h + tau_fc, clipped to the URDF effort limits (or an override).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import cho_factor, cho_solve
+
+from piperack.core import config
+from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_torques, build_skeleton
+from piperack.core.geometry import standing_pose
+from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame, rover_rotation
+from piperack.core.params import RackParams, RoverParams
+from piperack.core.redundancy import augmented_jacobian, damped_task_inverse
+from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
+                                              stabilization_acceleration)
+from piperack.core.trajectory import TrajectorySample
+
+FORCE_AXIS = 2  # z linear of B in [v; w] order: the probing direction
+CONFIG_SECTION = 'arm_controller'
+CONFIG_NODE = 'arm_controller_node'
+
+
+@dataclass(frozen=True)
+class HybridParams:
+    """Gains and thresholds of Section 7 (paper values by default; Sec. 8 and REFERENCE.md)."""
+
+    period: float = 0.01                 # control period Ts [s] (integrates the force error)
+    k_p: float = 270.0                   # K_P = k_p I6 [1/s^2]
+    k_d: float = 35.0                    # K_D = k_d I6 [1/s]
+    k_pf: float = 1.0                    # K_Pf [1/kg]: force error -> acceleration through Lambda
+    k_if: float = 3.0                    # K_If [1/(kg s)]
+    lambda_d_contact: float = 0.0        # lambda = 1 at or below this tip-surface distance [m]
+    lambda_d_free: float = 0.02          # lambda = 0 at or beyond this distance [m]
+    lambda_filter: float = 1.0           # lambda <- lambda + c (lambda_step - lambda); 1 = no filter
+    singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
+    max_damping: float = 1.0e-3          # mu_max^2
+    null_damping: float = 10.0           # joint damping of the self-motion at priority 3 [1/s]
+    torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
+    avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
+    stabilization: StabilizationParams = field(default_factory=StabilizationParams)
+
+    def validate(self) -> None:
+        for name in ('period', 'k_p', 'k_d'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
+        for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
+        if not self.lambda_d_free > self.lambda_d_contact:
+            raise ValueError(f'lambda_d_free ({self.lambda_d_free}) must exceed lambda_d_contact '
+                             f'({self.lambda_d_contact})')
+        if not 0.0 < self.lambda_filter <= 1.0:
+            raise ValueError(f'lambda_filter: must be in (0, 1], got {self.lambda_filter}')
+
+
+def load_hybrid_params(path: str | Path, node: str = CONFIG_NODE) -> HybridParams:
+    """HybridParams from the ``arm_controller`` section of a ROS 2 parameter file."""
+    return config.load(HybridParams, path, node, CONFIG_SECTION)
+
+
+def cosine_step(d: float, d_contact: float, d_free: float) -> float:
+    """lambda(d): 1 for d <= d_contact, 0 for d >= d_free, 0.5 (1 + cos(pi (d - d_c) / (d_f - d_c)))
+    in between (C^1: zero slope at both ends)."""
+    if d <= d_contact:
+        return 1.0
+    if d >= d_free:
+        return 0.0
+    return 0.5 * (1.0 + math.cos(math.pi * (d - d_contact) / (d_free - d_contact)))
+
+
+def selection_matrix(lam: float) -> np.ndarray:
+    """P of eq. (11) in our [v; w] order: diag(1, 1, 1 - lambda, 1, 1, 1)."""
+    P = np.eye(6)
+    P[FORCE_AXIS, FORCE_AXIS] = 1.0 - lam
+    return P
+
+
+@dataclass(frozen=True)
+class HybridState:
+    """Controller memory carried from one step to the next."""
+
+    force_integral: float = 0.0          # int e_F dt along the probing axis [N s]
+    lam: float = 0.0
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    lam: float
+    surface_distance: float              # probe tip to inspected pipe surface [m]
+    f_des: float                         # pressing force wanted [N]
+    f_meas: float                        # pressing force measured [N]
+    ee_pos_err: float                    # ||p_d - p|| [m]
+    ee_rot_err: float                    # ||log3(R^T R_d)|| [rad]
+    cond_J: float                        # condition number of J B^-1/2
+    damping: float                       # mu^2 applied to the E-E task
+    min_obstacle_distance: float         # link-pipe clearance [m]
+    min_self_distance: float             # link-link clearance [m]
+    saturated: bool
+    active_tasks: tuple[str, ...]
+    arm_moment: float                    # predicted moment of the arm on the rover about the pipe axis [N m]
+    static_moment: float                 # sigma, its static (gravity) part [N m]
+    stabilization_scale: float           # reaction-limit factor of the priority-2 task
+
+
+@dataclass(frozen=True)
+class HybridOutput:
+    tau: np.ndarray                      # (n,) joint torques [N m]
+    state: HybridState
+    diagnostics: Diagnostics
+    ddq: np.ndarray                      # (n,) commanded acceleration q'' of eq. (17)
+
+
+def rover_pose(rover: RoverParams, rack: RackParams, roll: float) -> pin.SE3:
+    """T_W_S: pose of S in W for the rover standing on the support pipe rolled by ``roll``."""
+    y, z = standing_pose(rover, rack.support, roll)
+    return pin.SE3(rover_rotation(roll), np.array([0.0, y, z]))
+
+
+class HybridController:
+    """Eqs. (11)-(17) for one arm; holds only reusable Pinocchio/numpy workspaces (no control memory:
+    that travels in :class:`HybridState`), so ``step`` is deterministic."""
+
+    def __init__(self, robot: RobotModel, rover: RoverParams, rack: RackParams,
+                 params: HybridParams = HybridParams()):
+        self.robot, self.rover, self.rack, self.params = robot, rover, rack, params
+        self.arm = robot.arm
+        self.data = create_data(robot).arm
+        self.skeleton = build_skeleton(self.arm, params.avoidance)
+        self.limit = (np.full(robot.n, params.torque_limit) if params.torque_limit > 0.0
+                      else np.array(robot.effort_limit, dtype=float))
+        self.pipe_radius = np.array([rack.support.radius, rack.inspected.radius])
+        self.eye = np.eye(robot.n)
+        self.zero = np.zeros(robot.n)
+
+    def pipes_in_rover_frame(self, roll: float) -> np.ndarray:
+        """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
+        T_sw = rover_pose(self.rover, self.rack, roll).inverse()
+        return np.array([T_sw.act(np.array([0.0, *p.center])) for p in (self.rack.support, self.rack.inspected)])
+
+    def reference_in_rover_frame(self, ref: TrajectorySample, roll: float, roll_rate: float,
+                                 pipe_center: np.ndarray) -> TrajectorySample:
+        """A world-frame reference seen from S: pose and twist rotated into S, minus S's own rotation
+        about the support pipe axis at ``roll_rate`` (velocity level; the rover's angular acceleration
+        is not measured and not fed forward)."""
+        if ref.frame == 'rover':
+            return ref
+        T_sw = rover_pose(self.rover, self.rack, roll).inverse()
+        rel = ref.in_frame(T_sw, 'rover')
+        w_s = np.array([roll_rate, 0.0, 0.0])
+        tw = rel.twist.copy()
+        tw[:3] -= np.cross(w_s, rel.pose.translation - pipe_center)
+        tw[3:] -= w_s
+        return TrajectorySample(rel.t, rel.pose, tw, rel.acceleration, 'rover')
+
+    def step(self, state: HybridState, q: np.ndarray, dq: np.ndarray, roll: float, roll_rate: float,
+             reference: TrajectorySample, f_des: float, request: StabilizationRequest,
+             wrench: np.ndarray) -> HybridOutput:
+        """One control step.  ``f_des``: pressing force wanted along the probe's z [N] (>= 0);
+        ``wrench``: (6,) wrench the pipe exerts on the probe, in B, [f; m] (the /probe/wrench topic)."""
+        p, arm, data, n = self.params, self.arm, self.data, self.robot.n
+        ee = self.robot.ee_frame
+        arm.gravity.linear = gravity_in_rover_frame(roll)
+        pipes = self.pipes_in_rover_frame(roll)
+
+        # Kinematics: J' q' from the frame acceleration at q'' = 0 (before RNEA overwrites data.a).
+        pin.forwardKinematics(arm, data, q, dq, self.zero)
+        pin.computeJointJacobians(arm, data, q)
+        pin.updateFramePlacements(arm, data)
+        Jdot_dq = pin.getFrameAcceleration(arm, data, ee, pin.LOCAL).vector
+        J = pin.getFrameJacobian(arm, data, ee, pin.LOCAL)
+        T_b = data.oMf[ee]
+        tip = T_b.translation.copy()
+
+        # Dynamics of eq. (3).
+        B = pin.crba(arm, data, q)
+        B = np.triu(B) + np.triu(B, 1).T
+        B_inv = cho_solve(cho_factor(B), self.eye)
+        h = pin.nonLinearEffects(arm, data, q, dq)
+
+        # (11): lambda from the tip's distance to the inspected pipe surface.
+        rel = tip[1:] - pipes[1, 1:]
+        surface = float(math.hypot(rel[0], rel[1]) - self.pipe_radius[1])
+        lam_step = cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
+        lam = state.lam + p.lambda_filter * (lam_step - state.lam)
+        P = selection_matrix(lam)
+
+        # (13): motion control in B.
+        task = damped_task_inverse(J, B_inv, p.singular_threshold, p.max_damping)
+        ref = self.reference_in_rover_frame(reference, roll, roll_rate, pipes[0])
+        V_b = J @ dq
+        X = T_b.actInv(ref.pose)
+        err = pin.log6(X).vector
+        R_d = ref.pose.rotation
+        v_d, w_d = ref.twist[:3], ref.twist[3:]
+        V_d = np.concatenate([R_d.T @ v_d, R_d.T @ w_d])
+        dV_d = np.concatenate([R_d.T @ (ref.acceleration[:3] - np.cross(w_d, v_d)), R_d.T @ ref.acceleration[3:]])
+        Ad = X.action
+        V_ref = Ad @ V_d
+        dV_ref = Ad @ dV_d - (pin.Motion(V_b).cross(pin.Motion(V_ref))).vector
+        a_task = P @ (dV_ref + p.k_d * (V_ref - V_b) + p.k_p * err)
+        u_v = task.pinv @ (a_task - Jdot_dq)
+        N1 = self.eye - task.pinv @ J
+
+        # (15), (17): priority 2 (rover stabilisation), priority 3 (avoidance + self-motion damping).
+        active = ['motion']
+        ddq = u_v.copy()
+        levels = [J]
+        moment_pred, sigma, scale = float('nan'), float('nan'), 0.0
+        if p.stabilization.enabled:
+            am = arm_moment(arm, data, q, dq, pipes[0])
+            stab = stabilization_acceleration(am, request, p.stabilization, u_v, N1, B_inv)
+            ddq += stab.ddq
+            levels.append(am.J_sigma[None, :])
+            sigma, scale = am.sigma, stab.scale
+            active.append('stabilization')
+        av: AvoidanceResult = avoidance_torques(data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius,
+                                                p.avoidance)
+        if av.active_pipe or av.active_self:
+            active.append('avoidance')
+        u_av = B_inv @ av.tau - p.null_damping * dq
+        aug = damped_task_inverse(augmented_jacobian(*levels), B_inv, p.singular_threshold, p.max_damping)
+        N_aug = self.eye - aug.pinv @ augmented_jacobian(*levels)
+        ddq += N_aug @ u_av
+        if p.stabilization.enabled:
+            moment_pred = am.sigma + am.reaction(ddq)
+
+        # (14) with (12): tau = tau_fm + tau_fc.
+        f_meas = -float(wrench[FORCE_AXIS])
+        e_f = f_des - f_meas
+        integral = state.force_integral + e_f * p.period
+        tau_fc = np.zeros(n)
+        if lam > 0.0:
+            active.append('force')
+            a_f = p.k_pf * e_f + p.k_if * integral
+            tau_fc = lam * (J[FORCE_AXIS] * f_des + (J.T @ task.Lambda[:, FORCE_AXIS]) * a_f)
+        tau = B @ ddq + h + tau_fc
+        saturated = bool(np.any(np.abs(tau) > self.limit))
+        tau = np.clip(tau, -self.limit, self.limit)
+        if lam <= 0.0:
+            integral = 0.0
+        elif saturated:
+            integral = state.force_integral
+
+        rot_err = float(np.linalg.norm(pin.log3(T_b.rotation.T @ R_d)))
+        diag = Diagnostics(
+            lam=lam, surface_distance=surface, f_des=f_des, f_meas=f_meas,
+            ee_pos_err=float(np.linalg.norm(ref.pose.translation - tip)), ee_rot_err=rot_err,
+            cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
+            min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
+            arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale)
+        return HybridOutput(tau, HybridState(integral, lam), diag, ddq)

@@ -1,0 +1,90 @@
+"""Prioritised redundancy resolution of Section 7.2: eqs. (15) and (17), after Siciliano-Slotine [34]
+and Antonelli [35], at the acceleration level with the dynamically consistent (inertia-weighted) inverse.
+
+For a task Jacobian J (m x n) and the joint-space inertia B (n x n):
+
+- task-space inertia  Lambda = (J B^-1 J^T)^-1                      (m x m, [kg] / [kg m^2])
+- weighted inverse    J# = B^-1 J^T Lambda                          (n x m), eq. (13)
+- null-space projector N = I_n - J# J                              (n x n), eq. (15)
+
+N is the dynamically consistent projector: J N = 0 and N B^-1 = B^-1 N^T, so an acceleration N u never
+changes the task acceleration J q'' (to rounding) and a torque B N u never produces one either.
+
+Near singularities Lambda is computed by selectively damped least squares: with
+J B^-1 J^T = V diag(s_i) V^T (s_i = sigma_i^2, sigma_i the singular values of J B^-1/2),
+Lambda = V diag(1 / (s_i + mu_i^2)) V^T, mu_i^2 = mu_max^2 (1 - (sigma_i / eps)^2) for sigma_i < eps and 0
+otherwise.  Only the directions that are nearly singular are damped, so a well-conditioned task is
+solved exactly.  The condition number sigma_max / sigma_min and the largest mu_i^2 are reported.
+
+Priorities (eq. 17): the level-k task with Jacobian A_k is solved in the null space of the augmented
+Jacobian J_aug = [J_1; ...; J_{k-1}] of all higher levels (Antonelli [35]), so it cannot disturb any
+of them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TaskInverse:
+    """Damped task-space inertia of one (possibly augmented) task and what the damping did."""
+
+    Lambda: np.ndarray       # (m, m) damped (J B^-1 J^T)^-1
+    pinv: np.ndarray         # (n, m) J# = B^-1 J^T Lambda
+    condition: float         # sigma_max / sigma_min of J B^-1/2 (inf if rank-deficient)
+    damping: float           # largest mu_i^2 applied (0 when the task is well conditioned)
+
+
+def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_damping: float) -> TaskInverse:
+    """Lambda and J# of a task (see the module docstring).  ``eps`` is the singular-value threshold of
+    J B^-1/2 below which damping starts, ``max_damping`` the mu_max^2 reached at sigma = 0."""
+    BJt = B_inv @ J.T
+    s, V = np.linalg.eigh(J @ BJt)
+    s = np.maximum(s, 0.0)
+    sigma = np.sqrt(s)
+    mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0) if eps > 0.0 else 0.0 * s
+    Lam = (V / (s + mu2)) @ V.T
+    condition = float(sigma[-1] / sigma[0]) if sigma[0] > 0.0 else float('inf')
+    return TaskInverse(Lam, BJt @ Lam, condition, float(np.max(mu2)))
+
+
+def weighted_pseudo_inverse(J: np.ndarray, B_inv: np.ndarray) -> np.ndarray:
+    """J# = B^-1 J^T (J B^-1 J^T)^-1, undamped (J of full row rank)."""
+    BJt = B_inv @ J.T
+    return BJt @ np.linalg.inv(J @ BJt)
+
+
+def null_space_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
+    """N = I - J# J (eq. 15)."""
+    return np.eye(J.shape[1]) - J_pinv @ J
+
+
+def augmented_jacobian(*jacobians: np.ndarray) -> np.ndarray:
+    """J_aug = [J_1; J_2; ...] of the higher-priority tasks (eq. 17, Antonelli [35])."""
+    return np.vstack(jacobians)
+
+
+@dataclass(frozen=True)
+class SecondaryTask:
+    """Joint acceleration of a lower-priority task in the null space N of the levels above it."""
+
+    ddq: np.ndarray          # (n,) = N u'' (the projected term of eq. 15)
+    damping: float           # mu^2 used for the projected task inverse
+    condition: float         # conditioning of the projected task A N
+
+
+def solve_in_null_space(A: np.ndarray, task_acc: np.ndarray, ddq_above: np.ndarray, N: np.ndarray,
+                        B_inv: np.ndarray, eps: float, max_damping: float) -> SecondaryTask:
+    """Acceleration that makes A q'' = ``task_acc`` as far as the null space N allows (Antonelli [35]).
+
+    With A-bar = A N (the task restricted to the null space), the minimum-kinetic-energy correction is
+    N B^-1 A-bar^T (A-bar B^-1 A-bar^T)^-1 (task_acc - A q''_above); N B^-1 = B^-1 N^T makes
+    A-bar B^-1 A-bar^T = A N B^-1 A^T.  The result lies in the range of N, so every higher-priority
+    task acceleration is unchanged.
+    """
+    NBi = N @ B_inv
+    inv = damped_task_inverse(A @ N, B_inv, eps, max_damping)
+    ddq = NBi @ (A.T @ (inv.Lambda @ (task_acc - A @ ddq_above)))
+    return SecondaryTask(ddq, inv.damping, inv.condition)
