@@ -1,5 +1,8 @@
-"""`piperack plan SCENARIO.yaml --out DIR`: the Case-2 E-E plan (Sec. 5) as DIR/plan.json and the
-potential map DIR/potential_map.png (the paper's Fig. 4)."""
+"""`piperack plan`: the Case-2 E-E plan (Sec. 5) as DIR/plan.json and DIR/potential_map.png (Fig. 4).
+
+``piperack plan SCENARIO.yaml --out DIR [--set NAME=VALUE ...]``; exit status 1 with the reason when
+the scenario file is invalid or no collision-free plan exists.
+"""
 from __future__ import annotations
 
 import argparse
