@@ -6,8 +6,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import WriterError
 
@@ -28,23 +26,12 @@ def record(path, messages, close=True, **kw):
     return rec
 
 
-def mcap_counts(mcap_file: Path) -> Counter:
-    """Decode every message with Foxglove's readers (mcap + mcap_ros2), count per topic."""
-    counts = Counter()
-    with mcap_file.open('rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, _, decoded in reader.iter_decoded_messages():
-            assert decoded is not None
-            counts[channel.topic] += 1
-    return counts
-
-
 @pytest.fixture(scope='module')
 def messages():
     return synthetic.serialized(synthetic.synthetic_run(duration_s=2.0))
 
 
-def test_bag_reads_back_with_rosbags_and_mcap(tmp_path, messages):
+def test_bag_reads_back_with_rosbags_and_mcap(tmp_path, messages, mcap_counts):
     bag = tmp_path / 'run'
     record(bag, messages)
     published = Counter(topic for _, topic, _, _ in messages)
@@ -80,7 +67,7 @@ def test_refuses_to_overwrite(tmp_path, messages):
         BagRecorder(bag)
 
 
-def test_unclosed_bag_is_readable_up_to_its_last_checkpoint(tmp_path, messages):
+def test_unclosed_bag_is_readable_up_to_its_last_checkpoint(tmp_path, messages, mcap_counts):
     """What a SIGKILL leaves behind: the files as they are between checkpoints."""
     bag = tmp_path / 'run'
     rec = record(bag, messages, close=False)   # 2 s of sim time, checkpoints every 0.5 s
