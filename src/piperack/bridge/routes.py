@@ -155,16 +155,23 @@ def max_frequency(limits: tuple[RateLimit, ...], name: str) -> float | None:
 
 @dataclass
 class RateLimiter:
-    """Admit at most ``hz`` samples per second: a sample passes if 1/hz [s] elapsed since the last one."""
+    """Admit at most ``hz`` samples per second on average.
+
+    Admission times sit on a grid of period 1/hz [s] (the next slot is the previous slot plus one
+    period, re-anchored after a gap), so jitter in the input does not lower the output rate; a
+    tolerance of 1 us absorbs floating-point rounding of the slots.
+    """
     hz: float | None
-    _last: float | None = None
+    _next: float | None = None
 
     def admit(self, now: float) -> bool:
         if self.hz is None:
             return True
-        if self._last is not None and now - self._last < 1.0 / self.hz:
+        period = 1.0 / self.hz
+        if self._next is not None and now + 1e-6 < self._next:
             return False
-        self._last = now
+        behind = self._next is None or now - self._next >= period
+        self._next = (now if behind else self._next) + period  # type: ignore[operator]
         return True
 
 

@@ -59,13 +59,13 @@ def fields(topic: str, seq: int) -> dict[str, Any]:
     raise KeyError(f'no synthetic content for {topic}')
 
 
-def seq_of(topic: str, msg: Any) -> int:
-    """Recover ``seq`` from a decoded message (any object with the ROS field attributes)."""
+def seq_of(topic: str, plain: dict[str, Any]) -> int:
+    """Recover ``seq`` from a decoded message given as plain nested values (telemetry's ``to_plain``)."""
     if topic == '/joint_states':
-        return int(msg.position[0])
+        return int(plain['position'][0])
     if topic == '/rover/odom':
-        return int(msg.pose.pose.position.x)
-    return int(msg.wrench.force.x)
+        return int(plain['pose']['pose']['position']['x'])
+    return int(plain['wrench']['force']['x'])
 
 
 def _fill(msg: Any, values: dict[str, Any]) -> None:
