@@ -1,0 +1,452 @@
+"""Linear MPC stabilizer of Section 6 (eqs. 6-10), solved by OSQP.
+
+At every step the model (6) and the constraints (7), (8) are linearised at (x_bar, u_bar) = (measured
+state, previous optimal input) as in (10); because (6), (7), (8) are affine in u, only the theta
+dependence is linearised and u_bar drops out.  The QP over z = [x_0..x_K, u_0..u_{K-1}, s] is
+
+  min  sum_{i<K} x_i'Q x_i + u_i'R u_i + sigma x_K'P x_K + rho . s
+  s.t. x_0 = x_bar,  x_{i+1} = A x_i + B u_i + c            (10)
+       u_i in U                                            (9), hard
+       F_n1 >= -s_n,  |F_t| - tan(gamma_s) F_n <= s_c          (7), i = 0..K-1
+       |tau_wj| - tau_bound_j(theta_i) <= s_j                 (8)
+       |theta_i| <= theta_max + s_theta, i = 1..K               (9)
+       C_k L_P' x_K <= sqrt(delta) cos(pi/N) + s_T              terminal polygon inside x'Px <= delta
+       s >= 0
+
+P solves the DARE of the linearisation at theta = 0 (the equilibrium the terminal set surrounds); it is
+recomputed, and written into the QP in place, only when the geometry changes it.  One slack per
+constraint family, shared over the horizon, with a linear weight rho: an exact (l_inf) penalty, so the
+solution is the hard-constrained one whenever that is feasible, and a command exists otherwise.
+
+The QP is set up once; every step only the values of A (fixed sparsity), l and u change, gathered from
+a small vector of per-step coefficients by precomputed index maps, and the solver is warm-started from
+the previous solution shifted by one step.  docs/MPC.md has the derivations and decisions.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Literal
+
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from piperack.core import config
+from piperack.core import rover_dynamics as rd
+from piperack.core.geometry import RoverPipeGeometry
+from piperack.core.rover_dynamics import RoverModel
+
+NX, NU = 2, 3
+INF = math.inf
+
+# Constraint families: the names of MpcCommand.active / .softened.  The first six are softened by slack.
+SOFT_FAMILIES = ('support_normal', 'support_cone', 'no_slip_1', 'no_slip_2', 'theta_bound', 'terminal_set')
+BOX_FAMILIES = ('F_p_bound', 'tau_w1_bound', 'tau_w2_bound')
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """The ``mpc`` section of an mpc_node parameter file (SI units; docs/MPC.md lists the keys)."""
+
+    horizon: int = 10
+    sample_time: float = 0.01
+    q_diag: tuple[float, float] = (0.001, 0.001)
+    r_diag: tuple[float, float, float] = (0.1, 0.01, 0.01)
+    sigma: float = 10.0
+    delta: float = 0.05
+    terminal_facets: int = 8
+    mu: float = 0.85
+    arm_force_limit: float = 10.0
+    wheel_torque_limit: float = 1.0
+    theta_limit: float = math.radians(20.0)
+    use_arm_force: bool = True
+    model_form: Literal['urdf', 'point_mass'] = 'urdf'
+    mass_scale: float = 1.0
+    slack_weight: float = 100.0
+    terminal_slack_weight: float = 100.0
+    eps_abs: float = 1.0e-4
+    eps_rel: float = 1.0e-4
+    max_iter: int = 4000
+    active_tol: float = 1.0e-5
+
+    def validate(self) -> None:
+        if self.horizon < 1:
+            raise ValueError(f'horizon: must be >= 1, got {self.horizon}')
+        if self.terminal_facets < 3:
+            raise ValueError(f'terminal_facets: must be >= 3, got {self.terminal_facets}')
+        for name in ('sample_time', 'sigma', 'delta', 'mu', 'arm_force_limit', 'wheel_torque_limit',
+                     'theta_limit', 'mass_scale', 'slack_weight', 'terminal_slack_weight', 'eps_abs'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
+        if min(self.q_diag) < 0.0 or min(self.r_diag) <= 0.0:
+            raise ValueError('q_diag must be >= 0 and r_diag > 0')
+
+
+def load_mpc_params(path: str | Path, node: str = 'mpc_node') -> MpcParams:
+    """MpcParams from the ``mpc`` section of ``node`` (merged with ``/**``) in a ROS 2 parameter file."""
+    return config.load(MpcParams, path, node, 'mpc')
+
+
+@dataclass(frozen=True)
+class MpcCommand:
+    """One control step's result.  u = (F_p [N], tau_w1 [N m], tau_w2 [N m]).
+
+    status: 'ok', 'softened' (some slack > 0; see ``softened``), or 'error: ...' (u is then the last
+    safe command).  F_n1..F_n4 and the tau bounds are (7), (8) evaluated exactly at (x, u).
+    """
+
+    u: tuple[float, float, float]
+    status: str
+    active: tuple[str, ...]
+    softened: tuple[str, ...]
+    slack_max: float
+    solve_time_s: float
+    iterations: int
+    F_n: tuple[float, float, float, float]
+    tau_bound: tuple[float, float]
+
+    @property
+    def ok(self) -> bool:
+        return not self.status.startswith('error')
+
+
+def terminal_weight(model: RoverModel, geo: RoverPipeGeometry, params: MpcParams) -> np.ndarray:
+    """P of the terminal cost sigma x'Px and set x'Px <= delta: the DARE solution of (6) linearised at
+    theta = 0 with the inputs the controller may use (F_p only if ``use_arm_force``)."""
+    A, B = rd.jacobians(model, geo, np.zeros(2), params.sample_time)
+    cols = [0, 1, 2] if params.use_arm_force else [1, 2]
+    return scipy.linalg.solve_discrete_are(A, B[:, cols], np.diag(params.q_diag),
+                                           np.diag(np.asarray(params.r_diag)[cols]))
+
+
+class _Layout:
+    """Fixed QP structure over z = [x_0..x_K, u_0..u_{K-1}, s]: triplets (row, col, slot) of the
+    constraint matrix and a bound slot per row; a slot names one per-step coefficient."""
+
+    def __init__(self, K: int, facets: int) -> None:
+        self.K = K
+        self.nz = NX * (K + 1) + NU * K + len(SOFT_FAMILIES)
+        self.isl = {f: NX * (K + 1) + NU * K + j for j, f in enumerate(SOFT_FAMILIES)}
+        self.rows: list[int] = []
+        self.cols: list[int] = []
+        self.slots: list[int] = []
+        self.lo: list[int] = []
+        self.hi: list[int] = []
+        self.family_rows: dict[tuple[str, int], list[int]] = {}
+        self.slot_names: dict[str, int] = {}
+        self.n = 0
+        self._build(facets)
+
+    def ix(self, i: int) -> int:
+        return NX * i
+
+    def iu(self, i: int) -> int:
+        return NX * (self.K + 1) + NU * i
+
+    def slot(self, name: str) -> int:
+        return self.slot_names.setdefault(name, len(self.slot_names))
+
+    def row(self, family: str, step: int, entries: list[tuple[int, str]], lo: str, hi: str) -> None:
+        r = self.n
+        self.n += 1
+        for col, name in entries:
+            self.rows.append(r)
+            self.cols.append(col)
+            self.slots.append(self.slot(name))
+        self.lo.append(self.slot(lo))
+        self.hi.append(self.slot(hi))
+        self.family_rows.setdefault((family, step), []).append(r)
+
+    def _build(self, facets: int) -> None:
+        K, ix, iu, isl = self.K, self.ix, self.iu, self.isl
+        for name in ('one', 'minus_one', '-inf', '+inf', 'zero'):
+            self.slot(name)
+        self.row('x0', 0, [(ix(0), 'one')], 'theta_bar', 'theta_bar')
+        self.row('x0', 0, [(ix(0) + 1, 'one')], 'omega_bar', 'omega_bar')
+        for i in range(K):
+            self.row('dyn', i, [(ix(i + 1), 'one'), (ix(i), 'minus_one'), (ix(i) + 1, 'minus_Ts')], 'zero', 'zero')
+            self.row('dyn', i, [(ix(i + 1) + 1, 'one'), (ix(i), 'a21'), (ix(i) + 1, 'minus_one')]
+                     + [(iu(i) + j, f'b{j}') for j in range(NU)], 'c2', 'c2')
+            for j, fam in enumerate(BOX_FAMILIES):
+                self.row(fam, i, [(iu(i) + j, 'one')], f'u_lo{j}', f'u_hi{j}')
+            self.row('support_normal', i, [(ix(i), 'n_th')] + [(iu(i) + j, f'n_u{j}') for j in (1, 2)]
+                     + [(isl['support_normal'], 'one')], 'n_lo', '+inf')
+            for sgn in ('p', 'm'):
+                self.row('support_cone', i, [(ix(i), f'c{sgn}_th')]
+                         + [(iu(i) + j, f'c{sgn}_u{j}') for j in range(NU)]
+                         + [(isl['support_cone'], 'minus_one')], '-inf', f'c{sgn}_hi')
+            for w, fam in ((1, 'no_slip_1'), (2, 'no_slip_2')):
+                for unit in ('one', 'minus_one'):
+                    self.row(fam, i, [(iu(i) + w, unit), (ix(i), f'k{w}_th'), (isl[fam], 'minus_one')],
+                             '-inf', f'k{w}_hi')
+        for i in range(1, K + 1):
+            for unit in ('one', 'minus_one'):
+                self.row('theta_bound', i, [(ix(i), unit), (isl['theta_bound'], 'minus_one')], '-inf', 'theta_max')
+        for k in range(facets):
+            self.row('terminal_set', K, [(ix(K), f'T{k}_0'), (ix(K) + 1, f'T{k}_1'),
+                                         (isl['terminal_set'], 'minus_one')], '-inf', 'T_hi')
+        for f in SOFT_FAMILIES:
+            self.row(f'slack_{f}', 0, [(isl[f], 'one')], 'zero', '+inf')
+
+
+class MpcController:
+    """The Section-6 linear MPC.  ``rover_model`` is the robot's true model; the controller uses it in
+    ``params.model_form`` with every mass scaled by ``params.mass_scale``."""
+
+    def __init__(self, params: MpcParams, rover_model: RoverModel) -> None:
+        self.params = params
+        self.model = rover_model.with_form(params.model_form, params.mass_scale)
+        K, Ts = params.horizon, params.sample_time
+        lay = _Layout(K, params.terminal_facets)
+        self._lay = lay
+        s = lay.slot_names
+        self._s = s
+        v = self._v = np.zeros(len(s))
+        v[s['one']], v[s['minus_one']], v[s['-inf']], v[s['+inf']] = 1.0, -1.0, -INF, INF
+        v[s['minus_Ts']] = -Ts
+        v[s['theta_max']] = params.theta_limit
+        self._u_hi = np.array([params.arm_force_limit if params.use_arm_force else 0.0,
+                               params.wheel_torque_limit, params.wheel_torque_limit])
+        for j in range(NU):
+            v[s[f'u_lo{j}']], v[s[f'u_hi{j}']] = -self._u_hi[j], self._u_hi[j]
+        ang = 2.0 * math.pi / params.terminal_facets * np.arange(params.terminal_facets)
+        self._facets = np.column_stack([np.cos(ang), np.sin(ang)])
+        v[s['T_hi']] = math.sqrt(params.delta) * math.cos(math.pi / params.terminal_facets)
+
+        pattern = sp.coo_matrix((np.arange(1, len(lay.rows) + 1, dtype=float), (lay.rows, lay.cols)),
+                                shape=(lay.n, lay.nz)).tocsc()
+        self._A = pattern
+        self._a_gather = np.asarray(lay.slots)[pattern.data.astype(int) - 1]
+        self._l_gather = np.asarray(lay.lo)
+        self._u_gather = np.asarray(lay.hi)
+        self._Ax = np.empty(pattern.nnz)
+        self._l = np.empty(lay.n)
+        self._uq = np.empty(lay.n)
+
+        # Cost, upper triangle with a fixed pattern (the terminal 2x2 block dense).
+        diag = np.zeros(lay.nz)
+        for i in range(K):
+            diag[lay.ix(i):lay.ix(i) + NX] = params.q_diag
+            diag[lay.iu(i):lay.iu(i) + NU] = params.r_diag
+        Pfull = sp.diags(diag).tolil()
+        t = lay.ix(K)
+        Pfull[t, t], Pfull[t, t + 1], Pfull[t + 1, t + 1] = 1.0, 1.0, 1.0
+        self._P = sp.triu(Pfull.tocsc(), format='csc')
+        self._P.sort_indices()
+        self._Px = 2.0 * self._P.data  # OSQP minimises 1/2 z'Pz + q'z
+        self._P_idx = [self._index(self._P, t, t), self._index(self._P, t, t + 1),
+                       self._index(self._P, t + 1, t + 1)]
+        self._q = np.zeros(lay.nz)
+        for f in SOFT_FAMILIES:
+            self._q[lay.isl[f]] = params.slack_weight
+        self._q[lay.isl['terminal_set']] = params.terminal_slack_weight
+
+        self._x_shift, self._y_shift = self._shift_maps()
+        self._u_slice = slice(lay.iu(0), lay.iu(0) + NU)
+        self._sl_slice = slice(lay.isl[SOFT_FAMILIES[0]], lay.nz)
+        self._solver: osqp.OSQP | None = None
+        self._terminal_key: tuple[float, ...] | None = None
+        self._P_terminal = np.eye(2)
+        self._z_prev: np.ndarray | None = None
+        self._y_prev: np.ndarray | None = None
+        self.last_safe = (0.0, 0.0, 0.0)
+        self._statuses_ok = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+    @staticmethod
+    def _index(M: sp.csc_matrix, r: int, c: int) -> int:
+        lo, hi = M.indptr[c], M.indptr[c + 1]
+        return int(lo + np.nonzero(M.indices[lo:hi] == r)[0][0])
+
+    def _shift_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        # Warm start: x_i <- x_{i+1}, u_i <- u_{i+1} (last repeated), slacks kept; duals of the rows of
+        # step i take those of step i + 1.
+        lay, K = self._lay, self._lay.K
+        xs = np.arange(lay.nz)
+        for i in range(K + 1):
+            src = lay.ix(min(i + 1, K))
+            xs[lay.ix(i):lay.ix(i) + NX] = np.arange(src, src + NX)
+        for i in range(K):
+            src = lay.iu(min(i + 1, K - 1))
+            xs[lay.iu(i):lay.iu(i) + NU] = np.arange(src, src + NU)
+        ys = np.arange(lay.n)
+        for (fam, step), rows in lay.family_rows.items():
+            nxt = lay.family_rows.get((fam, step + 1))
+            if nxt is not None:
+                ys[rows] = nxt
+        return xs, ys
+
+    def _setup(self) -> osqp.OSQP:
+        # Set up once, at the first step, so that OSQP's scaling is computed from real coefficients.
+        # Every entry of the pattern is kept even if it is zero now: later steps update all of them.
+        A = sp.csc_matrix((self._Ax.copy(), self._A.indices, self._A.indptr), shape=self._A.shape)
+        P = sp.csc_matrix((self._Px.copy(), self._P.indices, self._P.indptr), shape=self._P.shape)
+        solver = osqp.OSQP()
+        p = self.params
+        solver.setup(P, self._q, A, self._l.copy(), self._uq.copy(), eps_abs=p.eps_abs, eps_rel=p.eps_rel,
+                     max_iter=p.max_iter, polishing=True, check_termination=5, warm_starting=True,
+                     verbose=False)
+        return solver
+
+    @property
+    def terminal_P(self) -> np.ndarray:
+        """The current P (unscaled) of the terminal ingredients."""
+        return self._P_terminal.copy()
+
+    def _refresh_terminal(self, alpha: float, beta: tuple[float, float, float], geo: RoverPipeGeometry) -> None:
+        key = (alpha,) + beta
+        old = self._terminal_key
+        if old is not None and all(abs(a - b) <= 1e-6 * abs(b) for a, b in zip(key, old)):
+            return
+        self._terminal_key = key
+        P = terminal_weight(self.model, geo, self.params)
+        self._P_terminal = P
+        sigma = self.params.sigma
+        self._Px[self._P_idx[0]] = 2.0 * sigma * P[0, 0]
+        self._Px[self._P_idx[1]] = 2.0 * sigma * P[0, 1]
+        self._Px[self._P_idx[2]] = 2.0 * sigma * P[1, 1]
+        if self._solver is not None:
+            self._solver.update(Px=self._Px)
+        T = self._facets @ np.linalg.cholesky(P).T  # rows C_k L_P'
+        v, s = self._v, self._s
+        for k in range(T.shape[0]):
+            v[s[f'T{k}_0']], v[s[f'T{k}_1']] = T[k, 0], T[k, 1]
+
+    def step(self, x: np.ndarray, geometry: RoverPipeGeometry) -> MpcCommand:
+        """One control step from the measured state x = [theta, theta_dot] and the current geometry.
+
+        Never raises: non-finite input or a solver failure return the last safe command with an
+        'error: ...' status.
+        """
+        t0 = time.perf_counter()
+        try:
+            th, om = float(x[0]), float(x[1])
+            if not (math.isfinite(th) and math.isfinite(om) and math.isfinite(geometry.L)
+                    and math.isfinite(geometry.theta_s_dx) and math.isfinite(geometry.theta_s_sx)
+                    and math.isfinite(geometry.gamma_s) and geometry.L > 0.0):
+                return self._fail('error: non-finite input', t0)
+            return self._solve(th, om, geometry, t0)
+        except Exception as exc:  # the control step must always answer; the error travels in the status
+            return self._fail(f'error: {type(exc).__name__}: {exc}', t0)
+
+    def _fail(self, status: str, t0: float) -> MpcCommand:
+        nan = math.nan
+        return MpcCommand(u=self.last_safe, status=status, active=(), softened=(), slack_max=nan,
+                          solve_time_s=time.perf_counter() - t0, iterations=0,
+                          F_n=(nan, nan, nan, nan), tau_bound=(nan, nan))
+
+    def _solve(self, th: float, om: float, geo: RoverPipeGeometry, t0: float) -> MpcCommand:
+        p, model = self.params, self.model
+        Ts = p.sample_time
+        alpha, beta = rd.dynamics_coefficients(model, geo)
+        self._refresh_terminal(alpha, beta, geo)
+        cc = rd.constraint_coefficients(model, geo, p.mu)
+        v, s = self._v, self._s
+        ct, st = math.cos(th), math.sin(th)
+        v[s['theta_bar']], v[s['omega_bar']] = th, om
+        # (10): x_{i+1} = A x_i + B u_i + c, with A, B, c at x_bar.
+        v[s['a21']] = -Ts * alpha * ct
+        v[s['b0']], v[s['b1']], v[s['b2']] = -Ts * beta[0], -Ts * beta[1], -Ts * beta[2]
+        v[s['c2']] = Ts * alpha * (st - ct * th)
+        # (7a) F_n = mg cos(th) + n_u.u, linearised:  -mg sin(th_bar) th_i + n_u.u_i + s_n >= -mg (cos + sin th_bar)
+        mg, tg = cc.mg, cc.tan_gamma
+        v[s['n_th']] = -mg * st
+        v[s['n_u1']], v[s['n_u2']] = cc.n_u[1], cc.n_u[2]
+        v[s['n_lo']] = -mg * (ct + st * th)
+        # (7b) +-F_t - tan(g) F_n <= s_c:  g0 = +-mg sin - tan(g) mg cos,  g0' = +-mg cos + tan(g) mg sin
+        for sgn, e in (('p', 1.0), ('m', -1.0)):
+            g0 = e * mg * st - tg * mg * ct
+            d0 = e * mg * ct + tg * mg * st
+            v[s[f'c{sgn}_th']] = d0
+            for j in range(NU):
+                v[s[f'c{sgn}_u{j}']] = e * cc.t_u[j] - tg * cc.n_u[j]
+            v[s[f'c{sgn}_hi']] = -g0 + d0 * th
+        # (8) +-tau_j - k_j cos(th) <= s_j, linearised in th
+        for w, k in ((1, cc.k1), (2, cc.k2)):
+            v[s[f'k{w}_th']] = k * st
+            v[s[f'k{w}_hi']] = k * (ct + st * th)
+        np.take(v, self._a_gather, out=self._Ax)
+        np.take(v, self._l_gather, out=self._l)
+        np.take(v, self._u_gather, out=self._uq)
+        solver = self._solver
+        if solver is None:
+            solver = self._solver = self._setup()
+        else:
+            solver.update(Ax=self._Ax, l=self._l, u=self._uq)
+        if self._z_prev is not None:
+            solver.warm_start(x=self._z_prev[self._x_shift], y=self._y_prev[self._y_shift])
+        res = solver.solve(raise_error=False)
+        info = res.info
+        if info.status_val not in self._statuses_ok or res.x is None or not np.all(np.isfinite(res.x)):
+            self._z_prev = None
+            return self._fail(f'error: solver {info.status}', t0)
+        self._z_prev, self._y_prev = res.x, res.y
+        u_qp = res.x[self._u_slice]
+        # The QP meets (8), (9) at step 0 to OSQP's tolerance; clip u_0 onto them exactly.
+        b1, b2 = max(cc.k1 * ct, 0.0), max(cc.k2 * ct, 0.0)
+        hi0 = self._u_hi[0]
+        hi1, hi2 = min(self._u_hi[1], b1), min(self._u_hi[2], b2)
+        u0 = (min(max(float(u_qp[0]), -hi0), hi0), min(max(float(u_qp[1]), -hi1), hi1),
+              min(max(float(u_qp[2]), -hi2), hi2))
+        fn = mg * ct + cc.n_u[1] * u0[1] + cc.n_u[2] * u0[2]
+        ft = mg * st + cc.t_u[0] * u0[0] + cc.t_u[1] * u0[1] + cc.t_u[2] * u0[2]
+        F = (fn, abs(ft) - tg * fn, abs(u0[1]) - b1, abs(u0[2]) - b2)
+        slacks = res.x[self._sl_slice]
+        tol = p.active_tol
+        softened = tuple(f for f, sv in zip(SOFT_FAMILIES, slacks) if sv > tol)
+        active = tuple(f for f, uj, hj in zip(BOX_FAMILIES, u0, self._u_hi) if hj > 0.0 and abs(uj) >= hj - tol)
+        active += tuple(f for f, val in zip(SOFT_FAMILIES[:4], (-F[0], F[1], F[2], F[3])) if val >= -tol)
+        self.last_safe = u0
+        return MpcCommand(u=u0, status='softened' if softened else 'ok', active=active, softened=softened,
+                          slack_max=float(max(slacks.max(), 0.0)), solve_time_s=time.perf_counter() - t0,
+                          iterations=int(info.iter), F_n=F, tau_bound=(b1, b2))
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """A closed-loop run: t [s] (n+1), x (n+1, 2), u (n, 3), F_n (n, 4) and tau_bound (n, 2) of the
+    plant truth at (x_k, u_k), statuses (n), step_time_s (n) of the controller's step."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    F_n: np.ndarray
+    tau_bound: np.ndarray
+    statuses: tuple[str, ...]
+    step_time_s: np.ndarray
+
+
+def closed_loop(step: Callable[[np.ndarray, RoverPipeGeometry], MpcCommand], plant: RoverModel,
+                geometry_at: Callable[[float], RoverPipeGeometry], x0: np.ndarray, n_steps: int,
+                sample_time: float, mu: float, substeps: int = 10) -> ClosedLoop:
+    """Run ``step`` against the continuous-time rover model ``plant`` (RK4, input held over Ts), the
+    geometry recomputed from the plant's theta every step; (7), (8) judged on the plant's mass."""
+    x = np.zeros((n_steps + 1, 2))
+    u = np.zeros((n_steps, 3))
+    F = np.zeros((n_steps, 4))
+    tb = np.zeros((n_steps, 2))
+    times = np.zeros(n_steps)
+    statuses = []
+    x[0] = x0
+    for k in range(n_steps):
+        geo = geometry_at(float(x[k, 0]))
+        t0 = time.perf_counter()
+        cmd = step(x[k], geo)
+        times[k] = time.perf_counter() - t0
+        u[k] = cmd.u
+        statuses.append(cmd.status)
+        truth = rd.support_constraints(plant, geo, x[k], u[k], mu)
+        F[k] = (truth.F_n1, truth.F_n2, truth.F_n3, truth.F_n4)
+        tb[k] = (truth.tau_bound_1, truth.tau_bound_2)
+        x[k + 1] = rd.plant_step(plant, geo, x[k], u[k], sample_time, substeps)
+    return ClosedLoop(t=np.arange(n_steps + 1) * sample_time, x=x, u=u, F_n=F, tau_bound=tb,
+                      statuses=tuple(statuses), step_time_s=times)
+
+
+def closed_loop_cost(run: ClosedLoop, params: MpcParams) -> float:
+    """sum_k x_k'Q x_k + u_k'R u_k over the run (the MPC's stage cost on the realised trajectory)."""
+    q, r = np.asarray(params.q_diag), np.asarray(params.r_diag)
+    return float(np.sum(run.x[:-1] ** 2 * q) + np.sum(run.u ** 2 * r))
