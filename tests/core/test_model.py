@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from piperack.cli.model_cmd import REST_CONFIGURATION
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 
 

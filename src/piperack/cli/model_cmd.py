@@ -11,13 +11,8 @@ import numpy as np
 from piperack import resources
 from piperack.core import geometry
 from piperack.core import model as rm
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core.params import load_description
-
-# The rest configuration "wrapped around the rover" (REFERENCE.md), rad.
-REST_CONFIGURATION = (1.617292, 0.0, -1.048558, -0.685437, -0.685600, -0.187654, 0.145120, 0.819120,
-                      0.684239, 0.673976, 0.611773, 0.476894, 0.103673, 0.145142, -0.093410, 0.414690,
-                      0.041469, 0.031206, -0.031206, 0.146241, 0.0)
-CASE1_THETA0 = -0.1745
 
 
 def summary(config_path: Path, theta0: float = CASE1_THETA0) -> dict:

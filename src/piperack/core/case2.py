@@ -36,7 +36,6 @@ from typing import Any, Literal, Mapping
 import numpy as np
 import pinocchio as pin
 
-from piperack.cli.model_cmd import REST_CONFIGURATION
 from piperack.core import config
 from piperack.core import geometry
 from piperack.core import model as rm
@@ -176,7 +175,7 @@ class Case2Plan:
 
 
 def _first_inspection_configuration(model: rm.RobotModel) -> tuple[np.ndarray, np.ndarray]:
-    rest = rm.ArmConfiguration.from_vector(model, REST_CONFIGURATION)
+    rest = rm.ArmConfiguration.from_vector(model, rm.REST_CONFIGURATION)
     values = rest.as_dict()
     values[TILT_JOINT] = math.pi / 2
     return rest.values, rm.ArmConfiguration.from_mapping(model, values).values
