@@ -8,6 +8,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     'model': ('piperack.cli.model_cmd', 'print the robot model summary and start-pose geometry'),
     'plan': ('piperack.cli.plan_cmd', 'plan the Case-2 E-E trajectory: plan.json + potential_map.png'),
+    'plant': ('piperack.cli.plant_cmd', 'run the PyBullet plant alone (hold or zero torque), summary JSON'),
     'urdf': ('piperack.urdf', 'regenerate urdf/ from config/robot.yaml'),
     'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
     'main': ('piperack.cli.main_job', 'the main job of `make run`'),
