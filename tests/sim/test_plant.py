@@ -128,8 +128,7 @@ def _hold_arm(robot_model, q0, compensate: bool, seconds=1.0):
 
 @pytest.mark.parametrize('tilt', [0.0, np.pi / 2])
 def test_gravity_compensation_holds_arm(robot_model, tilt):
-    from piperack.cli.model_cmd import REST_CONFIGURATION
-    q0 = np.array(REST_CONFIGURATION)
+    q0 = np.array(rm.REST_CONFIGURATION)
     q0[1] = tilt                      # rest (coil flat) and first inspection configuration (coil upright)
     drift = _hold_arm(robot_model, q0, compensate=True)
     print(f'tilt={tilt:.3f}: drift with Pinocchio g(q) = {drift * 1e3:.4f} mrad')

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from piperack.cli.model_cmd import CASE1_THETA0, REST_CONFIGURATION
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core import config
 
 PLANT_NODE = 'plant_node'
