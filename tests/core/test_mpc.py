@@ -1,0 +1,167 @@
+"""Linear MPC of Section 6 in closed loop on the rover model, without ROS (paper Case 1 and F_p assist)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from piperack import resources
+from piperack.cli.model_cmd import CASE1_THETA0, REST_CONFIGURATION
+from piperack.core import model as rm
+from piperack.core import mpc
+from piperack.core import rover_dynamics as rd
+from piperack.core.config import ConfigError
+from piperack.core.params import load_description
+
+X0 = np.array([CASE1_THETA0, 0.0])
+TOL = 1e-6
+# No chattering: over the whole run each wheel torque's total variation sum_k |u_{k+1} - u_k| stays within
+# 1.5 N m: one monotone descent from the +1 N m limit to the hold torque plus a small overshoot.  A
+# +-0.1 N m chatter at 100 Hz would add 20 N m per second.
+TV_BOUND = 1.5
+
+
+@pytest.fixture(scope='module')
+def case1():
+    desc = load_description(resources.config_path('robot.yaml'))
+    robot = rm.load_robot_model()
+    q = np.array(REST_CONFIGURATION)
+    com = rm.robot_com(robot, rm.create_data(robot), q)
+    rover, pipe = desc.robot.rover, desc.rack.support
+    true = rd.rover_model_from_urdf(robot, rover, pipe, q)
+    return true, (lambda th: rd.standing_geometry(rover, pipe, com, th))
+
+
+def _run(case1, params, steps, plant_form=None):
+    true, geo_at = case1
+    ctrl = mpc.MpcController(params, true)
+    plant = true.with_form(plant_form or params.model_form)
+    return ctrl, mpc.closed_loop(ctrl.step, plant, geo_at, X0, steps, params.sample_time, params.mu)
+
+
+def _settle_index(theta, tol=1e-3):
+    out = np.nonzero(np.abs(theta) >= tol)[0]
+    return out[-1] + 1
+
+
+@pytest.mark.parametrize('form', ['urdf', 'point_mass'])
+def test_case1_recovers_with_saturated_wheels_and_all_constraints(case1, form):
+    params = mpc.MpcParams(use_arm_force=False, model_form=form)
+    _, run = _run(case1, params, 300)
+    theta = run.x[:, 0]
+    assert _settle_index(theta) < 300  # |theta| < 1e-3 rad within 3 s, and stays there
+    assert np.all(np.abs(theta[_settle_index(theta):]) < 1e-3)
+    np.testing.assert_allclose(run.u[0], [0.0, 1.0, 1.0], atol=1e-9)  # wheels at their limit at the start
+    assert all(s == 'ok' for s in run.statuses)
+    # (7), (8) on the plant's truth at every step, (9) on inputs and states
+    assert np.all(run.F_n[:, 0] > -TOL)
+    assert np.all(run.F_n[:, 1:] < TOL)
+    assert np.all(np.abs(run.u[:, 0]) <= TOL)
+    assert np.all(np.abs(run.u[:, 1:]) <= 1.0 + TOL)
+    assert np.all(np.abs(theta) <= math.radians(20.0) + TOL)
+    tv = np.abs(np.diff(run.u, axis=0)).sum(axis=0)
+    assert np.all(tv <= TV_BOUND), tv
+
+
+def test_point_mass_model_settles_faster_than_the_physical_one(case1):
+    # (6) understates the inertia (m L^2 ~ 0.46 against I_pipe ~ 0.79 kg m^2), so its closed loop is faster;
+    # the point-mass MPC still stabilises the physical plant.
+    point = mpc.MpcParams(use_arm_force=False, model_form='point_mass')
+    _, fast = _run(case1, point, 300)
+    _, physical = _run(case1, dataclasses.replace(point, model_form='urdf'), 300)
+    _, cross = _run(case1, point, 300, plant_form='urdf')
+    assert _settle_index(fast.x[:, 0]) < _settle_index(physical.x[:, 0])
+    assert _settle_index(cross.x[:, 0]) < 300
+
+
+def test_arm_force_saturates_and_recovers_when_wheels_alone_cannot(case1):
+    # Wheels limited to 0.3 N m: their generalised torque 2 (R_p/R_w) 0.3 = 2.35 N m < m g L sin(theta0)
+    # = 3.9 N m, so only F_p (moment L u1 <= 2.03 N m) can recover.
+    weak = mpc.MpcParams(use_arm_force=True, wheel_torque_limit=0.3, terminal_slack_weight=1.0e4)
+    _, run = _run(case1, weak, 300)
+    assert np.max(np.abs(run.u[:, 0])) == pytest.approx(10.0, abs=TOL)
+    assert np.all(np.abs(run.u[:, 0]) <= 10.0 + TOL)
+    assert np.all(np.abs(run.x[-50:, 0]) < 1e-3)
+    _, fall = _run(case1, dataclasses.replace(weak, use_arm_force=False), 300)
+    fell = np.abs(fall.x[:, 0]) > math.radians(20.0)
+    assert fell.any()
+    k = int(np.argmax(fell))
+    assert any(s == 'softened' for s in fall.statuses[:k])  # the theta bound could not hold: reported
+
+
+def test_mass_error_of_fifty_percent_still_stabilises(case1):
+    params = mpc.MpcParams(use_arm_force=False, mass_scale=1.5)
+    _, run = _run(case1, params, 300)
+    assert np.all(np.abs(run.x[-30:, 0]) < 1e-3)
+    assert np.all(run.F_n[:, 1:] < TOL)
+
+
+def test_non_finite_input_returns_last_safe_command(case1):
+    true, geo_at = case1
+    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    good = ctrl.step(X0, geo_at(X0[0]))
+    assert good.ok and good.u[1] == pytest.approx(1.0)
+    bad = ctrl.step(np.array([math.nan, 0.0]), geo_at(X0[0]))
+    assert bad.status.startswith('error') and not bad.ok
+    assert bad.u == good.u
+    broken = dataclasses.replace(geo_at(X0[0]), L=math.inf)
+    assert ctrl.step(X0, broken).status == 'error: non-finite input'
+    assert ctrl.step(np.array([0.0]), geo_at(0.0)).status.startswith('error')  # wrong shape: no exception
+
+
+def test_solver_is_built_once_and_updated_in_place(case1):
+    true, geo_at = case1
+    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    ctrl.step(X0, geo_at(X0[0]))
+    solver = ctrl._solver
+    x = X0.copy()
+    iterations = []
+    for _ in range(20):
+        cmd = ctrl.step(x, geo_at(x[0]))
+        iterations.append(cmd.iterations)
+        x = rd.plant_step(true, geo_at(x[0]), x, np.array(cmd.u), 0.01)
+    assert ctrl._solver is solver
+    assert min(iterations) <= 25  # warm start: far fewer iterations than the cold first solve
+
+
+def test_status_names_active_and_softened_constraints(case1):
+    true, geo_at = case1
+    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    cmd = ctrl.step(X0, geo_at(X0[0]))
+    assert set(cmd.active) >= {'tau_w1_bound', 'tau_w2_bound'}
+    assert cmd.softened == () and cmd.slack_max < 1e-5
+    truth = rd.support_constraints(true, geo_at(X0[0]), X0, np.array(cmd.u), 0.85)
+    assert cmd.F_n == pytest.approx((truth.F_n1, truth.F_n2, truth.F_n3, truth.F_n4))
+    # far beyond the theta bound nothing can be feasible: softened, still a command
+    far = np.array([math.radians(25.0), 1.0])
+    soft = ctrl.step(far, geo_at(far[0]))
+    assert soft.ok and 'theta_bound' in soft.softened and soft.slack_max > 0.0
+
+
+def test_terminal_weight_solves_the_riccati_equation(case1):
+    true, geo_at = case1
+    params = mpc.MpcParams(use_arm_force=False)
+    geo = geo_at(0.0)
+    P = mpc.terminal_weight(true, geo, params)
+    A, B = rd.jacobians(true, geo, np.zeros(2), params.sample_time)
+    B = B[:, 1:]
+    Q, R = np.diag(params.q_diag), np.diag(params.r_diag[1:])
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    np.testing.assert_allclose(A.T @ P @ A - A.T @ P @ B @ K + Q, P, rtol=1e-9)
+    assert np.all(np.abs(np.linalg.eigvals(A - B @ K)) < 1.0)
+
+
+def test_params_load_from_ros_parameter_file(tmp_path):
+    f = tmp_path / 'case.yaml'
+    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      horizon: 12\n      use_arm_force: false\n'
+                 '      model_form: point_mass\n      r_diag: [0.1, 0.02, 0.02]\n')
+    p = mpc.load_mpc_params(f)
+    assert (p.horizon, p.use_arm_force, p.model_form, p.r_diag) == (12, False, 'point_mass', (0.1, 0.02, 0.02))
+    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      horizn: 12\n')
+    with pytest.raises(ConfigError, match='horizn'):
+        mpc.load_mpc_params(f)
+    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      model_form: rigid\n')
+    with pytest.raises(ConfigError, match='model_form'):
+        mpc.load_mpc_params(f)
