@@ -228,7 +228,9 @@ def test_reset_reproduces_the_episode(robot_model):
         first = [plant.step(zero(w1=0.3, w2=0.2)).truth.theta for _ in range(10)]
         plant.reset()
         second = [plant.step(zero(w1=0.3, w2=0.2)).truth.theta for _ in range(10)]
-    assert first == second
+    with Plant(PlantParams(), model=robot_model) as plant:
+        fresh = [plant.step(zero(w1=0.3, w2=0.2)).truth.theta for _ in range(10)]
+    assert first == second == fresh
 
 
 def test_theta_noise_is_on_the_measured_roll(robot_model):

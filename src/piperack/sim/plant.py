@@ -123,9 +123,7 @@ class Plant:
     def reset(self, seed: int | None = None) -> Measurement:
         """Rebuild the world, stand the rover at ``initial_theta`` with the initial arm configuration."""
         prm = self.params
-        if self.world is not None:
-            sim_world.disconnect(self.world)
-        self.world = sim_world.build_world(prm)
+        self.world = sim_world.build_world(prm, None if self.world is None else self.world.client)
         self._actuated = list(self.world.wheel_joints + self.world.arm_joints)
         self._contacts = sensors.ContactSensor(self.world)
         self._com = sensors.CenterOfMass(self.model, self.world)

@@ -72,13 +72,19 @@ class World:
         return self.rover_joints + self.wheel_joints + self.arm_joints
 
 
-def build_world(params: PlantParams, robot_urdf=None, rack_urdf=None, gui: bool | None = None) -> World:
-    """Connect a PyBullet client (DIRECT unless ``gui``), load rack and robot and configure them."""
-    client = p.connect(p.GUI if (params.gui if gui is None else gui) else p.DIRECT)
+def build_world(params: PlantParams, client: int | None = None, robot_urdf=None, rack_urdf=None) -> World:
+    """Load rack and robot and configure them, in ``client`` after ``resetSimulation`` (a rebuilt world
+    is bit-identical to a fresh one, and a GUI window survives resets) or in a new client (GUI if
+    ``params.gui``, else DIRECT)."""
+    if client is None:
+        client = p.connect(p.GUI if params.gui else p.DIRECT)
+    else:
+        p.resetSimulation(physicsClientId=client)
     kw = dict(physicsClientId=client)
     p.setGravity(0.0, 0.0, -9.81, **kw)
     p.setPhysicsEngineParameter(fixedTimeStep=params.time_step, numSolverIterations=params.solver_iterations,
                                 numSubSteps=0, enableConeFriction=0, deterministicOverlappingPairs=1, **kw)
+    # The rack first: the contact-force sign convention of sensors.py relies on this order.
     rack = p.loadURDF(str(rack_urdf or resources.rack_urdf_path()), useFixedBase=True, **kw)
     robot = p.loadURDF(str(robot_urdf or resources.robot_urdf_path()), useFixedBase=True,
                        flags=p.URDF_USE_INERTIA_FROM_FILE, **kw)
