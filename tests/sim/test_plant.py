@@ -180,6 +180,10 @@ def test_probe_static_force_matches_jacobian_transpose(robot_model):
                 wrenches.append(m.probe_wrench)
                 assert m.probe_contact
                 assert {c.link for c in m.truth.arm_contacts} == {'arm_link_21'}
+    fields = m.truth_fields()
+    assert fields['probe_contact'] == 1.0 and fields['unplanned_contacts'] == 0.0
+    assert fields['probe_force_z_N'] < 0.0 and fields['fell'] == 0.0
+    assert {'theta', 'wheel_1_normal_N', 'wheel_2_slip_mps', 'tau_w1_applied', 'ee_z'} <= set(fields)
     w = np.mean(wrenches, axis=0)
     print(f'probe wrench in B (mean of 0.3 s): {np.round(w, 4)}')
     assert -w[2] == pytest.approx(F, rel=0.05)

@@ -87,6 +87,8 @@ class Measurement:
         """The plant's part of the ``/plant/truth`` labelled array (docs/INTERFACES.md)."""
         tr = self.truth
         w1, w2 = tr.wheels
+        planned = (sim_world.PROBE_LINK, sim_world.INSPECTED_PIPE)
+        unplanned = sum((c.link, c.pipe) != planned for c in tr.arm_contacts)
         return {
             't': self.t, 'theta': tr.theta, 'theta_dot': tr.theta_dot, 'roll': float(tr.rover_pose[2]),
             'wheel_1_normal_N': w1.normal_force, 'wheel_2_normal_N': w2.normal_force,
@@ -95,7 +97,7 @@ class Measurement:
             'tau_w1_applied': float(self.tau_w_applied[0]), 'tau_w2_applied': float(self.tau_w_applied[1]),
             'probe_force_z_N': float(tr.probe_wrench[2]), 'probe_contact': float(self.probe_contact),
             'ee_x': float(tr.ee_position[0]), 'ee_y': float(tr.ee_position[1]), 'ee_z': float(tr.ee_position[2]),
-            'unplanned_contacts': float(sum(c.link != sim_world.PROBE_LINK for c in tr.arm_contacts)),
+            'unplanned_contacts': float(unplanned),
             'fell': float(self.done),
         }
 
@@ -226,7 +228,7 @@ class Plant:
             t=self.t, arm_position=qj[4:], arm_velocity=vj[4:], arm_effort=tau_arm.copy(),
             wheel_position=qj[:4], wheel_velocity=vj[:4], wheel_effort=np.repeat(0.5 * tau_w, 2),
             rover_pose=truth.rover_pose + e['rover_pose'], rover_twist=truth.rover_twist + e['rover_twist'],
-            probe_wrench=wrench + e['probe_wrench'], probe_contact=bool(contacts.probe),
+            probe_wrench=wrench + e['probe_wrench'], probe_contact=any(c.normal_force > 0.0 for c in contacts.probe),
             tau_w_applied=tau_w.copy(), wheel_clipped=wheel_clipped.copy(), arm_clipped=arm_clipped.copy(),
             truth=truth, reason=self._reason)
 

@@ -114,6 +114,8 @@ class ContactSensor:
                 total[side] += force
                 slip_weighted[side] += fn * float(v @ np.cross(X_AXIS, n))
                 continue
+            if c[8] > 0.0:
+                continue                     # within the contact margin but not touching
             point = ContactPoint(self._names[link], self._pipe_names.get(c[3], str(c[3])), position, n, fn,
                                  force)
             if link in self._arm:
