@@ -161,10 +161,12 @@ def _probe_on_pipe_configuration(robot_model, plant_params) -> np.ndarray:
     return q
 
 
-def test_probe_static_force_matches_jacobian_transpose(robot_model):
-    """tau = g(q) + J_b^T [0, 0, F, 0, 0, 0] presses the probe on pipe 2 with F along its z axis: the
-    measured wrench of the pipe on the probe is -F z_B (in B) within 5 %."""
-    F = 5.0
+@pytest.mark.parametrize('f_des', [(0.0, 0.0, 5.0), (1.0, -0.5, 6.0)])
+def test_probe_static_force_matches_jacobian_transpose(robot_model, f_des):
+    """tau = g(q) + J_b^T [f; 0] presses the probe on pipe 2 (f in B, z_B into the pipe; the tangential
+    part inside the friction cone arm_mu f_z): the measured wrench of the pipe on the probe is -f within
+    5 % of |f| (the second case checks the friction forces and their sign)."""
+    f = np.array(f_des)
     prm = PlantParams(hold_rover=True, joint_friction=0.0, noise=QUIET, initial_theta=0.0)
     q = _probe_on_pipe_configuration(robot_model, prm)
     data = rm.create_data(robot_model)
@@ -174,7 +176,7 @@ def test_probe_static_force_matches_jacobian_transpose(robot_model):
         for k in range(60):
             qm = m.arm_position
             tau = (rm.gravity_torques(robot_model, data, qm, m.rover_pose[2])
-                   + rm.body_jacobian(robot_model, data, qm).T @ np.array([0.0, 0.0, F, 0.0, 0.0, 0.0]))
+                   + rm.body_jacobian(robot_model, data, qm).T @ np.concatenate([f, np.zeros(3)]))
             m = plant.step(PlantCommand(0.0, 0.0, tau))
             if k >= 30:
                 wrenches.append(m.probe_wrench)
@@ -186,8 +188,7 @@ def test_probe_static_force_matches_jacobian_transpose(robot_model):
     assert {'theta', 'wheel_1_normal_N', 'wheel_2_slip_mps', 'tau_w1_applied', 'ee_z'} <= set(fields)
     w = np.mean(wrenches, axis=0)
     print(f'probe wrench in B (mean of 0.3 s): {np.round(w, 4)}')
-    assert -w[2] == pytest.approx(F, rel=0.05)
-    assert np.linalg.norm(w[:2]) < 0.05 * F
+    assert np.linalg.norm(w[:3] + f) < 0.05 * np.linalg.norm(f)
 
 
 def test_free_fall_ends_the_episode(robot_model):
