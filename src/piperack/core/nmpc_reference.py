@@ -79,7 +79,6 @@ class NmpcReference:
         self._ubz = np.concatenate([np.full(nx, math.inf), np.tile(u_hi, K), np.full(ns, math.inf)])
         self._nx, self._K = nx, K
         self._z0 = np.zeros(nx + 3 * K + ns)
-        self._lam_g = None
         self.last_safe = (0.0, 0.0, 0.0)
 
     def step(self, x: np.ndarray, geometry: RoverPipeGeometry) -> MpcCommand:
@@ -93,8 +92,7 @@ class NmpcReference:
                              [cc.tan_gamma, cc.k1, cc.k2, P[0, 0], P[0, 1], P[1, 1]]])
         z0 = self._z0
         z0[0:2] = x[0], x[1]
-        args = dict(x0=z0, p=pv, lbx=self._lbz, ubx=self._ubz, lbg=self._lbg, ubg=self._ubg)
-        sol = self._solver(**args)
+        sol = self._solver(x0=z0, p=pv, lbx=self._lbz, ubx=self._ubz, lbg=self._lbg, ubg=self._ubg)
         stats = self._solver.stats()
         z = np.array(sol['x']).reshape(-1)
         nx, K = self._nx, self._K
