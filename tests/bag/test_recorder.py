@@ -93,3 +93,14 @@ def test_wall_clock_and_custom_data_recorded(tmp_path, messages):
     custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
     assert custom['scenario'] == 'x' and custom['messages_lost'] == '0'
     assert int(custom['wall_end_ns']) >= int(custom['wall_start_ns'])
+
+
+def test_sequence_gaps_count_skipped_publications():
+    from piperack.bag.recorder import SequenceGaps
+    gaps = SequenceGaps()
+    assert [gaps.observe('/a', n) for n in (5, 6, 9, 10)] == [0, 0, 2, 0]  # first seen at 5: no gap
+    assert gaps.observe('/a', 1) == 0 and gaps.observe('/a', 3) == 1       # restarted publisher
+    assert gaps.observe('/b', None) == 0
+    gaps.forget('/a')
+    assert gaps.observe('/a', 20) == 0
+    assert gaps.missing == {'/a': 3} and gaps.total == 3

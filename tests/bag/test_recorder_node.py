@@ -95,6 +95,7 @@ def test_records_every_message_at_contract_rates(procs, mcap_counts):
     assert recorder.wait(timeout=15) == 0, procs.log('recorder')
     assert bag_counts(bag) == Counter(sent['counts'])
     assert custom_data(bag)['messages_lost'] == '0'
+    assert json.loads(custom_data(bag)['sequence_gaps']) == {}
     raw_counts = mcap_counts(bag / 'bag.mcap')
     assert raw_counts - Counter({'/diagnostics': raw_counts['/diagnostics']}) == \
         Counter(sent['counts']) - Counter({'/diagnostics': sent['counts']['/diagnostics']})

@@ -65,6 +65,39 @@ class TopicStats:
     written: int = 0
 
 
+class SequenceGaps:
+    """Messages missing between consecutive publication sequence numbers of a single-publisher topic.
+
+    DDS numbers each writer's samples 1, 2, 3...; a reliable KEEP_LAST writer that overwrites samples
+    its reader has not acknowledged drops them without any event at the reader, so the gaps are the
+    only trace.  Topics with several publishers interleave their numbers and are not checked; a
+    number that goes back (a restarted publisher) starts a new sequence.
+    """
+
+    def __init__(self) -> None:
+        self._last: dict[str, int] = {}
+        self.missing: dict[str, int] = {}
+
+    def observe(self, topic: str, sequence: int | None) -> int:
+        """Record ``sequence`` for ``topic``; returns how many messages were skipped before it."""
+        if not sequence:
+            return 0
+        last = self._last.get(topic)
+        self._last[topic] = sequence
+        gap = sequence - last - 1 if last is not None and sequence > last else 0
+        if gap:
+            self.missing[topic] = self.missing.get(topic, 0) + gap
+        return gap
+
+    def forget(self, topic: str) -> None:
+        """Stop checking ``topic`` (it has more than one publisher now)."""
+        self._last.pop(topic, None)
+
+    @property
+    def total(self) -> int:
+        return sum(self.missing.values())
+
+
 class BagRecorder:
     """Writes serialized (CDR) messages into a new bag directory with crash-safe checkpoints.
 

@@ -20,6 +20,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import yaml
+
 from piperack.bench.timing import machine
 
 DOMAIN_ID = 90
@@ -78,9 +80,12 @@ def _node_run(speed: float, duration: float, tmp: Path) -> dict[str, object]:
     sent = json.loads(report.read_text())
     with AnyReader([bag]) as reader:
         recorded = Counter({c.topic: c.msgcount for c in reader.connections})
+    custom = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
+    counted = int(custom['messages_lost']) + sum(json.loads(custom['sequence_gaps']).values())
     total_sent = sum(v for k, v in sent['counts'].items() if k != '/diagnostics')
     total_rec = sum(v for k, v in recorded.items() if k != '/diagnostics')
     return {'speed': speed, 'sent': total_sent, 'recorded': total_rec, 'lost': total_sent - total_rec,
+            'drops_counted_by_node': counted,
             'publish_wall_s': sent['wall_s'], 'offered_msgs_per_s': total_sent / sent['wall_s'],
             'sustained_msgs_per_s': total_rec / sent['wall_s'] if total_rec == total_sent else None}
 

@@ -11,8 +11,10 @@ Subscriptions are ``raw=True`` (CDR bytes, no deserialisation) with the QoS the 
 (transient-local when every publisher is, so latched plans are caught; best-effort when any
 publisher is) and a deep history; the publishers' offered profiles are recorded.  Receive stamps
 are sim time (the latest /clock; see piperack.bag.recorder, which also owns the 1 s flush policy).
-Lost messages reported by the middleware (message-lost events) are counted, shown on /diagnostics and
-stored in the bag's custom data at close.  SIGINT/SIGTERM close the bag.
+Drops are counted two ways, shown on /diagnostics and stored in the bag's custom data at close:
+message-lost events of the middleware (``messages_lost``) and gaps in the publication sequence
+numbers of single-publisher topics (``sequence_gaps``, piperack.bag.recorder.SequenceGaps: a reliable
+writer overwriting unacknowledged samples raises no event).  SIGINT/SIGTERM close the bag.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from piperack.bag.recorder import BagRecorder, qos_profile
+from piperack.bag.recorder import BagRecorder, SequenceGaps, qos_profile
 from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, main_for
 
@@ -60,6 +62,8 @@ class RecorderNode(PiperackNode):
             custom['overrides'] = json.dumps(json.loads(str(params['overrides'])))
         self.recorder = BagRecorder(bag_path, custom_data=custom)
         self.lost = 0
+        self.gaps = SequenceGaps()
+        self._single_publisher: set[str] = set()
         self._recorded: dict[str, object] = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(params.get('discovery_period_s', 0.5)), self.discover, clock=steady)
@@ -80,6 +84,9 @@ class RecorderNode(PiperackNode):
     def discover(self) -> None:
         """Subscribe to every newly published topic matching the allow-list."""
         for topic, types in self.get_topic_names_and_types():
+            if topic in self._single_publisher and self.count_publishers(topic) > 1:
+                self._single_publisher.discard(topic)
+                self.gaps.forget(topic)
             if topic in self._recorded or not self._pattern.fullmatch(topic):
                 continue
             infos, offered = self._offered(topic)
@@ -93,10 +100,21 @@ class RecorderNode(PiperackNode):
             msgtype = types[0]
             self.recorder.add_topic(topic, msgtype, offered)
             events = SubscriptionEventCallbacks(message_lost=self._on_lost)
+            if len(infos) == 1:
+                self._single_publisher.add(topic)
             self._recorded[topic] = self.create_subscription(
-                message_class(msgtype), topic, lambda data, t=topic: self.recorder.write(t, data), qos,
-                event_callbacks=events, raw=True)
+                message_class(msgtype), topic, lambda data, info, t=topic: self._on_message(t, data, info),
+                qos, event_callbacks=events, raw=True)
             self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        self.recorder.write(topic, data)
+        if topic in self._single_publisher:
+            self.gaps.observe(topic, info.get('publication_sequence_number'))
+
+    @property
+    def dropped(self) -> int:
+        return self.lost + self.gaps.total
 
     def _on_lost(self, info) -> None:
         self.lost += int(info.total_count_change)
@@ -107,17 +125,19 @@ class RecorderNode(PiperackNode):
     def _report(self) -> None:
         written = sum(s.written for s in self.recorder.stats.values())
         values = dict(bag=str(self.recorder.path), topics=len(self._recorded), messages=written,
-                      lost=self.lost, checkpoints=self.recorder.checkpoints)
-        if self.lost:
-            self.diagnostics.report('WARN', f'{self.lost} messages lost', **values)
+                      lost=self.lost, sequence_gaps=self.gaps.total, checkpoints=self.recorder.checkpoints)
+        if self.dropped:
+            self.diagnostics.report('WARN', f'{self.dropped} messages dropped', **values)
         else:
             self.diagnostics.report('OK', 'recording', **values)
 
     def close(self) -> None:
         written = sum(s.written for s in self.recorder.stats.values())
         self.recorder.set_custom_data('messages_lost', str(self.lost))
+        self.recorder.set_custom_data('sequence_gaps', json.dumps(self.gaps.missing, sort_keys=True))
         self.recorder.close()
-        self.get_logger().info(f'closed {self.recorder.path}: {written} messages, {self.lost} lost')
+        self.get_logger().info(f'closed {self.recorder.path}: {written} messages, {self.lost} lost, '
+                               f'{self.gaps.total} missing from sequence gaps')
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         try:
