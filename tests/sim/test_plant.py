@@ -75,7 +75,8 @@ def test_static_equilibrium_contact_forces_balance_weight(robot_model):
         I_pipe, M, L, _ = rolling_inertia(robot_model, plant)
         for _ in range(100):
             tr = m.truth
-            u = -M * rm.GRAVITY * L * np.sin(tr.theta) / (2 * ratio) - 15 * (tr.theta - th0) - 2 * tr.theta_dot
+            u = (-M * rm.GRAVITY * L * np.sin(tr.theta) / (2 * ratio) - 15 * (tr.theta - th0)
+                 - 2 * tr.theta_dot)
             m = plant.step(zero(w1=u, w2=u))
         force = m.truth.wheels[0].force + m.truth.wheels[1].force
         friction = [np.sqrt(w.force @ w.force - w.normal_force ** 2) for w in m.truth.wheels]
@@ -144,7 +145,8 @@ def _probe_on_pipe_configuration(robot_model, plant_params) -> np.ndarray:
     q[0] = q[1] = np.pi / 2
     act = np.arange(2, robot_model.n)
     for _ in range(3):
-        with Plant(dataclasses.replace(plant_params, initial_arm_configuration=tuple(q)), model=robot_model) as pl:
+        trial = dataclasses.replace(plant_params, initial_arm_configuration=tuple(q))
+        with Plant(trial, model=robot_model) as pl:
             y, z, roll = pl.measure().truth.rover_pose
             center, radius = pl.description.rack.inspected.center, pl.description.rack.inspected.radius
         R = rm.rover_rotation(roll)

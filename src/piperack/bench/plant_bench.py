@@ -45,7 +45,8 @@ class HoldPolicy:
 
     def __call__(self, m: Measurement) -> PlantCommand:
         tr = m.truth
-        u = -self.mgl * np.sin(tr.theta) / (2 * self.ratio) - KP * (tr.theta - self.theta0) - KD * tr.theta_dot
+        u = (-self.mgl * np.sin(tr.theta) / (2 * self.ratio) - KP * (tr.theta - self.theta0)
+             - KD * tr.theta_dot)
         tau = rm.gravity_torques(self.model, self.data, m.arm_position, float(m.rover_pose[2]))
         return PlantCommand(u, u, tau)
 

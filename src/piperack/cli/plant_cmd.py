@@ -21,7 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='piperack plant', description=__doc__.splitlines()[0])
     parser.add_argument('--config', type=Path, default=resources.config_path('plant.yaml'))
     parser.add_argument('--policy', choices=('hold', 'zero'), default='hold',
-                        help='hold: wheel PD at the initial theta + arm gravity compensation; zero: no torque')
+                        help='hold: wheel PD at the initial theta + arm gravity compensation; '
+                             'zero: no torque')
     parser.add_argument('--seconds', type=float, default=2.0, help='sim time [s]')
     parser.add_argument('--gui', action='store_true')
     parser.add_argument('--realtime', action='store_true')

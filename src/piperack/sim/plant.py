@@ -96,7 +96,8 @@ class Measurement:
             'wheel_1_contact': float(w1.in_contact), 'wheel_2_contact': float(w2.in_contact),
             'tau_w1_applied': float(self.tau_w_applied[0]), 'tau_w2_applied': float(self.tau_w_applied[1]),
             'probe_force_z_N': float(tr.probe_wrench[2]), 'probe_contact': float(self.probe_contact),
-            'ee_x': float(tr.ee_position[0]), 'ee_y': float(tr.ee_position[1]), 'ee_z': float(tr.ee_position[2]),
+            'ee_x': float(tr.ee_position[0]), 'ee_y': float(tr.ee_position[1]),
+            'ee_z': float(tr.ee_position[2]),
             'unplanned_contacts': float(unplanned),
             'fell': float(self.done),
         }
@@ -228,7 +229,8 @@ class Plant:
             t=self.t, arm_position=qj[4:], arm_velocity=vj[4:], arm_effort=tau_arm.copy(),
             wheel_position=qj[:4], wheel_velocity=vj[:4], wheel_effort=np.repeat(0.5 * tau_w, 2),
             rover_pose=truth.rover_pose + e['rover_pose'], rover_twist=truth.rover_twist + e['rover_twist'],
-            probe_wrench=wrench + e['probe_wrench'], probe_contact=any(c.normal_force > 0.0 for c in contacts.probe),
+            probe_wrench=wrench + e['probe_wrench'],
+            probe_contact=any(c.normal_force > 0.0 for c in contacts.probe),
             tau_w_applied=tau_w.copy(), wheel_clipped=wheel_clipped.copy(), arm_clipped=arm_clipped.copy(),
             truth=truth, reason=self._reason)
 

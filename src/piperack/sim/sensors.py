@@ -124,7 +124,8 @@ class ContactSensor:
                     probe.append(point)
             elif link in self._rover:
                 body.append(point)
-        wheels = tuple(WheelTruth(float(normal[k]), total[k], float(slip_weighted[k] / normal[k]) if normal[k] > 0 else 0.0,
+        wheels = tuple(WheelTruth(float(normal[k]), total[k],
+                                  float(slip_weighted[k] / normal[k]) if normal[k] > 0 else 0.0,
                                   bool(normal[k] > 0.0)) for k in range(2))
         return ContactReport(wheels, tuple(probe), tuple(arm), tuple(body))
 

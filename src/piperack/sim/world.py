@@ -134,7 +134,8 @@ def _set_contact_dynamics(world: World, params: PlantParams) -> None:
 
 
 def _set_motors(world: World, params: PlantParams) -> None:
-    """Disable the default velocity motors; arm joints keep one as Coulomb friction; optionally hold the rover."""
+    """Disable the default velocity motors (arm joints keep one as Coulomb friction); optionally hold
+    the rover."""
     kw = dict(physicsClientId=world.client)
     rover = list(world.rover_joints + world.wheel_joints)
     hold = HOLD_FORCE if params.hold_rover else 0.0
