@@ -387,8 +387,8 @@ class MpcController:
         u_qp = res.x[self._u_slice]
         # The QP meets (8), (9) at step 0 to OSQP's tolerance; clip u_0 onto them exactly.
         b1, b2 = max(cc.k1 * ct, 0.0), max(cc.k2 * ct, 0.0)
-        hi0 = self._u_hi[0]
-        hi1, hi2 = min(self._u_hi[1], b1), min(self._u_hi[2], b2)
+        hi0 = float(self._u_hi[0])
+        hi1, hi2 = min(float(self._u_hi[1]), b1), min(float(self._u_hi[2]), b2)
         u0 = (min(max(float(u_qp[0]), -hi0), hi0), min(max(float(u_qp[1]), -hi1), hi1),
               min(max(float(u_qp[2]), -hi2), hi2))
         fn = mg * ct + cc.n_u[1] * u0[1] + cc.n_u[2] * u0[2]
