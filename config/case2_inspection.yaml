@@ -20,6 +20,15 @@
         levels_N: [3.0, 6.0, 9.0]
         ramp_start_s: [11.0, 23.0, 37.0]  # first ramp at the end of the 11 s trajectory
         ramp_duration_s: 2.0
+    run:                                 # piperack.launch.scenario.RunParams (docs/SYSTEM.md)
+      duration: 42.0                     # simulated seconds: 11 s of motion, the 3/6/9 N plateaus
+      mode: lockstep                     # lockstep | realtime
+    mpc:                                 # read by mpc_node (and use_arm_force by arm_controller_node)
+      horizon: 10
+      sample_time: 0.01
+      use_arm_force: true
+      wheel_torque_limit: 1.0            # eq. (9) [N m]; keep equal to plant.wheel_torque_limit
+      mass_scale: 1.5                    # robustness test: +50 % robot mass in the MPC's model
 
 planner_node:
   ros__parameters:
@@ -51,3 +60,26 @@ planner_node:
     final_pose:
       standoff: 0.01                     # probe tip below the inspected pipe's surface
       approach_length: 0.10              # vertical last segment, from below
+
+mpc_node:
+  ros__parameters:
+    use_sim_time: true
+
+arm_controller_node:
+  ros__parameters:
+    use_sim_time: true
+    arm_controller:                      # piperack.core.hybrid_control.HybridParams (docs/HYBRID_CONTROL.md)
+      k_p: 270.0
+      k_d: 35.0
+      k_pf: 1.0
+      k_if: 3.0
+
+plant_node:
+  ros__parameters:
+    use_sim_time: true
+    plant:                               # piperack.sim.params.PlantParams (docs/PLANT.md)
+      initial_theta: -0.1745             # = scenario.initial_theta
+      wheel_torque_limit: 1.0
+      noise:
+        seed: 7                          # = scenario.seed
+        theta: 0.01                      # sigma of the noise on the measured theta (via the roll) [rad]

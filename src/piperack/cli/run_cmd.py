@@ -1,0 +1,45 @@
+"""`piperack run SCENARIO.yaml`: the distributed system, every node its own process (docs/SYSTEM.md)."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from piperack.core.config import ConfigError
+from piperack.launch import report
+from piperack.launch.run import EXIT_CONFIG, RunOptions, progress_printer, run
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='piperack run', description=__doc__.splitlines()[0])
+    ap.add_argument('scenario', type=Path, help='scenario file (ROS 2 parameter YAML), e.g. '
+                    'config/case2_inspection.yaml')
+    ap.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE',
+                    help='override a scenario value, e.g. --set mpc.use_arm_force=false (repeatable)')
+    ap.add_argument('--mode', choices=('lockstep', 'realtime'), help='time mode (default: the scenario\'s, '
+                    'lockstep unless it says otherwise)')
+    ap.add_argument('--duration', type=float, help='simulated duration [s] (default: the scenario\'s)')
+    ap.add_argument('--bag-dir', type=Path, help='record the run to a rosbag2 (MCAP) under this directory')
+    ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: from the process id)')
+    ap.add_argument('--quiet', action='store_true', help='no progress output')
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
+                         duration=args.duration, bag_dir=args.bag_dir, run_dir=args.run_dir,
+                         domain_id=args.domain_id,
+                         progress=None if args.quiet else progress_printer(sys.stdout),
+                         say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
+    try:
+        result = run(options)
+    except ConfigError as exc:
+        print(f'piperack run: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    print(report.table(result.summary))
+    print(f'summary: {result.run_dir / "summary.json"}')
+    if result.exit_code:
+        print(f'piperack run: {result.message}', file=sys.stderr)
+    return result.exit_code

@@ -1,0 +1,139 @@
+"""The launcher's own ROS node: watches the graph, the sim clock, /diagnostics and the time series.
+
+It runs in the launcher process on a background executor thread; the supervising main thread reads
+its state.  The time series (/plant/truth, /mpc/status, /arm/status) are collected as labelled rows
+for piperack.metrics.summarize.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Empty, Float64MultiArray
+
+from piperack.launch import graph
+from piperack.nodes import conversions as cv
+from piperack.nodes.common import LATCHED, RELIABLE, SERIES
+
+SERIES_TOPICS = {'truth': '/plant/truth', 'mpc': '/mpc/status', 'arm': '/arm/status'}
+FINISHED = 'finished'
+
+
+@dataclass
+class DiagnosticEvent:
+    node: str
+    level: str
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+class Monitor(Node):
+    def __init__(self) -> None:
+        super().__init__(graph.LAUNCHER)
+        self.lock = threading.Lock()
+        self.sim_ns: int | None = None
+        self.first_clock_wall: float | None = None
+        self.last_clock_wall: float | None = None
+        self.rows: dict[str, list[dict[str, float]]] = {k: [] for k in SERIES_TOPICS}
+        self.rejected_rows = 0
+        self.status: dict[str, DiagnosticEvent] = {}
+        self.events: list[DiagnosticEvent] = []
+        self.finished: DiagnosticEvent | None = None
+        self.create_subscription(Clock, '/clock', self._on_clock, RELIABLE)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, SERIES)
+        self.series_subs = {key: self.create_subscription(Float64MultiArray, topic,
+                                                          lambda m, k=key: self._on_series(k, m), SERIES)
+                            for key, topic in SERIES_TOPICS.items()}
+        self.pub_start = self.create_publisher(Empty, '/launcher/start', LATCHED)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self)
+        self._thread = threading.Thread(target=self._spin, name='monitor', daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self._executor.spin()
+        except Exception:  # the context is shut down under us at exit
+            pass
+
+    def stop(self) -> None:
+        self._executor.shutdown(timeout_sec=1.0)
+        self._thread.join(timeout=2.0)
+        self.destroy_node()
+
+    # -- callbacks ---------------------------------------------------------------------------------
+    def _on_clock(self, msg: Clock) -> None:
+        now = time.monotonic()
+        with self.lock:
+            self.sim_ns = cv.stamp_ns(msg.clock)
+            if self.first_clock_wall is None:
+                self.first_clock_wall = now
+            self.last_clock_wall = now
+
+    def _on_series(self, key: str, msg: Float64MultiArray) -> None:
+        try:
+            row = cv.parse_labelled(msg)
+        except cv.Rejected:
+            self.rejected_rows += 1
+            return
+        with self.lock:
+            self.rows[key].append(row)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            level = cv.LEVEL_NAMES.get(st.level, str(st.level))
+            values = {kv.key: kv.value for kv in st.values}
+            event = DiagnosticEvent(st.name, level, st.message, values)
+            with self.lock:
+                previous = self.status.get(st.name)
+                if previous is None or (previous.level, previous.message) != (level, st.message):
+                    self.events.append(event)
+                self.status[st.name] = event
+                if st.name == graph.PLANT and values.get(FINISHED) == 'true':
+                    self.finished = event
+
+    # -- queries -----------------------------------------------------------------------------------
+    def take_events(self) -> list[DiagnosticEvent]:
+        with self.lock:
+            events, self.events = self.events, []
+        return events
+
+    def snapshot_rows(self) -> dict[str, list[dict[str, float]]]:
+        with self.lock:
+            return {k: list(v) for k, v in self.rows.items()}
+
+    def start_run(self) -> None:
+        """Tell the plant the graph is connected (latched: it gets it whenever it matches)."""
+        self.pub_start.publish(Empty())
+
+    def missing_edges(self, running: set[str]) -> list[tuple[str, str, str]]:
+        """Edges of the contract not (yet) present in the graph, as seen by this node; for the edges
+        into this node, its subscription must also be matched with the publisher."""
+        missing = []
+        names = set(self.get_node_names())
+        topics = {t: k for k, t in SERIES_TOPICS.items()}
+        for topic, pub, sub in graph.expected_edges(running | {graph.LAUNCHER}):
+            if pub == graph.LAUNCHER:
+                continue
+            if sub == graph.LAUNCHER and topic in topics and self.series_subs[topics[topic]].get_publisher_count() < 1:
+                missing.append((topic, pub, sub))
+                continue
+            if pub not in names or sub not in names:
+                missing.append((topic, pub, sub))
+                continue
+            pubs = {i.node_name for i in self.get_publishers_info_by_topic(topic)}
+            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+            if pub not in pubs or sub not in subs:
+                missing.append((topic, pub, sub))
+        if graph.RECORDER in running:  # the recorder finds topics by discovery: wait for the series
+            for topic in ('/clock', *SERIES_TOPICS.values()):
+                if graph.RECORDER not in {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}:
+                    missing.append((topic, '-', graph.RECORDER))
+        return missing

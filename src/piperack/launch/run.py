@@ -1,0 +1,272 @@
+"""One run of a scenario: validate, start every node as its own process, supervise, summarise.
+
+Sequence: load the scenario and apply the overrides (ConfigError before anything starts) -> write the
+effective scenario to RUN_DIR/scenario.yaml (every node reads it with --params-file) -> start the
+launcher's monitor node and the node processes in an isolated ROS domain -> wait until every edge of
+the topic contract is connected -> follow the sim clock until the plant reports the scenario finished
+-> stop every node -> RUN_DIR/summary.json from piperack.metrics.summarize.
+
+The run fails (RunFailed, the message names the node and quotes its last log lines) when a node exits
+before the end, the graph does not connect within ``startup_timeout_s``, or sim time stops advancing.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import rclpy
+
+from piperack import metrics
+from piperack.launch import graph, report
+from piperack.launch import scenario as scn
+from piperack.launch.monitor import SERIES_TOPICS, Monitor
+from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_CONFIG = 2
+EXIT_INTERRUPTED = 130
+SERIES_FILE = 'series.npz'
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+@dataclass
+class RunOptions:
+    scenario: Path
+    overrides: list[str] = field(default_factory=list)
+    mode: str | None = None
+    duration: float | None = None
+    bag_dir: Path | None = None
+    run_dir: Path | None = None
+    domain_id: int | None = None
+    progress: Callable[[float, float, float | None], None] | None = None
+    say: Callable[[str], None] = print
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    summary: dict[str, Any]
+    exit_code: int
+    message: str = ''
+
+
+def prepare(options: RunOptions) -> scn.Scenario:
+    """The effective scenario: file + --set + --duration/--mode, the recorder's block for --bag-dir
+    (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError)."""
+    assignments = list(options.overrides)
+    if options.duration is not None:
+        assignments.append(f'run.duration={options.duration!r}')
+    if options.mode is not None:
+        assignments.append(f'run.mode={options.mode}')
+    scenario = scn.apply_overrides(scn.load_scenario(options.scenario), assignments)
+    if options.bag_dir is not None:
+        plant = scenario.parameters(graph.PLANT).get('plant', {})
+        scenario.blocks[graph.RECORDER] = {
+            **scenario.blocks.get(graph.RECORDER, {}),
+            'bag_path': str((Path(options.bag_dir) / run_name(options.scenario)).resolve()),
+            'scenario': scenario.path.name, 'overrides': json.dumps(scenario.overrides),
+            'seed': int(plant.get('noise', {}).get('seed', 0))}
+    shared = scenario.blocks.setdefault(scn.SHARED_NODE, {})
+    # The effective scenario lives in RUN_DIR: keep file references relative to the original file.
+    described = shared.get('scenario', {})
+    if isinstance(described, dict) and isinstance(described.get('description_file'), str):
+        described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
+    shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [graph.LAUNCHER]
+    scn.validate(scenario)
+    return scenario
+
+
+def run_name(scenario: Path) -> str:
+    return f'{scenario.stem}-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}'
+
+
+def default_run_dir(scenario: Path) -> Path:
+    return Path('runs') / run_name(scenario)
+
+
+def _failure(proc, sim_t: float | None) -> str:
+    at = f' at sim time {sim_t:.2f} s' if sim_t is not None else ' before the simulation started'
+    tail = '\n'.join(f'    {line}' for line in proc.tail()) or '    (empty log)'
+    return (f'node "{proc.name}" died ({describe_exit(proc.returncode)}){at}; last lines of '
+            f'{proc.log_path}:\n{tail}')
+
+
+def run(options: RunOptions) -> RunResult:
+    """Run the scenario; raises ConfigError for a bad scenario/override, otherwise returns a result."""
+    scenario = prepare(options)
+    params = scenario.run_params()
+    run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    params_file = scenario.write(run_dir / 'scenario.yaml')
+    domain = options.domain_id if options.domain_id is not None else 1 + os.getpid() % 29
+    env = isolated_env(domain, run_dir)
+    for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
+        os.environ[key] = env[key]
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)  # rclpy reads the domain at init, below
+
+    interrupted = {'flag': False}
+
+    def on_sigint(signum, frame):
+        interrupted['flag'] = True
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    monitor = Monitor()
+    monitor.start()
+    supervisor = Supervisor(run_dir, env)
+    say = options.say
+    message, code = '', EXIT_OK
+    wall0 = time.monotonic()
+    try:
+        for node in scenario.nodes:
+            supervisor.start(node, graph.NODE_MODULES[node], params_file)
+        say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}, nodes: {", ".join(scenario.nodes)})')
+        _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
+        monitor.start_run()
+        _follow(monitor, supervisor, params, options, interrupted, say)
+    except RunFailed as exc:
+        message, code = str(exc), EXIT_FAILED
+    except KeyboardInterrupt:
+        message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
+    finally:
+        if interrupted['flag'] and code == EXIT_OK:
+            message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
+        time.sleep(0.2)  # let the last samples in flight arrive
+        wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
+        rows = monitor.snapshot_rows()
+        _print_events(monitor, say)
+        supervisor.stop_all()
+        monitor.stop()
+        rclpy.try_shutdown()
+        signal.signal(signal.SIGINT, previous)
+    summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0)
+    save_series(rows, run_dir / SERIES_FILE)
+    report.write(summary, run_dir / 'summary.json')
+    return RunResult(run_dir, summary, code, message)
+
+
+def _wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> None:
+    t0 = time.monotonic()
+    missing = graph.expected_edges(running)
+    while time.monotonic() - t0 < timeout:
+        _check_alive(supervisor, monitor)
+        if interrupted['flag']:
+            raise KeyboardInterrupt
+        missing = monitor.missing_edges(running)
+        if not missing:
+            say(f'graph connected in {time.monotonic() - t0:.1f} s '
+                f'({len(graph.expected_edges(running | {graph.LAUNCHER}))} topic edges)')
+            return
+        time.sleep(0.1)
+    shown = '; '.join(f'{t}: {p} -> {s}' for t, p, s in missing[:6])
+    raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}')
+
+
+def _check_alive(supervisor, monitor) -> None:
+    dead = supervisor.dead()
+    if dead:
+        sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
+        raise RunFailed(_failure(dead[0], sim))
+
+
+def _print_events(monitor, say) -> None:
+    for ev in monitor.take_events():
+        if ev.level != 'OK':
+            say(f'[{ev.node}] {ev.level}: {ev.message}')
+
+
+def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, say) -> None:
+    stall_limit = 3.0 * params.lockstep_timeout_s + 10.0
+    last_ns, last_change = None, time.monotonic()
+    while monitor.finished is None:
+        _check_alive(supervisor, monitor)
+        if interrupted['flag']:
+            raise KeyboardInterrupt
+        _print_events(monitor, say)
+        now = time.monotonic()
+        sim_ns = monitor.sim_ns
+        if sim_ns != last_ns:
+            last_ns, last_change = sim_ns, now
+        elif sim_ns is not None and now - last_change > stall_limit:
+            raise RunFailed(f'sim time stalled at {sim_ns / 1e9:.2f} s for {stall_limit:.0f} s of wall time')
+        if options.progress is not None and sim_ns is not None:
+            wall = (monitor.last_clock_wall or now) - (monitor.first_clock_wall or now)
+            options.progress(sim_ns / 1e9, params.duration, sim_ns / 1e9 / wall if wall > 0 else None)
+        time.sleep(0.1)
+    _print_events(monitor, say)
+    fin = monitor.finished
+    say(f'scenario finished: {fin.message}')
+
+
+def save_series(rows: dict[str, list[dict[str, float]]], path: Path) -> Path:
+    """The collected time series as one .npz: arrays named ``<series>.<field>`` (truth, mpc, arm)."""
+    arrays = {f'{key}.{name}': values for key, series in rows.items()
+              for name, values in metrics.columns(series).items()}
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def load_series(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    out: dict[str, dict[str, np.ndarray]] = {}
+    with np.load(path) as data:
+        for name in data.files:
+            key, _, field_name = name.partition('.')
+            out.setdefault(key, {})[field_name] = data[name]
+    return out
+
+
+def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, elapsed: float) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    cols = {k: metrics.columns(v) for k, v in rows.items()}
+    if all(cols.get(k) for k in ('truth', 'mpc', 'arm')):
+        out.update(metrics.summarize(cols['truth'], cols['mpc'], cols['arm'], wall_duration_s=wall))
+        for key in ('lockstep_timeouts', 'commands_rejected', 'watchdog_holds'):
+            if key in cols['truth']:
+                out[key] = int(np.max(cols['truth'][key]))
+    else:
+        missing = [k for k in ('truth', 'mpc', 'arm') if not cols.get(k)]
+        out['error_metrics'] = f'no samples of {", ".join(SERIES_TOPICS[k] for k in missing)}'
+    plant = scenario.parameters(graph.PLANT).get('plant', {})
+    out.update({
+        'scenario': scenario.path.name,
+        'overrides': scenario.overrides,
+        'seed': plant.get('noise', {}).get('seed', 0) if isinstance(plant, dict) else 0,
+        'mode': scenario.run_params().mode,
+        'samples': {k: len(v) for k, v in rows.items()},
+        'wall_time_s': elapsed,
+        'run_dir': str(run_dir),
+        'error': message or None,
+    })
+    return out
+
+
+def progress_printer(stream=sys.stdout) -> Callable[[float, float, float | None], None]:
+    """A progress bar of sim time on a TTY; otherwise one plain line per 10 % of the duration."""
+    state = {'decile': -1}
+    tty = stream.isatty()
+
+    def show(t: float, duration: float, rtf: float | None) -> None:
+        frac = min(1.0, t / duration) if duration > 0 else 1.0
+        rtf_s = f'  RTF {rtf:.2f}' if rtf else ''
+        if tty:
+            bar = '#' * int(30 * frac)
+            stream.write(f'\r[{bar:<30}] {t:6.2f} / {duration:.2f} s{rtf_s}   ')
+            if frac >= 1.0:
+                stream.write('\n')
+            stream.flush()
+        elif int(frac * 10) > state['decile']:
+            state['decile'] = int(frac * 10)
+            stream.write(f'sim time {t:.2f} / {duration:.2f} s{rtf_s}\n')
+            stream.flush()
+    return show

@@ -1,0 +1,104 @@
+"""Process supervision: every node its own OS process, its own log file, an isolated ROS domain.
+
+Children run in their own session (a Ctrl-C in the terminal reaches the launcher only, which then
+stops the nodes in reverse start order: SIGINT, then SIGTERM, then SIGKILL after a grace period).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+
+def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of a run: its own ROS domain, discovery on this host only, logs under run_dir,
+    unbuffered output so a dying node's last lines reach its log."""
+    env = dict(os.environ if base is None else base)
+    env.update({
+        'ROS_DOMAIN_ID': str(domain_id),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'ROS_LOG_DIR': str(run_dir / 'ros_log'),
+        'PYTHONUNBUFFERED': '1',
+        'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
+        'RCUTILS_COLORIZED_OUTPUT': '0',
+    })
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+def describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit status {code}'
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+    log: IO[bytes]
+
+    @property
+    def returncode(self) -> int | None:
+        return self.popen.poll()
+
+    def tail(self, lines: int = 12) -> list[str]:
+        self.log.flush()
+        try:
+            with self.log_path.open('r', errors='replace') as f:
+                return [line.rstrip('\n') for line in deque(f, maxlen=lines)]
+        except OSError:
+            return []
+
+
+class Supervisor:
+    def __init__(self, run_dir: Path, env: dict[str, str]) -> None:
+        self.run_dir = run_dir
+        self.env = env
+        self.processes: list[NodeProcess] = []
+        (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+
+    def start(self, name: str, module: str, params_file: Path) -> NodeProcess:
+        log_path = self.run_dir / 'logs' / f'{name}.log'
+        log = log_path.open('wb')
+        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
+               '--params-file', str(params_file)]
+        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                 env=self.env, cwd=self.run_dir, start_new_session=True)
+        proc = NodeProcess(name, popen, log_path, log)
+        self.processes.append(proc)
+        return proc
+
+    def dead(self) -> list[NodeProcess]:
+        """Processes that have exited (in start order)."""
+        return [p for p in self.processes if p.returncode is not None]
+
+    def stop_all(self, grace_s: float = 5.0) -> dict[str, int]:
+        """Stop every node (reverse start order); returns name -> exit code."""
+        running = [p for p in reversed(self.processes) if p.returncode is None]
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            for p in running:
+                if p.returncode is None:
+                    try:
+                        p.popen.send_signal(sig)
+                    except ProcessLookupError:
+                        pass
+            deadline = time.monotonic() + (grace_s if sig != signal.SIGKILL else 5.0)
+            while time.monotonic() < deadline and any(p.returncode is None for p in running):
+                time.sleep(0.05)
+            running = [p for p in running if p.returncode is None]
+            if not running:
+                break
+        for p in self.processes:
+            p.log.close()
+        return {p.name: p.popen.wait() for p in self.processes}

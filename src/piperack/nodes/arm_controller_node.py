@@ -1,0 +1,234 @@
+"""arm_controller_node: the Section-7 hybrid motion/force controller (piperack.core.hybrid_control).
+
+Inputs (cached, validated): /joint_states, /rover/odom, /probe/wrench of step t_k; the plan
+/planner/ee_trajectory (latched); the MPC's /mpc/stabilizing_force and /rover/wheel_torques.  One
+controller step runs in the callback that completes step t_k and publishes /arm/joint_torques and
+/arm/status stamped t_k.
+
+Short chain: the MPC and this controller both answer the plant's state of t_k in parallel, so this
+controller uses the MPC's request (F_p's moment about the pipe axis and the wheel torques) of the
+PREVIOUS period t_(k-1), one control period old (docs/SYSTEM.md).  To keep runs deterministic it waits
+for exactly that message (when an MPC runs); at step 0 the request is zero.
+
+Reference: the plan when a planner runs (the controller answers only once it has it), otherwise the
+E-E pose of the first measured state, held (Case 1: the arm stays folded).  Priority 2 (the arm
+helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
+(``mpc.use_arm_force``, read from the shared block): one switch disables F_p end to end.
+
+A repeated stamp gets the cached answer again.  Watchdog (on /clock, sim time): without a valid state
+for more than 5 control periods it holds tau = g(q) of the last valid state (gravity compensation,
+zero-acceleration hold) and reports WARN.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from piperack import resources
+from piperack.core import model as rm
+from piperack.core.case2 import ScenarioConfig
+from piperack.core.hybrid_control import HybridController, HybridParams, HybridState, rover_pose
+from piperack.core.mpc import MpcParams
+from piperack.core.params import load_description
+from piperack.core.stabilization_task import StabilizationRequest
+from piperack.core.trajectory import TrajectorySample
+from piperack.launch import graph
+from piperack.launch.scenario import RunParams
+from piperack.nodes import common
+from piperack.nodes import conversions as cv
+
+SECTIONS = {'arm_controller': HybridParams, 'scenario': ScenarioConfig, 'mpc': MpcParams, 'run': RunParams}
+WATCHDOG_PERIODS = 5
+
+
+class ArmControllerNode(common.PiperackNode):
+    def __init__(self) -> None:
+        super().__init__(graph.ARM)
+        params = common.load_section(self, HybridParams, 'arm_controller', required=False)
+        mpc = common.load_section(self, MpcParams, 'mpc', required=False)
+        self.scenario = common.load_section(self, ScenarioConfig, 'scenario', required=False)
+        run = common.load_section(self, RunParams, 'run')
+        if not mpc.use_arm_force:
+            params = dataclasses.replace(params, stabilization=dataclasses.replace(params.stabilization,
+                                                                                   enabled=False))
+        self.params = params
+        self.mpc_params = mpc
+        self.with_planner = graph.PLANNER in run.nodes
+        self.with_mpc = graph.MPC in run.nodes or not run.nodes
+        desc = load_description(resources.config_path('robot.yaml'))
+        self.rover, self.rack = desc.robot.rover, desc.rack
+        self.model = rm.load_robot_model()
+        self.data = rm.create_data(self.model)
+        self.controller = HybridController(self.model, self.rover, self.rack, params)
+        self.state = HybridState()
+        self.arm_names = self.model.joint_names
+        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.period_ns = cv.seconds_to_ns(params.period)
+        self.freshness = common.Freshness(self.period_ns, WATCHDOG_PERIODS)
+        self.ratio = self.rack.support.radius / self.rover.wheel_radius
+
+        self.joints: cv.JointVector | None = None
+        self.odom: cv.RoverState | None = None
+        self.wrench: tuple[int, np.ndarray] | None = None
+        self.force: tuple[int, float] | None = None       # (stamp, F_p moment about the pipe axis)
+        self.wheels: tuple[int, tuple[float, float]] | None = None
+        self.trajectory: cv.SampledTrajectory | None = None
+        self.hold_reference: TrajectorySample | None = None
+        self.answered_ns = -1
+        self.answer: JointState | None = None
+        self.last_q: tuple[np.ndarray, float] | None = None
+        self.holding = False
+
+        self.pub_tau = self.create_publisher(JointState, '/arm/joint_torques', common.RELIABLE)
+        self.pub_status = self.create_publisher(Float64MultiArray, '/arm/status', common.SERIES)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, common.RELIABLE)
+        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.RELIABLE)
+        self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.RELIABLE)
+        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.RELIABLE)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
+        self.create_subscription(MultiDOFJointTrajectory, '/planner/ee_trajectory', self._on_trajectory,
+                                 common.LATCHED)
+        self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
+        self.diagnostics.report('OK', 'waiting for state' + (' and the plan' if self.with_planner else ''))
+
+    # -- inputs ------------------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            self.joints = cv.parse_joint_state(msg, self.joint_names)
+        except cv.Rejected as exc:
+            return self.reject('/joint_states', str(exc))
+        self._maybe_step()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            self.odom = cv.parse_odometry(msg)
+        except cv.Rejected as exc:
+            return self.reject('/rover/odom', str(exc))
+        self._maybe_step()
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            self.wrench = (cv.stamp_ns(msg.header.stamp), cv.parse_wrench(msg, cv.PROBE_FRAME))
+        except cv.Rejected as exc:
+            return self.reject('/probe/wrench', str(exc))
+        self._maybe_step()
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        try:
+            w = cv.parse_wrench(msg, cv.WORLD_FRAME)
+        except cv.Rejected as exc:
+            return self.reject('/mpc/stabilizing_force', str(exc))
+        self.force = (cv.stamp_ns(msg.header.stamp), float(w[3]))
+        self._maybe_step()
+
+    def _on_wheels(self, msg: JointState) -> None:
+        try:
+            cmd = cv.parse_joint_state(msg, cv.EQUIVALENT_WHEELS, require=('effort',))
+        except cv.Rejected as exc:
+            return self.reject('/rover/wheel_torques', str(exc))
+        self.wheels = (cmd.stamp_ns, (float(cmd.effort[0]), float(cmd.effort[1])))
+        self._maybe_step()
+
+    def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
+        try:
+            self.trajectory = cv.parse_trajectory(msg)
+        except cv.Rejected as exc:
+            return self.reject('/planner/ee_trajectory', str(exc))
+        self.diagnostics.report('OK', 'plan received', samples=len(self.trajectory.t),
+                                duration_s=f'{self.trajectory.duration:.3f}')
+        self._maybe_step()
+
+    # -- the step ----------------------------------------------------------------------------------
+    def _maybe_step(self) -> None:
+        j, o, w = self.joints, self.odom, self.wrench
+        if j is None or o is None or w is None or not (j.stamp_ns == o.stamp_ns == w[0]):
+            return
+        ns = j.stamp_ns
+        if ns == self.answered_ns and self.answer is not None:
+            self.pub_tau.publish(self.answer)
+            return
+        if ns < self.answered_ns:
+            return
+        if self.with_planner and self.trajectory is None:
+            return
+        previous = ns - self.period_ns
+        if self.with_mpc and ns > 0 and any(m is None or m[0] < previous for m in (self.force, self.wheels)):
+            return  # the MPC's answer to the previous step is still in flight
+        self._step(ns, j, o, w[1])
+
+    def _request(self, ns: int) -> StabilizationRequest:
+        previous = ns - self.period_ns
+        moment = self.force[1] if self.force is not None and self.force[0] >= previous else 0.0
+        wheels = self.wheels[1] if self.wheels is not None and self.wheels[0] >= previous else (0.0, 0.0)
+        return StabilizationRequest(moment=moment, wheel_torques=wheels,
+                                    wheel_torque_limit=self.mpc_params.wheel_torque_limit,
+                                    pipe_to_wheel_ratio=self.ratio)
+
+    def _reference(self, t: float, q: np.ndarray, roll: float) -> TrajectorySample:
+        if self.trajectory is not None:
+            return self.trajectory.sample(t)
+        if self.hold_reference is None:
+            pose = rover_pose(self.rover, self.rack, roll) * rm.ee_pose(self.model, self.data, q)
+            self.hold_reference = TrajectorySample(t, pose, np.zeros(6), np.zeros(6), 'world')
+        return self.hold_reference
+
+    def _step(self, ns: int, j: cv.JointVector, o: cv.RoverState, wrench: np.ndarray) -> None:
+        n = len(self.arm_names)
+        q, dq = j.position[:n], j.velocity[:n]
+        t = cv.ns_to_seconds(ns)
+        ref = self._reference(t, q, o.roll)
+        f_des = self.scenario.force_reference.value(t) if self.with_planner else 0.0
+        request = self._request(ns)
+        t0 = time.perf_counter()
+        out = self.controller.step(self.state, q, dq, o.roll, o.roll_dot, ref, f_des, request, wrench)
+        step_ms = 1e3 * (time.perf_counter() - t0)
+        self.state = out.state
+        self.freshness.update(ns)
+        self.last_q = (q.copy(), o.roll)
+        msg = cv.joint_state_msg(ns, self.arm_names, effort=out.tau)
+        self.pub_tau.publish(msg)
+        self.answered_ns, self.answer = ns, msg
+        d = out.diagnostics
+        p_des = ref.pose.translation
+        self.pub_status.publish(cv.labelled_msg({
+            't': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas, 'ee_pos_err_m': d.ee_pos_err,
+            'ee_rot_err_rad': d.ee_rot_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1], 'ee_z_des': p_des[2],
+            'cond_J': d.cond_J, 'damping': d.damping, 'min_obstacle_distance_m': d.min_obstacle_distance,
+            'min_self_distance_m': d.min_self_distance, 'step_ms': step_ms, 'saturated': float(d.saturated),
+            'surface_distance_m': d.surface_distance, 'arm_moment_Nm': d.arm_moment,
+            'static_moment_Nm': d.static_moment, 'stabilization_scale': d.stabilization_scale,
+            'request_moment_Nm': request.moment, 'hold': 0.0}))
+        if self.holding or ns == 0 or self.diagnostics.level != 'OK':
+            self.holding = False
+            self.diagnostics.report('OK', 'running', tasks=','.join(d.active_tasks))
+
+    def _on_clock(self, msg: Clock) -> None:
+        now = cv.stamp_ns(msg.clock)
+        if self.freshness.last_ns is None or not self.freshness.stale(now) or now <= self.answered_ns:
+            return
+        q, roll = self.last_q
+        tau = np.clip(rm.gravity_torques(self.model, self.data, q, roll), -self.controller.limit,
+                      self.controller.limit)
+        msg = cv.joint_state_msg(now, self.arm_names, effort=tau)
+        self.pub_tau.publish(msg)
+        self.answered_ns, self.answer = now, msg
+        self.holding = True
+        self.diagnostics.report('WARN', f'no fresh state for {self.freshness.age_periods(now):.0f} control '
+                                'periods: gravity-compensation hold')
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.main_for(ArmControllerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

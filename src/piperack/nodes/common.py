@@ -1,0 +1,188 @@
+"""Helpers shared by every piperack node: QoS, parameters, diagnostics, watchdog, the spin loop.
+
+A node is one ``rclpy.node.Node`` subclass taking its parameters from the scenario file given with
+``--ros-args --params-file SCENARIO.yaml``: rclpy declares them from the overrides, :func:`load_section`
+turns one section into a core dataclass strictly (piperack.core.config: an unknown key or a wrong type
+is a ConfigError naming the key and the file), and :func:`spin_node` is the one failure handler: any
+exception leaves the node with an ERROR on /diagnostics, the traceback in its log and exit status 1.
+"""
+from __future__ import annotations
+
+import sys
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, TypeVar
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from piperack.core import config
+from piperack.nodes import conversions as cv
+
+T = TypeVar('T')
+
+# docs/INTERFACES.md: "reliable" and "latched".
+RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                      history=HistoryPolicy.KEEP_LAST, depth=10)
+LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST, depth=1)
+# Time series the summary is computed from (/plant/truth, /mpc/status, /arm/status): a deeper history so
+# a briefly busy reader (launcher, recorder) loses no sample.
+SERIES = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                    history=HistoryPolicy.KEEP_LAST, depth=200)
+
+# Parameters rclpy declares on every node by itself: not part of any scenario section.
+IMPLICIT_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+EXIT_CONFIG_ERROR = 2
+
+
+def params_file(argv: list[str] | None = None) -> str:
+    """The scenario file named by ``--params-file`` in the process arguments (for error messages)."""
+    argv = sys.argv if argv is None else argv
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == '--params-file']
+    return files[-1] if files else '<no --params-file>'
+
+
+def parameter_tree(node: Node) -> dict[str, Any]:
+    """The node's parameters (from the scenario file) as a nested tree, ROS' own ones removed."""
+    flat = {}
+    for name, param in node.get_parameters_by_prefix('').items():
+        if name in IMPLICIT_PARAMETERS:
+            continue
+        value = param.value
+        flat[name] = list(value) if hasattr(value, 'tolist') or isinstance(value, (list, tuple)) else value
+    return config.unflatten(flat)
+
+
+def load_section(node: Node, cls: type[T], section: str, required: bool = True) -> T:
+    """Section ``section`` of the node's parameters as dataclass ``cls`` (defaults if absent and not
+    ``required``); raises ConfigError naming the file, the node and the key."""
+    tree = parameter_tree(node)
+    where = f'{params_file()}: {node.get_name()}.{section}'
+    if section not in tree:
+        if required:
+            raise config.ConfigError(f'{where}: required section is missing')
+        return config.build(cls, {}, where)
+    if not isinstance(tree[section], Mapping):
+        raise config.ConfigError(f'{where}: expected a mapping, got {tree[section]!r}')
+    return config.build(cls, tree[section], where)
+
+
+class Diagnostics:
+    """The node's status on /diagnostics: published at once on every change and at 1 Hz wall time
+    (so a stalled sim clock still shows the last status)."""
+
+    def __init__(self, node: Node, qos: QoSProfile = RELIABLE) -> None:
+        self._node = node
+        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', qos)
+        self._status: tuple[str, str, dict[str, object]] = ('OK', 'starting', {})
+        node.create_timer(1.0, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    @property
+    def level(self) -> str:
+        return self._status[0]
+
+    def report(self, level: str, message: str, **values: object) -> None:
+        changed = (level, message) != self._status[:2]
+        self._status = (level, message, dict(values))
+        if changed:
+            log = {'OK': self._node.get_logger().info, 'WARN': self._node.get_logger().warning}.get(
+                level, self._node.get_logger().error)
+            log(f'{level}: {message} {values if values else ""}'.rstrip())
+            self.publish()
+
+    def publish(self) -> None:
+        level, message, values = self._status
+        msg = DiagnosticArray()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.status = [cv.diagnostic_status(self._node.get_name(), 'piperack', level, message, values)]
+        self._pub.publish(msg)
+
+
+@dataclass
+class Freshness:
+    """Watchdog on one input, in sim time: stale once nothing newer than ``max_periods`` control
+    periods has arrived (or nothing at all yet)."""
+
+    period_ns: int
+    max_periods: int
+    last_ns: int | None = None
+
+    def update(self, ns: int) -> None:
+        self.last_ns = ns if self.last_ns is None else max(self.last_ns, ns)
+
+    def age_periods(self, now_ns: int) -> float:
+        if self.last_ns is None:
+            return float('inf')
+        return (now_ns - self.last_ns) / self.period_ns
+
+    def stale(self, now_ns: int) -> bool:
+        return self.age_periods(now_ns) > self.max_periods
+
+
+class PiperackNode(Node):
+    """Base of the piperack nodes: sim time, parameters from the scenario, a Diagnostics reporter.
+
+    Subclasses override :meth:`run` when they own their loop (the plant); the default spins.
+    """
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name, automatically_declare_parameters_from_overrides=True,
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.diagnostics = Diagnostics(self)
+
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        executor.spin()
+
+    def reject(self, topic: str, reason: str) -> None:
+        """A malformed message was dropped: say so (WARN), never apply it."""
+        self.diagnostics.report('WARN', f'rejected {topic}: {reason}', topic=topic, reason=reason)
+
+
+def spin_node(factory: Callable[[], PiperackNode]) -> int:
+    """Build the node and spin it; the one failure handler of every node.
+
+    Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing), 2 on a configuration error,
+    1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics).
+    """
+    try:
+        node = factory()
+    except config.ConfigError as exc:
+        print(f'configuration error: {exc}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
+    except Exception as exc:
+        print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
+              flush=True)
+        return 1
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        node.run(executor)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except Exception as exc:  # the one failure handler: report, then die loudly
+        node.get_logger().fatal(f'{type(exc).__name__}: {exc}\n{traceback.format_exc()}')
+        try:
+            node.diagnostics.report('ERROR', f'{type(exc).__name__}: {exc}')
+        except Exception:  # the context may already be shut down; the log has the error
+            pass
+        return 1
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
+def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None) -> int:
+    """``main()`` of a node: rclpy init, :func:`spin_node`, shutdown."""
+    rclpy.init(args=args)
+    try:
+        return spin_node(factory)
+    finally:
+        rclpy.try_shutdown()

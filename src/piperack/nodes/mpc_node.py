@@ -1,0 +1,159 @@
+"""mpc_node: the Section-6 MPC (piperack.core.mpc) on the ROS graph.
+
+Inputs /joint_states and /rover/odom (cached, validated); when both of one stamp t_k are in, one MPC
+step runs in the callback that completed the pair: x = [theta, theta_dot] and the geometry from
+piperack.nodes.conversions.robot_state, u = MpcController.step(x, geometry).  Outputs, stamped t_k:
+/rover/wheel_torques (tau_w1, tau_w2), /mpc/stabilizing_force (F_p in W: u1 along t_0 at the CoM, and
+its moment L u1 about the pipe axis) and /mpc/status.
+
+A repeated stamp (the plant re-sends step 0 until the graph answers) gets the cached answer again, so
+the controller state advances once per step.  Watchdog (on /clock, sim time): without a valid state
+for more than 5 control periods, it holds the static holding torque of the last valid state (both
+wheels equal, F_p = 0) and reports WARN.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from piperack import resources
+from piperack.core import model as rm
+from piperack.core import rover_dynamics as rd
+from piperack.core.mpc import MpcCommand, MpcController, MpcParams
+from piperack.core.params import load_description
+from piperack.launch import graph
+from piperack.nodes import common
+from piperack.nodes import conversions as cv
+
+SECTIONS = {'mpc': MpcParams}
+WATCHDOG_PERIODS = 5
+STATUS_CODE = {'ok': 0.0, 'softened': 1.0}
+
+
+class MpcNode(common.PiperackNode):
+    def __init__(self) -> None:
+        super().__init__(graph.MPC)
+        self.params = common.load_section(self, MpcParams, 'mpc', required=False)
+        desc = load_description(resources.config_path('robot.yaml'))
+        self.rover, self.pipe = desc.robot.rover, desc.rack.support
+        self.model = rm.load_robot_model()
+        self.data = rm.create_data(self.model)
+        self.arm_names = self.model.joint_names
+        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.period_ns = cv.seconds_to_ns(self.params.sample_time)
+        self.controller: MpcController | None = None  # built from the first state's arm configuration
+        self.freshness = common.Freshness(self.period_ns, WATCHDOG_PERIODS)
+        self.joints: cv.JointVector | None = None
+        self.odom: cv.RoverState | None = None
+        self.answered_ns = -1
+        self.answer: tuple[JointState, WrenchStamped] | None = None
+        self.last_state: cv.RobotState | None = None
+        self.holding = False
+
+        self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
+        self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.RELIABLE)
+        self.pub_status = self.create_publisher(Float64MultiArray, '/mpc/status', common.SERIES)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, common.RELIABLE)
+        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.RELIABLE)
+        self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
+        self.diagnostics.report('OK', 'waiting for state')
+
+    def _on_joints(self, msg: JointState) -> None:
+        try:
+            self.joints = cv.parse_joint_state(msg, self.joint_names)
+        except cv.Rejected as exc:
+            self.reject('/joint_states', str(exc))
+            return
+        self._maybe_step()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            self.odom = cv.parse_odometry(msg)
+        except cv.Rejected as exc:
+            self.reject('/rover/odom', str(exc))
+            return
+        self._maybe_step()
+
+    def _maybe_step(self) -> None:
+        j, o = self.joints, self.odom
+        if j is None or o is None or j.stamp_ns != o.stamp_ns:
+            return
+        if j.stamp_ns == self.answered_ns and self.answer is not None:
+            self.pub_wheels.publish(self.answer[0])
+            self.pub_force.publish(self.answer[1])
+            return
+        if j.stamp_ns < self.answered_ns:
+            return
+        n = len(self.arm_names)
+        q, dq = j.position[:n], j.velocity[:n]
+        if self.controller is None:
+            self.controller = MpcController(
+                self.params, rd.rover_model_from_urdf(self.model, self.rover, self.pipe, q))
+        state = cv.robot_state(self.model, self.data, self.rover, self.pipe, o, q, dq)
+        cmd = self.controller.step(state.x, state.geometry)
+        self.freshness.update(j.stamp_ns)
+        self.last_state = state
+        self._publish(j.stamp_ns, state, cmd)
+        if self.holding or self.answered_ns == 0 or self.diagnostics.level != 'OK' or not cmd.ok:
+            self.holding = False
+            if cmd.ok:
+                self.diagnostics.report('OK', 'running', status=cmd.status)
+            else:
+                self.diagnostics.report('WARN', f'MPC fallback: {cmd.status}', step_ns=j.stamp_ns)
+
+    def _publish(self, ns: int, state: cv.RobotState, cmd: MpcCommand) -> None:
+        u1, tau1, tau2 = cmd.u
+        th, L = state.theta, state.geometry.L
+        wheels = cv.joint_state_msg(ns, cv.EQUIVALENT_WHEELS, effort=(tau1, tau2))
+        # F_p = u1 t_0 with t_0 = (-cos theta, -sin theta) (y, z of W); moment about the pipe axis L u1.
+        force = cv.wrench_msg(ns, cv.WORLD_FRAME, (0.0, -u1 * math.cos(th), -u1 * math.sin(th), L * u1, 0.0, 0.0))
+        self.pub_wheels.publish(wheels)
+        self.pub_force.publish(force)
+        self.answered_ns, self.answer = ns, (wheels, force)
+        F = cmd.F_n
+        self.pub_status.publish(cv.labelled_msg({
+            't': cv.ns_to_seconds(ns), 'theta': th, 'theta_dot': state.theta_dot,
+            'u_fp': u1, 'u_tau1': tau1, 'u_tau2': tau2,
+            'F_n1': F[0], 'F_n2': F[1], 'F_n3': F[2], 'F_n4': F[3],
+            'tau1_bound': cmd.tau_bound[0], 'tau2_bound': cmd.tau_bound[1],
+            'solve_ms': 1e3 * cmd.solve_time_s, 'status': STATUS_CODE.get(cmd.status, 2.0),
+            'slack_max': cmd.slack_max, 'iterations': float(cmd.iterations), 'L': L,
+            'hold': 0.0}))
+
+    def _on_clock(self, msg: Clock) -> None:
+        now = cv.stamp_ns(msg.clock)
+        if self.freshness.last_ns is None or not self.freshness.stale(now) or now <= self.answered_ns:
+            return
+        self._hold(now)
+
+    def _hold(self, now: int) -> None:
+        """Safe command without fresh state: the static holding torque of the last valid state."""
+        state = self.last_state
+        tau = 0.0
+        if state is not None and self.controller is not None:
+            alpha, beta = rd.dynamics_coefficients(self.controller.model, state.geometry)
+            tau = -alpha * math.sin(state.theta) / (beta[1] + beta[2])
+            tau = float(np.clip(tau, -self.params.wheel_torque_limit, self.params.wheel_torque_limit))
+        wheels = cv.joint_state_msg(now, cv.EQUIVALENT_WHEELS, effort=(tau, tau))
+        force = cv.wrench_msg(now, cv.WORLD_FRAME, (0.0,) * 6)
+        self.pub_wheels.publish(wheels)
+        self.pub_force.publish(force)
+        self.answered_ns, self.answer = now, (wheels, force)
+        self.holding = True
+        self.diagnostics.report('WARN', f'no fresh state for {self.freshness.age_periods(now):.0f} control '
+                                'periods: holding the static wheel torque, F_p = 0', tau_hold=f'{tau:.3f}')
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.main_for(MpcNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""planner_node: the offline Case-2 plan (piperack.core.case2, Sec. 5) published once, latched.
+
+At start it plans from the scenario file it was given (``--params-file``: the ``/**`` scenario block
+and this node's block), publishes /planner/ee_trajectory (every control tick of the plan, in W) and
+/planner/path (the knots), both transient-local, and then only keeps them available.  A planning
+failure is an ERROR and exit status 1 (the launcher stops the run naming this node).
+"""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from piperack.core.case2 import PlannerNodeConfig, ScenarioConfig, plan_case2
+from piperack.launch import graph
+from piperack.nodes import common
+from piperack.nodes import conversions as cv
+
+# The whole node block is one PlannerNodeConfig; the shared scenario block is ScenarioConfig.
+SECTIONS = {None: PlannerNodeConfig, 'scenario': ScenarioConfig}
+
+
+class PlannerNode(common.PiperackNode):
+    def __init__(self) -> None:
+        super().__init__(graph.PLANNER)
+        plan = plan_case2(common.params_file())
+        samples = plan.samples()
+        self.pub_traj = self.create_publisher(MultiDOFJointTrajectory, '/planner/ee_trajectory', common.LATCHED)
+        self.pub_path = self.create_publisher(Path, '/planner/path', common.LATCHED)
+        self.pub_traj.publish(cv.trajectory_msg(samples, 0))
+        path = Path()
+        path.header.frame_id = cv.WORLD_FRAME
+        for p in plan.waypoints:
+            pose = PoseStamped()
+            pose.header.frame_id = cv.WORLD_FRAME
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(v) for v in p)
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        self.pub_path.publish(path)
+        self.diagnostics.report('OK', 'plan published', samples=len(samples), duration_s=f'{plan.duration:.3f}',
+                                waypoints=len(plan.waypoints))
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.main_for(PlannerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,303 @@
+"""plant_node: the PyBullet plant (piperack.sim.plant) on the ROS graph; it owns sim time.
+
+Each control period k (t_k = k Ts) it publishes /clock = t_k, the measurement (/joint_states,
+/rover/odom, /probe/wrench, stamped t_k) and /plant/truth, then steps the physics with the commands
+stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm controller).
+
+- lockstep (default): the step waits for both commands of step k, up to ``run.lockstep_timeout_s`` of
+  wall time; a timeout is reported on /diagnostics and counted (``lockstep_timeouts``), never a silent
+  hang.  After a timeout the input is "degraded": later steps wait one control period for it until
+  it is fresh again.
+- realtime: step k is due at t0 + k Ts on the wall clock; commands not in by then are a deadline miss
+  (``deadline_misses``), and so is a period the plant itself finishes late.
+- watchdog: an input without a fresh command gets its last command for one period, then the safe
+  default: wheel hold (a PD brake on the wheel angles where the hold began) and zero-acceleration arm
+  hold (tau = h(q, q_dot) of the arm model at the measured roll: gravity compensation), reported as
+  WARN; back to OK when commands are fresh again.
+- malformed commands (wrong names or lengths, NaN, beyond the torque limits) are rejected with a
+  diagnostic and never applied.
+
+Start: the plant waits until every subscription of the contract (piperack.launch.graph) for the
+run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
+the whole graph connected), publishes /plant/truth of step 0 once, and re-sends the step-0
+measurement every 0.25 s until the step-0 commands arrive (discovery is asynchronous).  End: at
+``run.duration`` or when the plant reports a fall, it publishes the last truth and an OK diagnostic
+with ``finished=true`` and idles until stopped.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import pinocchio as pin
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty, Float64MultiArray
+
+from piperack.core import model as rm
+from piperack.core.avoidance import AvoidanceParams, avoidance_torques, build_skeleton
+from piperack.launch import graph
+from piperack.launch.scenario import RunParams
+from piperack.nodes import common
+from piperack.nodes import conversions as cv
+from piperack.sim.params import PlantParams
+from piperack.sim.plant import Measurement, Plant, PlantCommand
+
+SECTIONS = {'run': RunParams, 'plant': PlantParams}
+
+# Wheel hold of the safe default: PD on each equivalent wheel's angle [N m/rad, N m s/rad].
+HOLD_KP = 20.0
+HOLD_KD = 0.5
+HANDSHAKE_PERIOD_S = 0.25
+WHEEL, ARM = 'wheel', 'arm'
+
+
+class PlantNode(common.PiperackNode):
+    def __init__(self) -> None:
+        super().__init__(graph.PLANT)
+        self.run_params = common.load_section(self, RunParams, 'run')
+        self.params = common.load_section(self, PlantParams, 'plant', required=False)
+        self.plant = Plant(self.params)
+        self.model = self.plant.model
+        self.model_data = rm.create_data(self.model)
+        self.avoidance = AvoidanceParams()
+        self.skeleton = build_skeleton(self.model.arm, self.avoidance)
+        self.arm_names = self.model.joint_names
+        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.period_ns = cv.seconds_to_ns(self.params.control_period)
+        self.n_steps = int(round(self.run_params.duration / self.params.control_period))
+        self.wheel_limit = self.params.wheel_torque_limit
+        self.arm_limit = np.minimum(self.params.arm_torque_limit, self.model.effort_limit)
+
+        self.pub_clock = self.create_publisher(Clock, '/clock', common.RELIABLE)
+        self.pub_joints = self.create_publisher(JointState, '/joint_states', common.RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, '/rover/odom', common.RELIABLE)
+        self.pub_wrench = self.create_publisher(WrenchStamped, '/probe/wrench', common.RELIABLE)
+        self.pub_truth = self.create_publisher(Float64MultiArray, '/plant/truth', common.SERIES)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
+        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.RELIABLE)
+        self.started = graph.LAUNCHER not in self.run_params.nodes
+        self.create_subscription(Empty, '/launcher/start', self._on_start, common.LATCHED)
+
+        self.latest: dict[str, cv.JointVector | None] = {WHEEL: None, ARM: None}
+        self.applied: dict[str, np.ndarray | None] = {WHEEL: None, ARM: None}
+        self.missing = {WHEEL: 0, ARM: 0}       # consecutive periods without a fresh command
+        self.degraded = {WHEEL: False, ARM: False}
+        self.hold_wheel_angle: np.ndarray | None = None
+        self.counters = {'deadline_misses': 0, 'lockstep_timeouts': 0, 'commands_rejected': 0,
+                         'watchdog_holds': 0}
+        self.k = 0
+        self.measurement = self.plant.measure()
+
+    # -- inputs ------------------------------------------------------------------------------------
+    def _on_start(self, msg: Empty) -> None:
+        self.started = True
+
+    def _on_wheels(self, msg: JointState) -> None:
+        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS, self.wheel_limit)
+
+    def _on_arm(self, msg: JointState) -> None:
+        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names, self.arm_limit)
+
+    def _accept(self, key: str, topic: str, msg: JointState, names, limit) -> None:
+        try:
+            cmd = cv.parse_command(msg, names, limit)
+        except cv.Rejected as exc:
+            self.counters['commands_rejected'] += 1
+            self.reject(topic, str(exc))
+            return
+        if cmd.stamp_ns > self.k * self.period_ns:
+            self.counters['commands_rejected'] += 1
+            self.reject(topic, f'stamp {cmd.stamp_ns} ns is ahead of the plant (step {self.k})')
+            return
+        previous = self.latest[key]
+        if previous is None or cmd.stamp_ns >= previous.stamp_ns:
+            self.latest[key] = cmd
+
+    def _fresh(self, key: str) -> bool:
+        cmd = self.latest[key]
+        return cmd is not None and cmd.stamp_ns == self.k * self.period_ns
+
+    # -- outputs -----------------------------------------------------------------------------------
+    def _publish_state(self, m: Measurement) -> None:
+        ns = self.k * self.period_ns
+        self.pub_clock.publish(cv.clock_msg(ns))
+        self.pub_joints.publish(cv.joint_state_msg(
+            ns, self.joint_names, np.concatenate([m.arm_position, m.wheel_position]),
+            np.concatenate([m.arm_velocity, m.wheel_velocity]), np.concatenate([m.arm_effort, m.wheel_effort])))
+        y, z, roll = m.rover_pose
+        vy, vz, vroll = m.rover_twist
+        self.pub_odom.publish(cv.odometry_msg(cv.RoverState(ns, y, z, roll, vy, vz, vroll)))
+        self.pub_wrench.publish(cv.wrench_msg(ns, cv.PROBE_FRAME, m.probe_wrench))
+
+    def _clearances(self, m: Measurement) -> tuple[float, float]:
+        """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton (piperack.core.avoidance)
+        at the plant's arm configuration and TRUE rover pose: the same capsules the controller avoids
+        with, without its measurement noise on the rover."""
+        arm, data = self.model.arm, self.model_data.arm
+        q = m.arm_position
+        pin.computeJointJacobians(arm, data, q)
+        pin.updateFramePlacements(arm, data)
+        tip = data.oMf[self.model.ee_frame].translation
+        y, z, roll = m.truth.rover_pose
+        R = rm.rover_rotation(float(roll))
+        rack = self.plant.description.rack
+        pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
+                          for p in (rack.support, rack.inspected)])
+        radius = np.array([rack.support.radius, rack.inspected.radius])
+        av = avoidance_torques(data, tip, self.skeleton, pipes, radius, self.avoidance)
+        return av.min_pipe_distance, av.min_self_distance
+
+    def _publish_truth(self, m: Measurement) -> None:
+        fields = m.truth_fields()
+        fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = self._clearances(m)
+        fields.update({k: float(v) for k, v in self.counters.items()})
+        self.pub_truth.publish(cv.labelled_msg(fields))
+
+    # -- the command of one step -------------------------------------------------------------------
+    def _command(self) -> PlantCommand:
+        m = self.measurement
+        holds = []
+        values = {}
+        for key in (WHEEL, ARM):
+            if self._fresh(key):
+                self.missing[key] = 0
+                self.degraded[key] = False
+                self.applied[key] = self.latest[key].effort
+            else:
+                self.missing[key] += 1
+                if self.missing[key] > 1 or self.applied[key] is None:
+                    self.applied[key] = self._safe(key, m)
+                    holds.append(key)
+            values[key] = self.applied[key]
+        if WHEEL not in holds:
+            self.hold_wheel_angle = None
+        if holds:
+            self.counters['watchdog_holds'] += 1
+            self.diagnostics.report('WARN', f'no fresh command: safe default for {" and ".join(holds)}',
+                                    step=self.k, **{f'{k}_missing_periods': self.missing[k] for k in holds})
+        elif self.missing[WHEEL] or self.missing[ARM]:
+            late = [k for k in (WHEEL, ARM) if self.missing[k]]
+            self.diagnostics.report('WARN', f'no fresh command: last one held for {" and ".join(late)}',
+                                    step=self.k)
+        elif self.diagnostics.level == 'WARN':
+            self.diagnostics.report('OK', 'running', step=self.k)
+        tau_w = values[WHEEL]
+        return PlantCommand(float(tau_w[0]), float(tau_w[1]), np.asarray(values[ARM], dtype=float))
+
+    def _safe(self, key: str, m: Measurement) -> np.ndarray:
+        if key == WHEEL:
+            angle = np.array([m.wheel_position[0], m.wheel_position[2]])
+            rate = np.array([m.wheel_velocity[0], m.wheel_velocity[2]])
+            if self.hold_wheel_angle is None:
+                self.hold_wheel_angle = angle
+            tau = -HOLD_KP * (angle - self.hold_wheel_angle) - HOLD_KD * rate
+            return np.clip(tau, -self.wheel_limit, self.wheel_limit)
+        h = rm.nonlinear_effects(self.model, self.model_data, m.arm_position, m.arm_velocity,
+                                 float(m.rover_pose[2]))
+        return np.clip(h, -self.arm_limit, self.arm_limit)
+
+    # -- the loop ----------------------------------------------------------------------------------
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        self._wait_for_graph(executor)
+        self._publish_truth(self.measurement)
+        self._handshake(executor)
+        realtime = self.run_params.mode == 'realtime'
+        self.diagnostics.report('OK', 'running', mode=self.run_params.mode, steps=self.n_steps)
+        t0 = time.monotonic()
+        while self.k < self.n_steps and not self.measurement.done:
+            if realtime:
+                self._await_realtime(executor, t0 + (self.k + 1) * self.params.control_period)
+            else:
+                self._await_lockstep(executor)
+            self.measurement = self.plant.step(self._command())
+            self.k += 1
+            self._publish_state(self.measurement)
+            self._publish_truth(self.measurement)
+        reason = self.measurement.reason or 'duration reached'
+        self.diagnostics.report('OK', f'finished: {reason} at t = {self.measurement.t:.2f} s', finished='true',
+                                reason=reason, steps=self.k, **self.counters)
+        executor.spin()
+
+    def _wait_for_graph(self, executor: SingleThreadedExecutor) -> None:
+        """Until every contract edge from this plant to the run's nodes is discovered and matched."""
+        running = set(self.run_params.nodes) or set(graph.REQUIRED_NODES)
+        edges = [e for e in graph.expected_edges(running) if e[1] == graph.PLANT]
+        publishers = {p.topic_name: p for p in (self.pub_clock, self.pub_joints, self.pub_odom,
+                                                self.pub_wrench, self.pub_truth)}
+        deadline = time.monotonic() + self.run_params.startup_timeout_s
+        self.diagnostics.report('OK', 'waiting for the graph', nodes=','.join(sorted(running)))
+        while True:
+            missing = []
+            for topic, _, sub in edges:
+                subs = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+                if sub not in subs or publishers[topic].get_subscription_count() < len(subs):
+                    missing.append(f'{topic} -> {sub}')
+            for topic, pub in (('/rover/wheel_torques', graph.MPC), ('/arm/joint_torques', graph.ARM)):
+                if pub in running and pub not in {i.node_name for i in self.get_publishers_info_by_topic(topic)}:
+                    missing.append(f'{pub} -> {topic}')
+            if not self.started:
+                missing.append(f'{graph.LAUNCHER} -> /launcher/start')
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'graph not connected after {self.run_params.startup_timeout_s:.0f} s: '
+                                   f'{", ".join(missing)}')
+            executor.spin_once(timeout_sec=0.05)
+
+    def _handshake(self, executor: SingleThreadedExecutor) -> None:
+        deadline = time.monotonic() + self.run_params.startup_timeout_s
+        while not (self._fresh(WHEEL) and self._fresh(ARM)):
+            self._publish_state(self.measurement)
+            resend = time.monotonic() + HANDSHAKE_PERIOD_S
+            while time.monotonic() < resend and not (self._fresh(WHEEL) and self._fresh(ARM)):
+                executor.spin_once(timeout_sec=0.01)
+            if time.monotonic() > deadline:
+                absent = [t for k, t in ((WHEEL, '/rover/wheel_torques'), (ARM, '/arm/joint_torques'))
+                          if not self._fresh(k)]
+                raise TimeoutError(f'no step-0 command on {", ".join(absent)} after '
+                                   f'{self.run_params.startup_timeout_s:.0f} s')
+
+    def _await_lockstep(self, executor: SingleThreadedExecutor) -> None:
+        start = time.monotonic()
+        while not (self._fresh(WHEEL) and self._fresh(ARM)):
+            waiting = [k for k in (WHEEL, ARM) if not self._fresh(k)]
+            limit = self.params.control_period if all(self.degraded[k] for k in waiting) \
+                else self.run_params.lockstep_timeout_s
+            remaining = start + limit - time.monotonic()
+            if remaining <= 0.0:
+                fresh_timeout = [k for k in waiting if not self.degraded[k]]
+                if fresh_timeout:
+                    self.counters['lockstep_timeouts'] += 1
+                    for k in fresh_timeout:
+                        self.degraded[k] = True
+                    self.diagnostics.report('WARN', f'lockstep timeout: no {" and ".join(fresh_timeout)} command '
+                                            f'for step {self.k} within {limit:.2f} s', step=self.k)
+                return
+            executor.spin_once(timeout_sec=remaining)
+
+    def _await_realtime(self, executor: SingleThreadedExecutor, due: float) -> None:
+        while not (self._fresh(WHEEL) and self._fresh(ARM)):
+            remaining = due - time.monotonic()
+            if remaining <= 0.0:
+                self.counters['deadline_misses'] += 1
+                return
+            executor.spin_once(timeout_sec=remaining)
+        executor.spin_once(timeout_sec=0.0)
+        remaining = due - time.monotonic()
+        if remaining > 0.0:
+            time.sleep(remaining)
+        else:
+            self.counters['deadline_misses'] += 1
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.main_for(PlantNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
