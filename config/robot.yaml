@@ -42,7 +42,7 @@
         module_size: 0.055
         turret_limit: 3.141592653589793
         tilt_limit: 1.5707963267948966
-        module_limit: 1.047
+        module_limit: 1.05
         wrist_limit: 1.396
         effort_limit: 10.0
         velocity_limit: 1.57

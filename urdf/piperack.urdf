@@ -251,7 +251,7 @@
     <child link="arm_link_3"/>
     <origin xyz="-0.18 0 0.0224" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_3">
@@ -275,7 +275,7 @@
     <child link="arm_link_4"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_4">
@@ -299,7 +299,7 @@
     <child link="arm_link_5"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_5">
@@ -323,7 +323,7 @@
     <child link="arm_link_6"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_6">
@@ -347,7 +347,7 @@
     <child link="arm_link_7"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_7">
@@ -371,7 +371,7 @@
     <child link="arm_link_8"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_8">
@@ -395,7 +395,7 @@
     <child link="arm_link_9"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_9">
@@ -419,7 +419,7 @@
     <child link="arm_link_10"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_10">
@@ -443,7 +443,7 @@
     <child link="arm_link_11"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_11">
@@ -467,7 +467,7 @@
     <child link="arm_link_12"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_12">
@@ -491,7 +491,7 @@
     <child link="arm_link_13"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_13">
@@ -515,7 +515,7 @@
     <child link="arm_link_14"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_14">
@@ -539,7 +539,7 @@
     <child link="arm_link_15"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_15">
@@ -563,7 +563,7 @@
     <child link="arm_link_16"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_16">
@@ -587,7 +587,7 @@
     <child link="arm_link_17"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_17">
@@ -611,7 +611,7 @@
     <child link="arm_link_18"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_18">
@@ -635,7 +635,7 @@
     <child link="arm_link_19"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_19">
@@ -659,7 +659,7 @@
     <child link="arm_link_20"/>
     <origin xyz="-0.0525 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.047" upper="1.047" effort="10" velocity="1.57"/>
+    <limit lower="-1.05" upper="1.05" effort="10" velocity="1.57"/>
     <dynamics damping="0" friction="0.05"/>
   </joint>
   <link name="arm_link_20">

@@ -25,7 +25,7 @@ def test_model_matches_reference_numbers(robot):
     assert np.allclose(m.rover_com[1:], [0.0, -0.0736], atol=5e-4)
     assert rm.reach(m, data) == pytest.approx(1.1055 + 0.02, abs=1e-4)  # + probe length to the tip
     assert np.allclose(m.effort_limit, 10.0) and np.allclose(m.velocity_limit, 1.57)
-    assert m.upper[2] == pytest.approx(1.047) and m.upper[-1] == pytest.approx(1.396)
+    assert m.upper[2] == pytest.approx(1.05) and m.upper[-1] == pytest.approx(1.396)
 
 
 def test_first_inspection_configuration_matches_reference(robot):

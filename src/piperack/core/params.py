@@ -71,7 +71,7 @@ class ArmParams:
     module_size: float = 0.055
     turret_limit: float = 3.141592653589793
     tilt_limit: float = 1.5707963267948966
-    module_limit: float = 1.047
+    module_limit: float = 1.05
     wrist_limit: float = 1.396
     effort_limit: float = 10.0
     velocity_limit: float = 1.57
