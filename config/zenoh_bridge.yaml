@@ -15,4 +15,5 @@ zenoh_bridge_node:
       discovery_period: 0.5               # ROS graph scan period [s]
       diagnostics_period: 1.0             # /diagnostics period [s]
       reconnect_period: 0.25              # first Zenoh reconnection period [s] (backs off to 4x)
+      connect_timeout: 5.0                # client mode: how long start-up waits for a router [s]
       zenoh_config: ''                    # zenoh's own JSON5 (users/passwords, TLS); '' = none

@@ -89,7 +89,8 @@ def client_session(endpoint: str, timeout: float = 20.0, config_file: str = '') 
     deadline = time.monotonic() + timeout
     while True:
         try:
-            return open_session(session_config('client', (), (endpoint,), config_file=config_file))
+            return open_session(session_config('client', (), (endpoint,), config_file=config_file,
+                                              connect_timeout=1.0))
         except ValueError:
             if time.monotonic() > deadline:
                 raise

@@ -288,6 +288,7 @@ class BridgeConfig:
     discovery_period: float = 0.5
     diagnostics_period: float = 1.0
     reconnect_period: float = 0.25
+    connect_timeout: float = 5.0
     zenoh_config: str = ''
 
     def validate(self) -> None:
@@ -321,7 +322,7 @@ class BridgeConfig:
         for name in ('subscription_depth', 'queue_size'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name}: must be at least 1')
-        for name in ('discovery_period', 'diagnostics_period', 'reconnect_period'):
+        for name in ('discovery_period', 'diagnostics_period', 'reconnect_period', 'connect_timeout'):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f'{name}: must be positive [s]')
 
@@ -351,19 +352,21 @@ def parse_zenoh_to_ros(entry: str) -> tuple[str, str]:
 
 
 def zenoh_session_settings(mode: str, listen: tuple[str, ...], connect: tuple[str, ...],
-                           reconnect_period: float) -> dict[str, object]:
+                           reconnect_period: float, connect_timeout: float) -> dict[str, object]:
     """Zenoh configuration insertions (path -> JSON value) shared by bridge, router and telemetry.
 
     Multicast scouting is off: sessions meet only through configured endpoints, so parallel runs on one
     machine never join each other.  ``connect`` retries for ever with a short period, which is what makes
-    a peer or client come back by itself after its router restarts.
+    a peer or client come back by itself after its router restarts.  A peer or router opens even when no
+    endpoint answers yet (and keeps trying); a client cannot work without a router, so opening one fails
+    after ``connect_timeout`` [s].
     """
     period_ms = max(1, int(round(reconnect_period * 1000)))
     return {
         'mode': mode,
         'listen/endpoints': list(listen),
         'connect/endpoints': list(connect),
-        'connect/timeout_ms': 0 if mode == 'router' else -1,
+        'connect/timeout_ms': max(1, int(round(connect_timeout * 1000))) if mode == 'client' else -1,
         'connect/exit_on_failure': False,
         'connect/retry': {'period_init_ms': period_ms, 'period_max_ms': 4 * period_ms,
                           'period_increase_factor': 2.0},

@@ -10,10 +10,12 @@ from piperack.bridge.routes import zenoh_session_settings
 
 
 def session_config(mode: str, listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
-                   reconnect_period: float = 0.25, config_file: str = '') -> zenoh.Config:
+                   reconnect_period: float = 0.25, config_file: str = '',
+                   connect_timeout: float = 5.0) -> zenoh.Config:
     """A zenoh.Config: ``config_file`` (zenoh's own JSON5: users/passwords, TLS) first, then ours on top.
 
-    Raises ValueError if the file is missing or zenoh rejects it or a setting.
+    Raises ValueError if the file is missing or zenoh rejects it or a setting.  ``connect_timeout`` [s]
+    bounds how long opening a client waits for a router.
     """
     if config_file:
         if not Path(config_file).is_file():
@@ -24,7 +26,7 @@ def session_config(mode: str, listen: tuple[str, ...] = (), connect: tuple[str, 
             raise ValueError(f'zenoh configuration file {config_file!r}: {exc}') from None
     else:
         config = zenoh.Config()
-    for path, value in zenoh_session_settings(mode, listen, connect, reconnect_period).items():
+    for path, value in zenoh_session_settings(mode, listen, connect, reconnect_period, connect_timeout).items():
         try:
             config.insert_json5(path, json.dumps(value))
         except zenoh.ZError as exc:

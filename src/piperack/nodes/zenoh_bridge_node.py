@@ -19,7 +19,6 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -309,9 +308,9 @@ def main(argv: list[str] | None = None) -> int:
         config = load_config(params_files(argv))
         session = open_session(session_config(
             config.mode, config.listen if config.mode == 'peer' else (), config.connect,
-            config.reconnect_period, config.zenoh_config))
+            config.reconnect_period, config.zenoh_config, config.connect_timeout))
     except (ConfigError, ValueError) as exc:
-        print(f'{Path(argv[0]).name if argv else NODE_NAME}: configuration error: {exc}', file=sys.stderr)
+        print(f'{NODE_NAME}: configuration error: {exc}', file=sys.stderr)
         return 2
 
     import rclpy
