@@ -95,7 +95,7 @@ def test_distances_and_repulsion_direction(robot):
     s = np.linspace(0, 1, 401)[:, None]
     for k in range(2):
         brute = [np.min(np.linalg.norm((a + s * (b - a))[:, 1:] - pipes[k], axis=1)) for a, b in zip(starts, ends)]
-        expect = np.array(brute) - radius[k] - P.link_radius
+        expect = np.array(brute) - radius[k] - sk.radius
         if k == 1:
             expect[~sk.inspected_ok] = np.inf
         assert np.allclose(res.pipe_distance[:, k], expect, atol=1e-5)

@@ -1,8 +1,10 @@
 """Collision avoidance of Section 7.2, eq. (16): the skeleton algorithm (De Santis et al. [36]).
 
-Skeleton.  Each arm link k = 2..n is a capsule of radius ``link_radius`` around the segment from the
-origin of joint k to the origin of joint k+1 (the probe link n: from joint n to the probe tip); link 1
-(the turret) has zero length (joints 1 and 2 intersect) and is covered by link 2.  All points in S.
+Skeleton.  Each arm link k = 2..n is a capsule around the segment from the origin of joint k to the
+origin of joint k+1 (the probe link n: from joint n to the probe tip), of the half-width of its
+collision body: ``tilt_radius`` for link 2 (the 0.03 m tilt box), ``link_radius`` for the modules (the
+0.055 m cubes), ``probe_radius`` for the probe; link 1 (the turret) has zero length (joints 1 and 2
+intersect) and is covered by link 2.  All points in S.
 
 Distances (clearances, [m]):
 - link-pipe: the pipes are cylinders along world x, which is also x of S (the rover rolls about x), so
@@ -48,13 +50,15 @@ class AvoidanceParams:
     d_start: float = 0.164
     d0: float = 0.03
     link_radius: float = 0.0275
+    tilt_radius: float = 0.015
+    probe_radius: float = 0.008
     self_min_separation: int = 3
     contact_end_links: int = 2
 
     def validate(self) -> None:
         if not 0.0 < self.d0 < self.d_start:
             raise ValueError(f'need 0 < d0 < d_start, got d0={self.d0}, d_start={self.d_start}')
-        for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius'):
+        for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius', 'tilt_radius', 'probe_radius'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if self.self_min_separation < 2:
@@ -82,6 +86,7 @@ class Skeleton:
     """Which links carry capsules and which pairs are checked (fixed for a model)."""
 
     seg_joint: np.ndarray    # (m,) Pinocchio joint id of the link carrying segment s (its start joint)
+    radius: np.ndarray       # (m,) capsule radius of segment s [m]
     pair_a: np.ndarray       # (p,) self pairs: segment indices a < b
     pair_b: np.ndarray
     inspected_ok: np.ndarray  # (m,) bool: segment checked against the inspected pipe
@@ -95,7 +100,9 @@ def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
     links = np.arange(2, n + 1)
     a, b = np.triu_indices(len(links), k=params.self_min_separation)
     inspected_ok = links <= n - params.contact_end_links
-    return Skeleton(links, a, b, inspected_ok)
+    radius = np.full(len(links), params.link_radius)
+    radius[0], radius[-1] = params.tilt_radius, params.probe_radius
+    return Skeleton(links, radius, a, b, inspected_ok)
 
 
 @dataclass(frozen=True)
@@ -162,7 +169,6 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     Needs ``pin.computeJointJacobians`` (which also places the joints) to have been called.
     """
     starts, ends = segment_points(data, tip, sk)
-    r_link = params.link_radius
     m = len(sk.seg_joint)
     nj = len(data.oMi)
     wrench = np.zeros((nj, 6))
@@ -170,7 +176,7 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     active_pipe = 0
     for k in range(2):
         p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
-        pipe_d[:, k] = dist - pipe_radius[k] - r_link
+        pipe_d[:, k] = dist - pipe_radius[k] - sk.radius
         if k == 1:
             pipe_d[~sk.inspected_ok, k] = np.inf
         h = pipe_amplitude(pipe_d[:, k], params)
@@ -183,7 +189,7 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
     diff = pa - pb
     cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
-    self_d = cdist - 2.0 * r_link
+    self_d = cdist - sk.radius[sk.pair_a] - sk.radius[sk.pair_b]
     h = self_amplitude(self_d, params)
     on = h > 0.0
     if np.any(on):

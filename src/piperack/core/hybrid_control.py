@@ -60,7 +60,8 @@ class HybridParams:
     lambda_filter: float = 1.0           # lambda <- lambda + c (lambda_step - lambda); 1 = no filter
     singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
     max_damping: float = 1.0e-3          # mu_max^2
-    null_damping: float = 10.0           # joint damping of the self-motion at priority 3 [1/s]
+    null_damping: float = 20.0           # joint damping of the self-motion at priority 3 [1/s]
+    max_avoidance_acceleration: float = 15.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     stabilization: StabilizationParams = field(default_factory=StabilizationParams)
@@ -69,7 +70,8 @@ class HybridParams:
         for name in ('period', 'k_p', 'k_d'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
-        for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit'):
+        for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit',
+                     'max_avoidance_acceleration'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if not self.lambda_d_free > self.lambda_d_contact:
@@ -243,7 +245,11 @@ class HybridController:
                                                 p.avoidance)
         if av.active_pipe or av.active_self:
             active.append('avoidance')
-        u_av = B_inv @ av.tau - p.null_damping * dq
+        u_av = B_inv @ av.tau
+        peak = float(np.max(np.abs(u_av)))
+        if peak > p.max_avoidance_acceleration:
+            u_av *= p.max_avoidance_acceleration / peak
+        u_av -= p.null_damping * dq
         aug = damped_task_inverse(augmented_jacobian(*levels), B_inv, p.singular_threshold, p.max_damping)
         N_aug = self.eye - aug.pinv @ augmented_jacobian(*levels)
         ddq += N_aug @ u_av

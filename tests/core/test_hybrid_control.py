@@ -1,0 +1,254 @@
+"""Hybrid motion/force control (Sec. 7, eqs. 11-17): unit properties and closed loops on a perfect-model
+plant (Pinocchio forward dynamics, rover fixed), without ROS."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from piperack.cli.model_cmd import REST_CONFIGURATION
+from piperack.core import model as rm
+from piperack.core.config import ConfigError
+from piperack.core.hybrid_control import (HybridController, HybridParams, HybridState, cosine_step,
+                                          load_hybrid_params, selection_matrix)
+from piperack.core.params import RackParams, RoverParams
+from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
+from piperack.core.stabilization_task import StabilizationRequest, arm_moment
+from piperack.core.trajectory import TrajectorySample
+
+CONTROL_DT = 0.01
+PLANT_SUBSTEPS = 10
+CONTACT_STIFFNESS = 3000.0   # N/m
+CONTACT_DAMPING = 20.0       # N s/m
+
+
+def quintic(tau: float) -> tuple[float, float, float]:
+    tau = min(max(tau, 0.0), 1.0)
+    return (10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5, 30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4,
+            60 * tau - 180 * tau ** 2 + 120 * tau ** 3)
+
+
+class QuinticPath:
+    """Rest-to-rest rectilinear SE(3) segments with a quintic time law, in S (test reference only)."""
+
+    def __init__(self, poses, durations):
+        self.poses, self.durations = poses, durations
+        self.knots = np.concatenate([[0.0], np.cumsum(durations)])
+
+    def sample(self, t: float) -> TrajectorySample:
+        k = int(np.clip(np.searchsorted(self.knots, t, side='right') - 1, 0, len(self.durations) - 1))
+        A, B, T = self.poses[k], self.poses[k + 1], self.durations[k]
+        s, ds, dds = quintic((t - self.knots[k]) / T)
+        dp = B.translation - A.translation
+        psi = pin.log3(A.rotation.T @ B.rotation)
+        pose = pin.SE3(A.rotation @ pin.exp3(s * psi), A.translation + s * dp)
+        w = A.rotation @ psi
+        return TrajectorySample(t, pose, np.concatenate([dp * ds / T, w * ds / T]),
+                                np.concatenate([dp * dds / T ** 2, w * dds / T ** 2]), 'rover')
+
+
+def first_inspection_configuration() -> np.ndarray:
+    q = np.array(REST_CONFIGURATION)
+    q[1] = math.pi / 2
+    return q
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return rm.load_robot_model()
+
+
+def test_paper_gains_are_the_defaults_and_config_is_strict(tmp_path):
+    p = HybridParams()
+    assert (p.k_p, p.k_d, p.k_pf, p.k_if) == (270.0, 35.0, 1.0, 3.0)
+    assert (p.avoidance.k1_pipe, p.avoidance.k2_pipe, p.avoidance.k1_self, p.avoidance.k2_self) == (0.8, 0.8, 1.5, 35.0)
+    assert (p.avoidance.d_start, p.avoidance.d0) == (0.164, 0.03)
+    f = tmp_path / 'arm.yaml'
+    f.write_text('arm_controller_node:\n  ros__parameters:\n    arm_controller:\n      k_p: 275.0\n'
+                 '      torque_limit: 5.0\n      avoidance: {d0: 0.04}\n')
+    got = load_hybrid_params(f)
+    assert got.k_p == 275.0 and got.torque_limit == 5.0 and got.avoidance.d0 == 0.04 and got.k_d == 35.0
+    f.write_text('arm_controller_node:\n  ros__parameters:\n    arm_controller:\n      kp: 1.0\n')
+    with pytest.raises(ConfigError, match='kp'):
+        load_hybrid_params(f)
+
+
+def test_selection_matrix_and_cosine_step():
+    P = selection_matrix(0.25)
+    assert np.allclose(np.diag(P), [1, 1, 0.75, 1, 1, 1])      # [v; w]: probe z linear is element 2
+    assert cosine_step(-0.01, 0.0, 0.02) == 1.0 and cosine_step(0.03, 0.0, 0.02) == 0.0
+    d = np.linspace(-0.005, 0.025, 3001)
+    lam = np.array([cosine_step(x, 0.0, 0.02) for x in d])
+    assert np.max(np.abs(np.diff(lam))) < 2e-3 and np.all(np.diff(lam) <= 0.0)
+    assert cosine_step(0.01, 0.0, 0.02) == pytest.approx(0.5)
+
+
+def test_jdot_qdot_is_pinocchio_frame_acceleration(robot):
+    m = robot
+    data = m.arm.createData()
+    rng = np.random.default_rng(1)
+    q, dq = rng.uniform(-1, 1, m.n), rng.uniform(-1, 1, m.n)
+    pin.forwardKinematics(m.arm, data, q, dq, np.zeros(m.n))
+    pin.updateFramePlacements(m.arm, data)
+    acc = pin.getFrameAcceleration(m.arm, data, m.ee_frame, pin.LOCAL).vector
+    h = 1e-6
+    Jp = pin.computeFrameJacobian(m.arm, data, q + h * dq, m.ee_frame, pin.LOCAL)
+    Jm = pin.computeFrameJacobian(m.arm, data, q - h * dq, m.ee_frame, pin.LOCAL)
+    assert np.allclose(acc, (Jp - Jm) @ dq / (2 * h), atol=1e-6)
+
+
+def _step_inputs(m):
+    q = first_inspection_configuration() + np.random.default_rng(9).uniform(-0.05, 0.05, m.n)
+    dq = np.random.default_rng(10).uniform(-0.3, 0.3, m.n)
+    T = rm.ee_pose(m, rm.create_data(m), q)
+    ref = TrajectorySample(0.0, T * pin.exp6(pin.Motion(np.array([0.01, 0, 0.005, 0, 0.02, 0]))),
+                           np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.1]), np.zeros(6), 'rover')
+    return q, dq, ref
+
+
+def test_lower_priorities_leave_the_ee_acceleration_and_priority_2_unchanged(robot):
+    """J (q''_all - q''_motion) = 0: priorities 2 and 3 do not change the E-E acceleration; and the
+    priority-3 part does not change sigma'' (the priority-2 task)."""
+    m = robot
+    q, dq, ref = _step_inputs(m)
+    req = StabilizationRequest(moment=1.0)
+    base = HybridParams()
+    only_motion = replace(base, null_damping=0.0,
+                          avoidance=replace(base.avoidance, k1_pipe=0.0, k1_self=0.0),
+                          stabilization=replace(base.stabilization, enabled=False))
+    no_avoid = replace(base, null_damping=0.0, avoidance=only_motion.avoidance)
+    outs = {}
+    for name, p in (('all', base), ('motion', only_motion), ('stab', no_avoid)):
+        ctl = HybridController(m, RoverParams(), RackParams(), p)
+        outs[name] = ctl.step(HybridState(), q, dq, 0.05, 0.0, ref, 0.0, req, np.zeros(6))
+    d = rm.create_data(m)
+    J = rm.body_jacobian(m, d, q)
+    diff_all = outs['all'].ddq - outs['motion'].ddq
+    diff_stab = outs['stab'].ddq - outs['motion'].ddq
+    assert np.linalg.norm(diff_stab) > 1e-2 and np.linalg.norm(diff_all - diff_stab) > 1e-2
+    assert np.abs(J @ diff_all).max() < 1e-9 * max(1.0, np.abs(diff_all).max())
+    assert np.abs(J @ diff_stab).max() < 1e-9 * max(1.0, np.abs(diff_stab).max())
+    rm._set_gravity(m, d, 0.05)
+    ctl = HybridController(m, RoverParams(), RackParams())
+    am = arm_moment(m.arm, d.arm, q, dq, ctl.pipes_in_rover_frame(0.05)[0])
+    third = outs['all'].ddq - outs['stab'].ddq
+    assert abs(am.J_sigma @ third) < 1e-9 * max(1.0, np.abs(third).max())
+
+
+def test_step_is_deterministic_and_reports_diagnostics(robot):
+    m = robot
+    q, dq, ref = _step_inputs(m)
+    ctl = HybridController(m, RoverParams(), RackParams())
+    args = (HybridState(), q, dq, 0.0, 0.0, ref, 0.0, StabilizationRequest(), np.zeros(6))
+    a = ctl.step(*args)
+    ctl.step(HybridState(2.0, 0.5), q + 0.1, -dq, 0.1, 0.2, ref, 5.0, StabilizationRequest(1.0), np.ones(6))
+    b = ctl.step(*args)
+    assert np.array_equal(a.tau, b.tau) and a.diagnostics == b.diagnostics
+    d = a.diagnostics
+    assert d.active_tasks[:2] == ('motion', 'stabilization') and d.lam == 0.0
+    assert d.cond_J > 1.0 and d.damping == 0.0 and np.isfinite(d.min_self_distance)
+
+
+def test_torques_saturate_at_the_urdf_limits_and_the_integral_is_frozen(robot):
+    m = robot
+    q, dq, ref = _step_inputs(m)
+    ctl = HybridController(m, RoverParams(), RackParams(), HybridParams(torque_limit=0.01, lambda_filter=0.05))
+    out = ctl.step(HybridState(1.0, 1.0), q, dq * 10, 0.0, 0.0, ref, 3.0, StabilizationRequest(), np.zeros(6))
+    assert out.diagnostics.saturated and np.abs(out.tau).max() == pytest.approx(0.01)
+    assert out.state.force_integral == 1.0
+    free = HybridController(m, RoverParams(), RackParams()).step(
+        HybridState(1.0, 0.0), q, dq, 0.0, 0.0, ref, 3.0, StabilizationRequest(), np.zeros(6))
+    assert free.state.force_integral == 0.0                     # lambda = 0: contact lost, reset
+    assert np.all(np.abs(free.tau) <= m.effort_limit)
+
+
+# ---------------------------------------------------------------- closed loop on a perfect-model plant
+
+def case2_like_path(m):
+    """From the first inspection configuration down between the pipes, the probe turned to face the
+    inspected pipe's side (0.03 m off its surface), a hold, then an approach to 2 mm inside it."""
+    q0 = first_inspection_configuration()
+    T0 = rm.ee_pose(m, rm.create_data(m), q0)
+    ctl = HybridController(m, RoverParams(), RackParams())
+    c2 = ctl.pipes_in_rover_frame(0.0)[1]
+    R_side = pin.rpy.rpyToMatrix(-math.pi / 2, 0.0, 0.0) @ T0.rotation
+    x = T0.translation[0]
+    side = c2[1] + RackParams().inspected.radius
+    poses = [T0, pin.SE3(T0.rotation, np.array([x, -0.24, -0.05])),
+             pin.SE3(R_side, np.array([x, -0.27, c2[2]])),
+             pin.SE3(R_side, np.array([x, side + 0.03, c2[2]])),
+             pin.SE3(R_side, np.array([x, side + 0.03, c2[2]])),
+             pin.SE3(R_side, np.array([x, side - 0.002, c2[2]]))]
+    return q0, QuinticPath(poses, [1.0, 1.0, 1.5, 1.5, 1.0]), c2
+
+
+def force_reference(t: float) -> float:
+    """3 -> 6 -> 9 N through 0.5 s cosine ramps from t = 5.5 s (plateaus 2 s long)."""
+    level = 0.0
+    for start, lo, hi in ((5.5, 0.0, 3.0), (8.5, 3.0, 6.0), (11.0, 6.0, 9.0)):
+        if t >= start:
+            level = lo + (hi - lo) * quintic((t - start) / 0.5)[0]
+    return level
+
+
+@pytest.fixture(scope='module')
+def closed_loop(robot):
+    m = robot
+    q, path, c2 = case2_like_path(m)
+    # the pipe's side as a plane patch (tangent at the contact point, normal +y of S, 5 cm around it);
+    # the reaction acts along the probe axis
+    normal = np.array([0.0, 1.0, 0.0])
+    surface = np.array([0.0, c2[1] + RackParams().inspected.radius, c2[2]])
+    dq = np.zeros(m.n)
+    ctl = HybridController(m, RoverParams(), RackParams())
+    plant = m.arm.createData()
+    state = HybridState()
+    wrench = np.zeros(6)
+    log = {k: [] for k in ('t', 'pos', 'rot', 'f', 'f_des', 'lam', 'pipe', 'self', 'q')}
+    h = CONTROL_DT / PLANT_SUBSTEPS
+    for k in range(int(13.5 / CONTROL_DT)):
+        t = k * CONTROL_DT
+        f_des = force_reference(t)
+        out = ctl.step(state, q, dq, 0.0, 0.0, path.sample(t), f_des, StabilizationRequest(), wrench)
+        state, d = out.state, out.diagnostics
+        for key, v in (('t', t), ('pos', d.ee_pos_err), ('rot', d.ee_rot_err), ('f', d.f_meas),
+                       ('f_des', f_des), ('lam', d.lam), ('pipe', d.min_obstacle_distance),
+                       ('self', d.min_self_distance), ('q', q.copy())):
+            log[key].append(v)
+        m.arm.gravity.linear = rm.gravity_in_rover_frame(0.0)
+        for _ in range(PLANT_SUBSTEPS):
+            pin.forwardKinematics(m.arm, plant, q, dq)
+            pin.updateFramePlacements(m.arm, plant)
+            tip = plant.oMf[m.ee_frame]
+            depth = float(normal @ (surface - tip.translation))
+            fext = [pin.Force.Zero() for _ in range(m.arm.njoints)]
+            F = np.zeros(3)
+            if depth > 0.0 and np.linalg.norm((tip.translation - surface)[1:]) < 0.05:
+                v = pin.getFrameVelocity(m.arm, plant, m.ee_frame, pin.LOCAL_WORLD_ALIGNED).linear
+                F = -max(CONTACT_STIFFNESS * depth + CONTACT_DAMPING * float(normal @ -v), 0.0) * tip.rotation[:, 2]
+                fext[m.arm.njoints - 1] = plant.oMi[m.arm.njoints - 1].actInv(
+                    pin.Force(F, np.cross(tip.translation, F)))
+            a = pin.aba(m.arm, plant, q, dq, out.tau, fext)
+            dq = dq + h * a
+            q = q + h * dq
+        wrench = np.concatenate([tip.rotation.T @ F, np.zeros(3)])
+    return {k: np.array(v) for k, v in log.items()}
+
+
+def test_closed_loop_tracks_the_case2_like_trajectory(closed_loop):
+    log = closed_loop
+    at = np.searchsorted(log['t'], 5.0)                        # end of the hold before contact
+    assert log['pos'][at] < 2e-3 and log['rot'][at] < 0.01
+    assert np.max(log['pos'][:at]) < 0.01                      # and tracked all the way
+
+
+def test_closed_loop_force_tracks_the_ramps(closed_loop):
+    log = closed_loop
+    settled = log['t'] >= 6.5
+    err = log['f'][settled] - log['f_des'][settled]
+    assert np.sqrt(np.mean(err ** 2)) < 0.2
+    for start, end, level in ((6.0, 8.5, 3.0), (9.0, 11.0, 6.0), (11.5, 13.5, 9.0)):
+        plateau = (log['t'] >= start) & (log['t'] < end)
+        assert np.max(log['f'][plateau]) < 1.1 * level
+    assert np.all(log['lam'][log['t'] >= 6.0] == 1.0)
