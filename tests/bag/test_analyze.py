@@ -61,6 +61,8 @@ def test_without_plan_the_path_is_plotted_alone(tmp_path):
     analyze.analyze(bag, tmp_path / 'out')
     assert (tmp_path / 'out' / 'ee_path.png').is_file()
     assert 'path is shown alone' in (tmp_path / 'out' / 'report.md').read_text()
+    analyze.analyze(bag, tmp_path / 'with_plan', plan_path=SAMPLE / 'plan.json')  # --plan
+    assert 'over the planner' in (tmp_path / 'with_plan' / 'report.md').read_text()
 
 
 def test_bag_without_status_topics_is_refused(tmp_path):

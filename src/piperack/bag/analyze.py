@@ -123,13 +123,16 @@ def plot_mpc(data: BagData, path: Path) -> None:
     a.set_title('(a) MPC state x = [θ, θ̇]')
     a.legend()
     a = ax[0, 1]
-    a.plot(t, m['u_fp'], label='u1 = |F_p| [N]')
+    a.plot(t, m['u_fp'], label='u1 = |F_p| [N] (box ±10 N)')
     for key, bound, colour in (('u_tau1', 'tau1_bound', 'C1'), ('u_tau2', 'tau2_bound', 'C2')):
-        a.plot(t, m[key], colour, label=f'{key[2:]} [N m]')
+        a.plot(t, m[key], colour, label=f'{key[2:]} [N m]; dashed: MPC bound')
         a.plot(t, m[bound], colour, ls='--', lw=0.8)
         a.plot(t, -m[bound], colour, ls='--', lw=0.8)
-    a.set_title('(b) inputs u = [F_p, τ1, τ2], dashed: bounds')
-    a.legend(fontsize=8)
+    box = metrics.MetricSettings().tau_limit_Nm
+    a.axhline(box, color='k', ls=':', lw=0.8, label=f'±{box:g} N m box of (9)')
+    a.axhline(-box, color='k', ls=':', lw=0.8)
+    a.set_title('(b) inputs u = [F_p, τ1, τ2] and their bounds')
+    a.legend(fontsize=7)
     for i, a in enumerate(ax.flat[2:]):
         k = i + 1
         a.plot(t, m[f'F_n{k}'], label=f'f_n{k}')
@@ -291,8 +294,9 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
     return path
 
 
-def analyze(bag_dir: str | Path, out_dir: str | Path) -> dict[str, object]:
-    """metrics.json, the figures and report.md for one bag; returns the metrics."""
+def analyze(bag_dir: str | Path, out_dir: str | Path, plan_path: str | Path | None = None) -> dict[str, object]:
+    """metrics.json, the figures and report.md for one bag; returns the metrics.  ``plan_path``: the
+    planner's plan.json when it is not in or beside the bag directory."""
     import matplotlib
     matplotlib.use('Agg')
     bag_dir, out = Path(bag_dir), Path(out_dir)
@@ -300,7 +304,7 @@ def analyze(bag_dir: str | Path, out_dir: str | Path) -> dict[str, object]:
     data = read_bag(bag_dir)
     result = bag_metrics(data)
     (out / 'metrics.json').write_text(json.dumps(result, indent=2, sort_keys=True))
-    plan = load_plan(bag_dir)
+    plan = json.loads(Path(plan_path).read_text()) if plan_path is not None else load_plan(bag_dir)
     plot_mpc(data, out / FIGURES[0])
     plot_force(data, out / FIGURES[1])
     plot_path(data, plan, out / FIGURES[2])

@@ -103,8 +103,9 @@ class BagRecorder:
 
     ``clock_topic`` messages set the receive time of every later message (sim time); before the first
     one the receive time is 0.  Raises rosbags' WriterError if ``path`` exists (never overwrites).
-    ``record_wall_clock`` stores the wall-clock start/end in the bag's custom data (off for samples
-    that must be byte-for-byte reproducible).
+    ``record_wall_clock`` stores the wall-clock times of the first and the last /clock received in the
+    bag's custom data (``wall_start_ns``, ``wall_end_ns``: the launcher's definition of the run's wall
+    duration, for the real-time factor); off for samples that must be byte-for-byte reproducible.
     """
 
     def __init__(self, path: str | Path, *, clock_topic: str = '/clock',
@@ -130,7 +131,8 @@ class BagRecorder:
         self._connections: dict[str, Connection] = {}
         self.stats: dict[str, TopicStats] = {}
         self.sim_now_ns = 0
-        self._wall_start_ns = time.time_ns() if record_wall_clock else None
+        self._record_wall_clock = record_wall_clock
+        self._clock_wall_ns: tuple[int, int] | None = None  # wall time of the first and last /clock
         self._last_sim_ns = 0
         self._last_wall_ns = time.monotonic_ns()
         self.checkpoints = 0
@@ -158,6 +160,8 @@ class BagRecorder:
         if topic == self.clock_topic:
             clock = TYPESTORE.deserialize_cdr(data, 'rosgraph_msgs/msg/Clock').clock
             self.sim_now_ns = clock.sec * 1_000_000_000 + clock.nanosec
+            now = time.time_ns()
+            self._clock_wall_ns = (now if self._clock_wall_ns is None else self._clock_wall_ns[0], now)
         return self.sim_now_ns
 
     def write(self, topic: str, data: bytes, wall_ns: int | None = None, stamp_ns: int | None = None) -> None:
@@ -190,9 +194,9 @@ class BagRecorder:
         data_end = pending.tell()
         summary = _Tail(data_end)
         storage.bio = summary
-        if self._wall_start_ns is not None:  # for the real-time factor of the run
-            writer.set_custom_data('wall_start_ns', str(self._wall_start_ns))
-            writer.set_custom_data('wall_end_ns', str(time.time_ns()))
+        if self._record_wall_clock and self._clock_wall_ns is not None:
+            writer.set_custom_data('wall_start_ns', str(self._clock_wall_ns[0]))
+            writer.set_custom_data('wall_end_ns', str(self._clock_wall_ns[1]))
         final_metadata = writer.metapath
         writer.metapath = self._staged_metadata
         writer.close()  # summary + footer into ``summary``; metadata.yaml to its staging name
