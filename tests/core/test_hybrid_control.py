@@ -192,22 +192,21 @@ def force_reference(t: float) -> float:
     return level
 
 
-@pytest.fixture(scope='module')
-def closed_loop(robot):
-    m = robot
+def simulate(m, params: HybridParams = HybridParams(), duration: float = 13.5) -> dict[str, np.ndarray]:
+    """The controller at 100 Hz on Pinocchio forward dynamics (1 kHz, semi-implicit Euler), rover fixed."""
     q, path, c2 = case2_like_path(m)
     # the pipe's side as a plane patch (tangent at the contact point, normal +y of S, 5 cm around it);
     # the reaction acts along the probe axis
     normal = np.array([0.0, 1.0, 0.0])
     surface = np.array([0.0, c2[1] + RackParams().inspected.radius, c2[2]])
     dq = np.zeros(m.n)
-    ctl = HybridController(m, RoverParams(), RackParams())
+    ctl = HybridController(m, RoverParams(), RackParams(), params)
     plant = m.arm.createData()
     state = HybridState()
     wrench = np.zeros(6)
     log = {k: [] for k in ('t', 'pos', 'rot', 'f', 'f_des', 'lam', 'pipe', 'self', 'q')}
     h = CONTROL_DT / PLANT_SUBSTEPS
-    for k in range(int(13.5 / CONTROL_DT)):
+    for k in range(int(round(duration / CONTROL_DT))):
         t = k * CONTROL_DT
         f_des = force_reference(t)
         out = ctl.step(state, q, dq, 0.0, 0.0, path.sample(t), f_des, StabilizationRequest(), wrench)
@@ -236,6 +235,11 @@ def closed_loop(robot):
     return {k: np.array(v) for k, v in log.items()}
 
 
+@pytest.fixture(scope='module')
+def closed_loop(robot):
+    return simulate(robot)
+
+
 def test_closed_loop_tracks_the_case2_like_trajectory(closed_loop):
     log = closed_loop
     at = np.searchsorted(log['t'], 5.0)                        # end of the hold before contact
@@ -252,3 +256,15 @@ def test_closed_loop_force_tracks_the_ramps(closed_loop):
         plateau = (log['t'] >= start) & (log['t'] < end)
         assert np.max(log['f'][plateau]) < 1.1 * level
     assert np.all(log['lam'][log['t'] >= 6.0] == 1.0)
+
+
+def test_closed_loop_avoidance_prevents_the_collisions_of_the_bare_controller(robot, closed_loop):
+    """With eq. (16): every link >= d0 from the pipes on the way (the last links touch the inspected pipe
+    by design during the contact), and no link-link contact; without it the coil folds into itself."""
+    log = closed_loop
+    approach = log['t'] < 5.0
+    assert np.min(log['pipe'][approach]) >= HybridParams().avoidance.d0
+    assert np.min(log['self']) > 0.015
+    base = HybridParams()
+    bare = simulate(robot, replace(base, avoidance=replace(base.avoidance, k1_pipe=0.0, k1_self=0.0)), 3.0)
+    assert np.min(bare['self']) < 0.0
