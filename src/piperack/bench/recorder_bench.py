@@ -2,7 +2,9 @@
 
 References measured in the same run, on the same synthetic messages (piperack.bag.synthetic, every
 contract topic at 100 Hz, ~0.4 kB mean): rosbags' plain ``Writer`` in-process (no checkpoints), and
-:class:`~piperack.bag.recorder.BagRecorder` in-process (the recorder's writer with its 0.5 s checkpoints).
+:class:`~piperack.bag.recorder.BagRecorder` in-process, with its 0.5 s (sim) checkpoints — in-process
+the sim time races, so that is a checkpoint every few ms — and with one checkpoint only; their
+difference gives the cost of one checkpoint (twice a second in a live run).
 recorder_node is then fed by the synthetic publisher in another process at 1x, 5x, ... the contract's
 rates; for each speed it reports messages sent, recorded and lost and the rate sustained, i.e.
 recorded / publishing wall time when nothing was lost.  ROS domain 90, localhost discovery.
@@ -31,7 +33,8 @@ def _in_process_rates(messages, repeats: int) -> dict[str, float]:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from piperack.bag.recorder import TYPESTORE, BagRecorder
-    out: dict[str, list[float]] = {'rosbags_writer_msgs_per_s': [], 'bag_recorder_msgs_per_s': []}
+    out: dict[str, list[float]] = {'rosbags_writer_msgs_per_s': [], 'bag_recorder_msgs_per_s': [],
+                                   'bag_recorder_one_checkpoint_msgs_per_s': [], 'checkpoint_ms': []}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(repeats):
             t0 = time.perf_counter()
@@ -44,12 +47,18 @@ def _in_process_rates(messages, repeats: int) -> dict[str, float]:
                 writer.write(conns[topic], stamp, data)
             writer.close()
             out['rosbags_writer_msgs_per_s'].append(len(messages) / (time.perf_counter() - t0))
-            t0 = time.perf_counter()
-            with BagRecorder(Path(tmp) / f'r{r}') as rec:
-                for _, topic, typ, data in messages:
-                    rec.add_topic(topic, typ)
-                    rec.write(topic, data)
-            out['bag_recorder_msgs_per_s'].append(len(messages) / (time.perf_counter() - t0))
+            elapsed = {}
+            for name, period in (('bag_recorder_msgs_per_s', None), ('bag_recorder_one_checkpoint_msgs_per_s', 2 ** 62)):
+                t0 = time.perf_counter()
+                kw = {} if period is None else {'checkpoint_period_ns': period}
+                with BagRecorder(Path(tmp) / f'{name}{r}', **kw) as rec:
+                    for _, topic, typ, data in messages:
+                        rec.add_topic(topic, typ)
+                        rec.write(topic, data)
+                elapsed[name] = (time.perf_counter() - t0, rec.checkpoints)
+                out[name].append(len(messages) / elapsed[name][0])
+            (t_all, n_all), (t_one, n_one) = elapsed.values()
+            out['checkpoint_ms'].append(1e3 * (t_all - t_one) / max(1, n_all - n_one))
     return {k: float(sorted(v)[len(v) // 2]) for k, v in out.items()}
 
 
