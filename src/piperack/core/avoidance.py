@@ -202,8 +202,14 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
 
 def _accumulate(wrench: np.ndarray, joints: np.ndarray, points: np.ndarray, forces: np.ndarray) -> None:
     """Add the spatial forces (f, p x f) at S's origin to the links they act on."""
-    w = np.hstack([forces, np.cross(points, forces)])
+    w = np.hstack([forces, cross_rows(points, forces)])
     np.add.at(wrench, joints, w)
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b for (k, 3) arrays (np.cross costs more than the arithmetic at these sizes)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
 
 
 def joint_torques_from_link_wrenches(data: pin.Data, wrench: np.ndarray) -> np.ndarray:

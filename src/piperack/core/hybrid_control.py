@@ -176,7 +176,7 @@ class HybridController:
         rel = ref.in_frame(T_sw, 'rover')
         w_s = np.array([roll_rate, 0.0, 0.0])
         tw = rel.twist.copy()
-        tw[:3] -= np.cross(w_s, rel.pose.translation - pipe_center)
+        tw[:3] -= pin.skew(w_s) @ (rel.pose.translation - pipe_center)
         tw[3:] -= w_s
         return TrajectorySample(rel.t, rel.pose, tw, rel.acceleration, 'rover')
 
@@ -221,7 +221,7 @@ class HybridController:
         R_d = ref.pose.rotation
         v_d, w_d = ref.twist[:3], ref.twist[3:]
         V_d = np.concatenate([R_d.T @ v_d, R_d.T @ w_d])
-        dV_d = np.concatenate([R_d.T @ (ref.acceleration[:3] - np.cross(w_d, v_d)), R_d.T @ ref.acceleration[3:]])
+        dV_d = np.concatenate([R_d.T @ (ref.acceleration[:3] - pin.skew(w_d) @ v_d), R_d.T @ ref.acceleration[3:]])
         Ad = X.action
         V_ref = Ad @ V_d
         dV_ref = Ad @ dV_d - (pin.Motion(V_b).cross(pin.Motion(V_ref))).vector

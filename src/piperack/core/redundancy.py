@@ -41,8 +41,12 @@ def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_dampin
     """Lambda and J# of a task (see the module docstring).  ``eps`` is the singular-value threshold of
     J B^-1/2 below which damping starts, ``max_damping`` the mu_max^2 reached at sigma = 0."""
     BJt = B_inv @ J.T
-    s, V = np.linalg.eigh(J @ BJt)
-    s = np.maximum(s, 0.0)
+    M = J @ BJt
+    if M.shape == (1, 1):
+        s, V = np.maximum(M[0], 0.0), np.ones((1, 1))
+    else:
+        s, V = np.linalg.eigh(M)
+        s = np.maximum(s, 0.0)
     sigma = np.sqrt(s)
     mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0) if eps > 0.0 else 0.0 * s
     Lam = (V / (s + mu2)) @ V.T
