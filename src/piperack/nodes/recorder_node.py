@@ -21,19 +21,20 @@ from __future__ import annotations
 import importlib
 import json
 import re
+import signal
+import threading
 
+import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from piperack.bag.recorder import BagRecorder, SequenceGaps, qos_profile
 from piperack.core.config import ConfigError
-from piperack.nodes.common import PiperackNode, main_for
+from piperack.nodes.common import PiperackNode, spin_node
 
-CONTRACT_TOPICS = ('/clock', '/joint_states', '/rover/odom', '/probe/wrench', '/plant/truth',
-                   '/rover/wheel_torques', '/mpc/stabilizing_force', '/mpc/status', '/arm/joint_torques',
-                   '/arm/status', '/planner/ee_trajectory', '/planner/path', '/diagnostics')
 # Every contract topic, plus any topic added later under the contract's namespaces.
 DEFAULT_TOPICS = r'/(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
 SUBSCRIPTION_DEPTH = 1000
@@ -140,14 +141,28 @@ class RecorderNode(PiperackNode):
                                f'{self.gaps.total} missing from sequence gaps')
 
     def run(self, executor: SingleThreadedExecutor) -> None:
+        """Spin until SIGINT/SIGTERM, then close the bag.  The signals only set a flag (see main()):
+        an exception raised inside a checkpoint would leave the MCAP summary half-written."""
         try:
-            executor.spin()
+            while not _STOP.is_set():
+                executor.spin_once(timeout_sec=0.1)
         finally:
             self.close()
 
 
+_STOP = threading.Event()
+
+
 def main(args: list[str] | None = None) -> int:
-    return main_for(RecorderNode, args)
+    """rclpy init without its signal handlers (they raise into whatever code runs), our own flag
+    for SIGINT and SIGTERM, the shared spin/failure handling, shutdown."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: _STOP.set())
+    try:
+        return spin_node(RecorderNode)
+    finally:
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':
