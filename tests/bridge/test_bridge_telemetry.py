@@ -10,7 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from piperack.bridge.routes import QosKey, plugin_token, route_token
 from piperack.bridge.session import open_session, session_config
-from piperack.bridge.telemetry import TelemetryClient, numeric_leaves, render_table, stream
+from piperack.bridge.telemetry import TelemetryClient, numeric_leaves, render_table, stream, to_plain
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -97,3 +97,9 @@ def test_topic_selection_count_and_plot_file(fake_bridge, tmp_path):
 def test_numeric_leaves_are_in_field_order():
     plain = {'header': {'stamp': {'sec': 1}}, 'position': [1.0, 2.0], 'name': ['a'], 'ok': True}
     assert numeric_leaves(plain) == [('header.stamp.sec', 1.0), ('position[0]', 1.0), ('position[1]', 2.0)]
+
+
+def test_constants_are_not_values():
+    status = TYPESTORE.types['diagnostic_msgs/msg/DiagnosticStatus'](level=1, name='n', message='m',
+                                                                      hardware_id='h', values=[])
+    assert to_plain(status) == {'level': 1, 'name': 'n', 'message': 'm', 'hardware_id': 'h', 'values': []}

@@ -27,10 +27,14 @@ RATE_WINDOW_S = 2.0
 
 
 def to_plain(value: Any) -> Any:
-    """A decoded rosbags message as JSON-able nested dicts/lists (numpy arrays become lists)."""
+    """A decoded rosbags message as JSON-able nested dicts/lists (numpy arrays become lists).
+
+    rosbags keeps a message's constants as upper-case dataclass fields (ROS 2 requires constant names
+    in upper case, field names in lower case): they are left out, as is ``__msgtype__``.
+    """
     if dataclasses.is_dataclass(value):
         return {f.name: to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name != '__msgtype__'}
+                if f.name != '__msgtype__' and not f.name.isupper()}
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, (list, tuple)):
