@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {
     'model': 'piperack.bench.model_bench',
     'mpc': 'piperack.bench.mpc_bench',
     'plant': 'piperack.bench.plant_bench',
+    'recorder': 'piperack.bench.recorder_bench',
 }
 
 
