@@ -140,3 +140,13 @@ def test_config_defaults_are_loopback_and_read_only():
     config = build(BridgeConfig, {}, 'f.yaml: bridge')
     assert config.listen == ('tcp/127.0.0.1:7447',) and config.connect == ()
     assert config.writes_topics == ()
+    assert not config.topic_filter.selects('/rosout') and config.topic_filter.selects('/joint_states')
+
+
+def test_shipped_parameter_file_holds_the_defaults():
+    from piperack import resources
+    from piperack.nodes.zenoh_bridge_node import load_config, params_files
+
+    path = str(resources.config_path('zenoh_bridge.yaml'))
+    assert params_files(['node', '--ros-args', '-p', 'x:=1', '--params-file', path]) == [path]
+    assert load_config([path]) == BridgeConfig()

@@ -280,7 +280,7 @@ class BridgeConfig:
     connect: tuple[str, ...] = ()
     namespace: str = '/'
     allow: tuple[str, ...] = ('.*',)
-    deny: tuple[str, ...] = ()
+    deny: tuple[str, ...] = ('/parameter_events', '/rosout')
     max_frequencies: tuple[str, ...] = ()
     zenoh_to_ros: tuple[str, ...] = ()
     subscription_depth: int = 100
