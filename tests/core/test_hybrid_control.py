@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from piperack.cli.model_cmd import REST_CONFIGURATION
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core.config import ConfigError
 from piperack.core.hybrid_control import (HybridController, HybridParams, HybridState, cosine_step,
@@ -243,6 +243,8 @@ def closed_loop(robot):
 def test_closed_loop_tracks_the_case2_like_trajectory(closed_loop):
     log = closed_loop
     at = np.searchsorted(log['t'], 5.0)                        # end of the hold before contact
+    print(f"\ntracking at t = 5 s: position {log['pos'][at]:.2e} m, orientation {log['rot'][at]:.2e} rad, "
+          f"max position error before {np.max(log['pos'][:at]):.2e} m")
     assert log['pos'][at] < 2e-3 and log['rot'][at] < 0.01
     assert np.max(log['pos'][:at]) < 0.01                      # and tracked all the way
 
@@ -251,10 +253,14 @@ def test_closed_loop_force_tracks_the_ramps(closed_loop):
     log = closed_loop
     settled = log['t'] >= 6.5
     err = log['f'][settled] - log['f_des'][settled]
-    assert np.sqrt(np.mean(err ** 2)) < 0.2
+    rmse = np.sqrt(np.mean(err ** 2))
+    peaks = []
     for start, end, level in ((6.0, 8.5, 3.0), (9.0, 11.0, 6.0), (11.5, 13.5, 9.0)):
         plateau = (log['t'] >= start) & (log['t'] < end)
-        assert np.max(log['f'][plateau]) < 1.1 * level
+        peaks.append(float(np.max(log['f'][plateau])))
+        assert peaks[-1] < 1.1 * level
+    print(f'\nforce RMSE from 6.5 s: {rmse:.4f} N; plateau peaks {[round(p, 3) for p in peaks]} N')
+    assert rmse < 0.2
     assert np.all(log['lam'][log['t'] >= 6.0] == 1.0)
 
 
@@ -267,4 +273,43 @@ def test_closed_loop_avoidance_prevents_the_collisions_of_the_bare_controller(ro
     assert np.min(log['self']) > 0.015
     base = HybridParams()
     bare = simulate(robot, replace(base, avoidance=replace(base.avoidance, k1_pipe=0.0, k1_self=0.0)), 3.0)
+    print(f"\nclearances: link-pipe before contact {np.min(log['pipe'][approach]):.4f} m, overall "
+          f"{np.min(log['pipe']):.4f} m; link-link {np.min(log['self']):.4f} m; "
+          f"link-link without avoidance {np.min(bare['self']):.4f} m")
     assert np.min(bare['self']) < 0.0
+
+
+def test_planner_case2_unfold_is_tracked_in_the_world_frame(robot):
+    """The planner's Case-2 plan (world frame, rover rolled to theta_0): its 6 s unfold from the rest
+    configuration to the first inspection pose, tracked on the perfect-model plant with the rover fixed.
+    (The 2 s path through the gap that follows is not tracked: see docs/HYBRID_CONTROL.md.)"""
+    from piperack import resources
+    from piperack.core.case2 import plan_case2
+    m = robot
+    plan = plan_case2(resources.config_path('case2_inspection.yaml'), model=m)
+    roll = float(pin.rpy.matrixToRpy(plan.rover_pose.rotation)[0])
+    desc = plan.config.description
+    ctl = HybridController(m, desc.robot.rover, desc.rack)
+    assert np.allclose(ctl.pipes_in_rover_frame(roll)[0], plan.rover_pose.actInv(
+        np.array([0.0, *desc.rack.support.center])), atol=1e-12)
+    q, dq, state = np.array(REST_CONFIGURATION), np.zeros(m.n), HybridState()
+    plant = m.arm.createData()
+    h = CONTROL_DT / PLANT_SUBSTEPS
+    unfold_end = plan.trajectory.start_time + plan.durations[0]
+    worst = 0.0
+    for k in range(int(round(plan.durations[0] / CONTROL_DT)) + 1):
+        t = plan.trajectory.start_time + k * CONTROL_DT
+        out = ctl.step(state, q, dq, roll, 0.0, plan.sample(t), 0.0, StabilizationRequest(), np.zeros(6))
+        state = out.state
+        worst = max(worst, out.diagnostics.ee_pos_err)
+        m.arm.gravity.linear = rm.gravity_in_rover_frame(roll)
+        for _ in range(PLANT_SUBSTEPS):
+            dq = dq + h * pin.aba(m.arm, plant, q, dq, out.tau)
+            q = q + h * dq
+    T = plan.rover_pose * rm.ee_pose(m, rm.create_data(m), q)
+    goal = plan.sample(unfold_end).pose
+    assert np.linalg.norm(T.translation - goal.translation) < 2e-3
+    assert np.linalg.norm(pin.log3(T.rotation.T @ goal.rotation)) < 0.01
+    err_p = np.linalg.norm(T.translation - goal.translation)
+    print(f'\nplanner Case-2 unfold: final {err_p:.2e} m, max {worst:.2e} m')
+    assert worst < 5e-3 and out.diagnostics.min_obstacle_distance >= HybridParams().avoidance.d0

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from piperack.bench.timing import machine, stats_us, time_calls
-from piperack.cli.model_cmd import REST_CONFIGURATION
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.params import RackParams, RoverParams
