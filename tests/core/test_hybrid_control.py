@@ -150,17 +150,21 @@ def test_step_is_deterministic_and_reports_diagnostics(robot):
     assert d.cond_J > 1.0 and d.damping == 0.0 and np.isfinite(d.min_self_distance)
 
 
-def test_torques_saturate_at_the_urdf_limits_and_the_integral_is_frozen(robot):
+def test_anti_windup_freezes_the_integral_on_saturation_and_resets_it_off_contact(robot):
     m = robot
     q, dq, ref = _step_inputs(m)
-    ctl = HybridController(m, RoverParams(), RackParams(), HybridParams(torque_limit=0.01, lambda_filter=0.05))
-    out = ctl.step(HybridState(1.0, 1.0), q, dq * 10, 0.0, 0.0, ref, 3.0, StabilizationRequest(), np.zeros(6))
+    contact = dict(lambda_d_contact=1.0, lambda_d_free=2.0)     # lambda = 1 wherever the tip is
+    args = (q, dq, 0.0, 0.0, ref, 3.0, StabilizationRequest(), np.zeros(6))
+    clipped = HybridController(m, RoverParams(), RackParams(), HybridParams(torque_limit=0.01, **contact))
+    out = clipped.step(HybridState(1.0, 1.0), *args)
     assert out.diagnostics.saturated and np.abs(out.tau).max() == pytest.approx(0.01)
-    assert out.state.force_integral == 1.0
-    free = HybridController(m, RoverParams(), RackParams()).step(
-        HybridState(1.0, 0.0), q, dq, 0.0, 0.0, ref, 3.0, StabilizationRequest(), np.zeros(6))
-    assert free.state.force_integral == 0.0                     # lambda = 0: contact lost, reset
+    assert out.state.force_integral == 1.0 and out.diagnostics.lam == 1.0
+    free = HybridController(m, RoverParams(), RackParams(), HybridParams(**contact)).step(HybridState(1.0, 1.0), *args)
+    assert not free.diagnostics.saturated
+    assert free.state.force_integral == pytest.approx(1.0 + 3.0 * 0.01)   # e_F = f_des - 0 for one period
     assert np.all(np.abs(free.tau) <= m.effort_limit)
+    lost = HybridController(m, RoverParams(), RackParams()).step(HybridState(1.0, 1.0), *args)
+    assert lost.diagnostics.lam == 0.0 and lost.state.force_integral == 0.0
 
 
 # ---------------------------------------------------------------- closed loop on a perfect-model plant

@@ -14,8 +14,9 @@ gives the derivation and every decision where the paper is silent or wrong; in b
   J' q' is Pinocchio's frame acceleration at q'' = 0.
 - (12) tau_fc = J^T (I - P) F_des + J^T Lambda (I - P) (K_Pf e_F + K_If int e_F): the force feed-forward
   through the statics, the PI correction as an acceleration through Lambda (the paper multiplies the
-  feed-forward by Lambda too, which is not dimensionally consistent).  Anti-windup: the integral is
-  frozen while any torque saturates and reset when lambda reaches 0 (contact lost).
+  feed-forward by Lambda too, which is not dimensionally consistent).  Anti-windup: the integral runs
+  only at lambda = 1, is frozen while any torque saturates and reset when lambda reaches 0 (contact
+  lost).
 - (15), (17) q'' = u_v + N_1 u_stab + N_aug u_av: priority 2 is the rover-stabilising task of
   :mod:`stabilization_task`, priority 3 the avoidance of :mod:`avoidance` plus a joint damping of the
   remaining self-motion, in the null space of J_aug = [J_b; J_sigma].
@@ -172,6 +173,8 @@ class HybridController:
         is not measured and not fed forward)."""
         if ref.frame == 'rover':
             return ref
+        if ref.frame != 'world':
+            raise ValueError(f"reference frame must be 'world' or 'rover', got {ref.frame!r}")
         T_sw = rover_pose(self.rover, self.rack, roll).inverse()
         rel = ref.in_frame(T_sw, 'rover')
         w_s = np.array([roll_rate, 0.0, 0.0])
@@ -259,7 +262,9 @@ class HybridController:
         # (14) with (12): tau = tau_fm + tau_fc.
         f_meas = -float(wrench[FORCE_AXIS])
         e_f = f_des - f_meas
-        integral = state.force_integral + e_f * p.period
+        # The integral runs only in full contact mode (lambda = 1): during the approach the force error is
+        # the whole reference and would wind up before the probe touches.
+        integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
         tau_fc = np.zeros(n)
         if lam > 0.0:
             active.append('force')
