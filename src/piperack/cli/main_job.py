@@ -1,13 +1,37 @@
-"""The main job of `make run`.
+"""The main job of `make run`: the paper's Case 2 end to end, distributed, lockstep, headless.
 
-Until the distributed system lands, the most complete thing that works end to end is the robot model
-and start-pose geometry summary; this module says so when it runs.
+Runs ``config/case2_inspection.yaml`` with ``piperack run`` (every node its own process over DDS, the
+plant in lockstep), prints progress as plain lines and the results table next to the paper's numbers,
+and leaves RUN_DIR/summary.json.  Exit status: that of the run (0 when the scenario ran to its end).
 """
 from __future__ import annotations
 
-from piperack.cli import model_cmd
+import argparse
+import sys
+from pathlib import Path
+
+from piperack import resources
+from piperack.core.config import ConfigError
+from piperack.launch import report
+from piperack.launch.run import EXIT_CONFIG, RunOptions, progress_printer, run
 
 
 def main(argv: list[str] | None = None) -> int:
-    print('piperack main job: the distributed Case-2 run is not wired yet; printing the model summary.')
-    return model_cmd.main(list(argv or []))
+    ap = argparse.ArgumentParser(prog='piperack main', description=__doc__.splitlines()[0])
+    ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
+    args = ap.parse_args(argv)
+    scenario = resources.config_path('case2_inspection.yaml')
+    print(f'piperack main: Case 2 (inspection with robustness test), lockstep, {scenario.name}', flush=True)
+    try:
+        result = run(RunOptions(scenario=scenario, mode='lockstep', run_dir=args.run_dir,
+                                progress=progress_printer(sys.stdout, tty=False),
+                                say=lambda s: print(s, flush=True)))
+    except ConfigError as exc:
+        print(f'piperack main: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    print(report.table(result.summary))
+    print(f'summary: {result.run_dir / "summary.json"}')
+    if result.exit_code:
+        print(f'piperack main: {result.message}', file=sys.stderr)
+    return result.exit_code
+

@@ -34,6 +34,7 @@ EXIT_FAILED = 1
 EXIT_CONFIG = 2
 EXIT_INTERRUPTED = 130
 SERIES_FILE = 'series.npz'
+NODES_FILE = 'nodes.json'
 
 
 class RunFailed(RuntimeError):
@@ -131,6 +132,8 @@ def run(options: RunOptions) -> RunResult:
     try:
         for node in scenario.nodes:
             supervisor.start(node, graph.NODE_MODULES[node], params_file)
+        (run_dir / NODES_FILE).write_text(json.dumps(
+            {p.name: {'pid': p.popen.pid, 'log': str(p.log_path)} for p in supervisor.processes}, indent=2))
         say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}, nodes: {", ".join(scenario.nodes)})')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
         monitor.start_run()
@@ -251,10 +254,11 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
     return out
 
 
-def progress_printer(stream=sys.stdout) -> Callable[[float, float, float | None], None]:
-    """A progress bar of sim time on a TTY; otherwise one plain line per 10 % of the duration."""
+def progress_printer(stream=sys.stdout, tty: bool | None = None) -> Callable[[float, float, float | None], None]:
+    """A progress bar of sim time on a TTY (or ``tty=True``); otherwise one plain line per 10 % of the
+    duration."""
     state = {'decile': -1}
-    tty = stream.isatty()
+    tty = stream.isatty() if tty is None else tty
 
     def show(t: float, duration: float, rtf: float | None) -> None:
         frac = min(1.0, t / duration) if duration > 0 else 1.0

@@ -7,8 +7,9 @@ controller step runs in the callback that completes step t_k and publishes /arm/
 
 Short chain: the MPC and this controller both answer the plant's state of t_k in parallel, so this
 controller uses the MPC's request (F_p's moment about the pipe axis and the wheel torques) of the
-PREVIOUS period t_(k-1), one control period old (docs/SYSTEM.md).  To keep runs deterministic it waits
-for exactly that message (when an MPC runs); at step 0 the request is zero.
+PREVIOUS period t_(k-1), one control period old (docs/SYSTEM.md).  In lockstep it waits for exactly
+that message (when an MPC runs), so runs are deterministic; in realtime it takes the latest request
+(at most 5 periods old).  At step 0 the request is zero.
 
 Reference: the plan when a planner runs (the controller answers only once it has it), otherwise the
 E-E pose of the first measured state, held (Case 1: the arm stays folded).  Priority 2 (the arm
@@ -64,6 +65,7 @@ class ArmControllerNode(common.PiperackNode):
         self.mpc_params = mpc
         self.with_planner = graph.PLANNER in run.nodes
         self.with_mpc = graph.MPC in run.nodes or not run.nodes
+        self.lockstep = run.mode == 'lockstep'
         desc = load_description(resources.config_path('robot.yaml'))
         self.rover, self.rack = desc.robot.rover, desc.rack
         self.model = rm.load_robot_model()
@@ -90,11 +92,11 @@ class ArmControllerNode(common.PiperackNode):
 
         self.pub_tau = self.create_publisher(JointState, '/arm/joint_torques', common.RELIABLE)
         self.pub_status = self.create_publisher(Float64MultiArray, '/arm/status', common.SERIES)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, common.RELIABLE)
-        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.RELIABLE)
-        self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.RELIABLE)
-        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.RELIABLE)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
+        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
+        self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.LATEST)
+        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.LATEST)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.LATEST)
         self.create_subscription(MultiDOFJointTrajectory, '/planner/ee_trajectory', self._on_trajectory,
                                  common.LATCHED)
         self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
@@ -161,14 +163,17 @@ class ArmControllerNode(common.PiperackNode):
         if self.with_planner and self.trajectory is None:
             return
         previous = ns - self.period_ns
-        if self.with_mpc and ns > 0 and any(m is None or m[0] < previous for m in (self.force, self.wheels)):
+        if self.lockstep and self.with_mpc and ns > 0 and any(m is None or m[0] < previous
+                                                               for m in (self.force, self.wheels)):
             return  # the MPC's answer to the previous step is still in flight
         self._step(ns, j, o, w[1])
 
     def _request(self, ns: int) -> StabilizationRequest:
-        previous = ns - self.period_ns
-        moment = self.force[1] if self.force is not None and self.force[0] >= previous else 0.0
-        wheels = self.wheels[1] if self.wheels is not None and self.wheels[0] >= previous else (0.0, 0.0)
+        # lockstep: exactly the previous period's request; realtime: the latest one of at most
+        # WATCHDOG_PERIODS periods ago.
+        oldest = ns - (self.period_ns if self.lockstep else WATCHDOG_PERIODS * self.period_ns)
+        moment = self.force[1] if self.force is not None and self.force[0] >= oldest else 0.0
+        wheels = self.wheels[1] if self.wheels is not None and self.wheels[0] >= oldest else (0.0, 0.0)
         return StabilizationRequest(moment=moment, wheel_torques=wheels,
                                     wheel_torque_limit=self.mpc_params.wheel_torque_limit,
                                     pipe_to_wheel_ratio=self.ratio)
@@ -222,8 +227,8 @@ class ArmControllerNode(common.PiperackNode):
         self.pub_tau.publish(msg)
         self.answered_ns, self.answer = now, msg
         self.holding = True
-        self.diagnostics.report('WARN', f'no fresh state for {self.freshness.age_periods(now):.0f} control '
-                                'periods: gravity-compensation hold')
+        self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
+                                'gravity-compensation hold', age_periods=f'{self.freshness.age_periods(now):.0f}')
 
 
 def main(args: list[str] | None = None) -> int:

@@ -31,6 +31,11 @@ RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durabil
                       history=HistoryPolicy.KEEP_LAST, depth=10)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)
+# Subscriptions of the control loop (state in the controllers, commands in the plant): only the newest
+# sample matters, so a late reader never works through a backlog of stale steps (realtime mode).  In
+# lockstep at most one sample per topic is ever outstanding, so nothing is lost.
+LATEST = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                    history=HistoryPolicy.KEEP_LAST, depth=1)
 # Time series the summary is computed from (/plant/truth, /mpc/status, /arm/status): a deeper history so
 # a briefly busy reader (launcher, recorder) loses no sample.
 SERIES = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -92,9 +97,15 @@ class Diagnostics:
         changed = (level, message) != self._status[:2]
         self._status = (level, message, dict(values))
         if changed:
-            log = {'OK': self._node.get_logger().info, 'WARN': self._node.get_logger().warning}.get(
-                level, self._node.get_logger().error)
-            log(f'{level}: {message} {values if values else ""}'.rstrip())
+            # One call site per severity: rclpy's logger refuses a site whose severity changes.
+            text = f'{level}: {message} {values if values else ""}'.rstrip()
+            logger = self._node.get_logger()
+            if level == 'OK':
+                logger.info(text)
+            elif level == 'WARN':
+                logger.warning(text)
+            else:
+                logger.error(text)
             self.publish()
 
     def publish(self) -> None:

@@ -60,8 +60,8 @@ class MpcNode(common.PiperackNode):
         self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
         self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.RELIABLE)
         self.pub_status = self.create_publisher(Float64MultiArray, '/mpc/status', common.SERIES)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, common.RELIABLE)
-        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.RELIABLE)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
+        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
         self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
         self.diagnostics.report('OK', 'waiting for state')
 
@@ -147,8 +147,9 @@ class MpcNode(common.PiperackNode):
         self.pub_force.publish(force)
         self.answered_ns, self.answer = now, (wheels, force)
         self.holding = True
-        self.diagnostics.report('WARN', f'no fresh state for {self.freshness.age_periods(now):.0f} control '
-                                'periods: holding the static wheel torque, F_p = 0', tau_hold=f'{tau:.3f}')
+        self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
+                                'holding the static wheel torque, F_p = 0', tau_hold=f'{tau:.3f}',
+                                age_periods=f'{self.freshness.age_periods(now):.0f}')
 
 
 def main(args: list[str] | None = None) -> int:

@@ -8,8 +8,9 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
   wall time; a timeout is reported on /diagnostics and counted (``lockstep_timeouts``), never a silent
   hang.  After a timeout the input is "degraded": later steps wait one control period for it until
   it is fresh again.
-- realtime: step k is due at t0 + k Ts on the wall clock; commands not in by then are a deadline miss
-  (``deadline_misses``), and so is a period the plant itself finishes late.
+- realtime: period k ends at t0 + (k+1) Ts on the wall clock.  The commands of step k must arrive
+  before it, the physics then runs at once and the state of step k+1 goes out at the period's end;
+  commands not in by then, or a step finished after it, are a deadline miss (``deadline_misses``).
 - watchdog: an input without a fresh command gets its last command for one period, then the safe
   default: wheel hold (a PD brake on the wheel angles where the hold began) and zero-acceleration arm
   hold (tau = h(q, q_dot) of the arm model at the measured roll: gravity compensation), reported as
@@ -53,6 +54,7 @@ SECTIONS = {'run': RunParams, 'plant': PlantParams}
 HOLD_KP = 20.0
 HOLD_KD = 0.5
 HANDSHAKE_PERIOD_S = 0.25
+DRAIN_CALLBACKS = 8  # callbacks taken without waiting when behind the realtime schedule
 WHEEL, ARM = 'wheel', 'arm'
 
 
@@ -78,8 +80,8 @@ class PlantNode(common.PiperackNode):
         self.pub_odom = self.create_publisher(Odometry, '/rover/odom', common.RELIABLE)
         self.pub_wrench = self.create_publisher(WrenchStamped, '/probe/wrench', common.RELIABLE)
         self.pub_truth = self.create_publisher(Float64MultiArray, '/plant/truth', common.SERIES)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
-        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.RELIABLE)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.LATEST)
+        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.LATEST)
         self.started = graph.LAUNCHER not in self.run_params.nodes
         self.create_subscription(Empty, '/launcher/start', self._on_start, common.LATCHED)
 
@@ -210,11 +212,11 @@ class PlantNode(common.PiperackNode):
         self.diagnostics.report('OK', 'running', mode=self.run_params.mode, steps=self.n_steps)
         t0 = time.monotonic()
         while self.k < self.n_steps and not self.measurement.done:
-            if realtime:
-                self._await_realtime(executor, t0 + (self.k + 1) * self.params.control_period)
-            else:
-                self._await_lockstep(executor)
+            due = t0 + (self.k + 1) * self.params.control_period
+            late = self._await_realtime(executor, due) if realtime else self._await_lockstep(executor)
             self.measurement = self.plant.step(self._command())
+            if realtime:
+                self._pace(due, late)
             self.k += 1
             self._publish_state(self.measurement)
             self._publish_truth(self.measurement)
@@ -262,7 +264,7 @@ class PlantNode(common.PiperackNode):
                 raise TimeoutError(f'no step-0 command on {", ".join(absent)} after '
                                    f'{self.run_params.startup_timeout_s:.0f} s')
 
-    def _await_lockstep(self, executor: SingleThreadedExecutor) -> None:
+    def _await_lockstep(self, executor: SingleThreadedExecutor) -> bool:
         start = time.monotonic()
         while not (self._fresh(WHEEL) and self._fresh(ARM)):
             waiting = [k for k in (WHEEL, ARM) if not self._fresh(k)]
@@ -277,23 +279,33 @@ class PlantNode(common.PiperackNode):
                         self.degraded[k] = True
                     self.diagnostics.report('WARN', f'lockstep timeout: no {" and ".join(fresh_timeout)} command '
                                             f'for step {self.k} within {limit:.2f} s', step=self.k)
-                return
+                return True
             executor.spin_once(timeout_sec=remaining)
+        return False
 
-    def _await_realtime(self, executor: SingleThreadedExecutor, due: float) -> None:
+    def _await_realtime(self, executor: SingleThreadedExecutor, due: float) -> bool:
+        """Wait for the commands of step k until ``due``; True (a deadline miss) if they are late."""
         while not (self._fresh(WHEEL) and self._fresh(ARM)):
             remaining = due - time.monotonic()
             if remaining <= 0.0:
+                # Behind schedule: still take what has already arrived, without waiting.
+                for _ in range(DRAIN_CALLBACKS):
+                    executor.spin_once(timeout_sec=0.0)
+                if self._fresh(WHEEL) and self._fresh(ARM):
+                    break
                 self.counters['deadline_misses'] += 1
-                return
+                return True
             executor.spin_once(timeout_sec=remaining)
-        executor.spin_once(timeout_sec=0.0)
+        return False
+
+    def _pace(self, due: float, missed: bool) -> None:
+        """Publish step k+1 no earlier than its wall-clock time; finishing the step after it is a miss.
+        The schedule stays anchored at the start (no catch-up: sim time never jumps)."""
         remaining = due - time.monotonic()
         if remaining > 0.0:
             time.sleep(remaining)
-        else:
+        elif not missed:
             self.counters['deadline_misses'] += 1
-
 
 def main(args: list[str] | None = None) -> int:
     return common.main_for(PlantNode, args)

@@ -1,0 +1,78 @@
+# Case 2 without the robustness test (Sec. 8.2 nominal): exact measurements (no noise on theta) and
+# the exact robot mass in the MPC's model.  Everything else is config/case2_inspection.yaml verbatim
+# (tests/system/test_case2.py checks that the two files differ only in these values).
+#   piperack run config/case2_nominal.yaml
+/**:
+  ros__parameters:
+    scenario:
+      name: case2_nominal
+      description_file: robot.yaml       # robot and pipe rack, relative to this file
+      initial_theta: -0.1745             # theta_0, whole-robot CoM angle about the support pipe [rad]
+      seed: 7                            # every random draw of a run (measurement noise)
+      force_reference:                   # f_des(t) along the probe z axis (Fig. 9): quintic ramps
+        levels_N: [3.0, 6.0, 9.0]
+        ramp_start_s: [11.0, 23.0, 37.0]  # first ramp at the end of the 11 s trajectory
+        ramp_duration_s: 2.0
+    run:                                 # piperack.launch.scenario.RunParams (docs/SYSTEM.md)
+      duration: 42.0                     # simulated seconds: 11 s of motion, the 3/6/9 N plateaus
+      mode: lockstep                     # lockstep | realtime
+    mpc:                                 # read by mpc_node (and use_arm_force by arm_controller_node)
+      horizon: 10
+      sample_time: 0.01
+      use_arm_force: true
+      wheel_torque_limit: 1.0            # eq. (9) [N m]; keep equal to plant.wheel_torque_limit
+      mass_scale: 1.0                    # exact model
+
+planner_node:
+  ros__parameters:
+    use_sim_time: true
+    publish_rate_hz: 100.0               # /planner/ee_trajectory samples per second (control rate)
+    planner:                             # Algorithm 1 in the sagittal plane (docs/PLANNER.md)
+      grid:
+        origin: [-2.2, 1.3]              # (y, z) of the grid's lower corner: a 2 m box around S
+        size: [2.0, 2.0]
+        resolution: 0.05
+        connectivity: 4                  # 4 or 8
+      robot_radius: 0.0275               # half-width of an arm module
+      safety_margin: 0.01                # obstacles are inflated by robot_radius + safety_margin
+      # extra_obstacles:                 # further rack parts, true shapes, named sub-maps:
+      #   beam:      {shape: rectangle, lower: [-2.0, 1.4], upper: [-0.4, 1.45]}
+      #   cable_run: {shape: circle, center: [-1.9, 2.6], radius: 0.05}
+    timing:
+      mode: given                        # given (below) or limits (from `limits`)
+      unfold_s: 6.0                      # rest -> first inspection configuration
+      path_s: 2.0                        # through the planned waypoints (1 s + 1 s in the paper)
+      path_split: equal                  # equal or length (shares of path_s per planned segment)
+      approach_s: 1.5                    # up to the inspection pose
+      hold_s: 1.5
+      limits:
+        max_speed: 0.2
+        max_acceleration: 0.5
+        max_angular_speed: 1.0
+        max_angular_acceleration: 2.0
+    final_pose:
+      standoff: 0.01                     # probe tip below the inspected pipe's surface
+      approach_length: 0.10              # vertical last segment, from below
+
+mpc_node:
+  ros__parameters:
+    use_sim_time: true
+
+arm_controller_node:
+  ros__parameters:
+    use_sim_time: true
+    arm_controller:                      # piperack.core.hybrid_control.HybridParams (docs/HYBRID_CONTROL.md)
+      k_p: 270.0
+      k_d: 35.0
+      k_pf: 1.0
+      k_if: 3.0
+
+plant_node:
+  ros__parameters:
+    use_sim_time: true
+    plant:                               # piperack.sim.params.PlantParams (docs/PLANT.md)
+      initial_theta: -0.1745             # = scenario.initial_theta
+      wheel_torque_limit: 1.0
+      noise:
+        seed: 7                          # = scenario.seed
+        theta: 0.0                       # exact measurements

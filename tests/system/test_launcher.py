@@ -1,0 +1,101 @@
+"""The launcher `piperack run`: clear errors before anything starts, a dying node stops the run
+naming it, --set reaches the nodes, realtime mode runs with its deadline accounting."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from system_helpers import ROOT, command, piperack_run, scenario
+
+pytestmark = [pytest.mark.ros]
+CASE1 = 'case1_stabilization.yaml'
+
+
+def test_unknown_set_key_is_a_clear_error(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'mpc.horizn=5')
+    assert run.returncode == 2
+    assert 'mpc.horizn: unknown key' in run.stderr and 'mpc.horizon' in run.stderr  # a suggestion
+    assert not (tmp_path / 'run').exists()  # nothing started
+
+
+@pytest.mark.parametrize('assignment, message', [
+    ('mpc.horizon=ten', "mpc.horizon: expected an integer, got str 'ten'"),
+    ('plant.noise.theta=-1.0', 'noise.theta: must be >= 0'),
+    ('mpc.use_arm_force', 'expected KEY=VALUE'),
+])
+def test_bad_set_value_is_a_clear_error(tmp_path, assignment, message):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', assignment)
+    assert run.returncode == 2
+    assert message in run.stderr
+
+
+def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path):
+    missing = piperack_run(tmp_path / 'nope.yaml', tmp_path / 'r1', 20)
+    assert missing.returncode == 2 and 'configuration file not found' in missing.stderr
+    bad_yaml = tmp_path / 'bad.yaml'
+    bad_yaml.write_text('/**:\n  ros__parameters:\n    run: {duration: [\n')
+    run = piperack_run(bad_yaml, tmp_path / 'r2', 20)
+    assert run.returncode == 2 and 'not valid YAML' in run.stderr
+    no_plant = tmp_path / 'no_plant.yaml'
+    no_plant.write_text('/**:\n  ros__parameters:\n    run: {duration: 1.0}\n'
+                        'mpc_node:\n  ros__parameters: {use_sim_time: true}\n'
+                        'arm_controller_node:\n  ros__parameters: {use_sim_time: true}\n')
+    run = piperack_run(no_plant, tmp_path / 'r3', 20)
+    assert run.returncode == 2 and 'node block "plant_node" is missing' in run.stderr
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text(scenario(CASE1).read_text().replace('    plant:\n', '    plnat:\n'))
+    run = piperack_run(typo, tmp_path / 'r4', 20)
+    assert run.returncode == 2 and 'plant_node.plnat: unknown key' in run.stderr
+
+
+def test_set_reaches_the_nodes_and_duration_ends_the_run(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 21, '--duration', '0.5',
+                       '--set', 'plant.initial_theta=-0.05', '--set', 'scenario.initial_theta=-0.05')
+    assert run.returncode == 0, run.stdout + run.stderr
+    s = run.summary
+    assert s['theta_initial_rad'] == pytest.approx(-0.05, abs=1e-4)
+    assert s['steps'] == 51
+    assert s['overrides'] == {'plant.initial_theta': -0.05, 'scenario.initial_theta': -0.05,
+                              'run.duration': 0.5}
+    effective = (run.run_dir / 'scenario.yaml').read_text()
+    assert 'initial_theta: -0.05' in effective
+
+
+def test_realtime_mode_counts_deadline_misses(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 22, '--duration', '1.0', '--mode', 'realtime')
+    assert run.returncode == 0, run.stdout + run.stderr
+    s = run.summary
+    assert s['mode'] == 'realtime' and s['steps'] == 101
+    assert isinstance(s['deadline_misses'], int) and 0 <= s['deadline_misses'] <= 100
+    print(f"realtime: real-time factor {s['real_time_factor']:.3f}, deadline misses {s['deadline_misses']}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('victim, domain', [('plant_node', 23), ('mpc_node', 24), ('arm_controller_node', 25)])
+def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, domain):
+    run_dir = tmp_path / 'run'
+    proc = subprocess.Popen(command(scenario(CASE1), run_dir, domain, '--duration', '60'), cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:  # plain progress lines (not a TTY): wait for sim time to advance
+            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+                break
+        nodes = json.loads((run_dir / 'nodes.json').read_text())
+        os.kill(nodes[victim]['pid'], signal.SIGKILL)
+        t0 = time.monotonic()
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert time.monotonic() - t0 < 60
+    assert proc.returncode == 1
+    assert f'node "{victim}" died (killed by SIGKILL)' in err
+    assert 'last lines of' in err
+    for other in nodes:  # every other node was stopped
+        with pytest.raises(ProcessLookupError):
+            os.kill(nodes[other]['pid'], 0)
