@@ -4,9 +4,9 @@ import pinocchio as pin
 import pytest
 
 from piperack.core import model as rm
-from piperack.core.avoidance import (AvoidanceParams, avoidance_torques, build_skeleton,
-                                     joint_torques_from_link_wrenches, pipe_amplitude, segment_points,
-                                     segment_segment, self_amplitude)
+from piperack.core.avoidance import (AvoidanceParams, avoidance_torques, build_skeleton, pipe_amplitude,
+                                     point_jacobians_transpose, segment_points, segment_segment,
+                                     self_amplitude)
 from piperack.core.config import ConfigError, build
 
 P = AvoidanceParams()
@@ -23,6 +23,7 @@ def test_profiles_are_continuous_repulsive_and_zero_beyond_d_start():
     assert self_amplitude(P.d_start - eps, P) == pytest.approx(0.0, abs=1e-6)
     assert self_amplitude(P.d_start - eps, P) > 0.0         # never attractive at activation
     assert pipe_amplitude(P.d0, P) == pytest.approx(0.8 * np.expm1(0.8))
+    assert P.max_effective_mass == 1.0
     assert self_amplitude(P.d0, P) > 0.5 * P.k1_self
 
 
@@ -53,23 +54,19 @@ def robot():
     return m, m.arm.createData()
 
 
-def test_torques_equal_point_jacobian_transpose(robot):
-    """tau = sum J_p^T f with Pinocchio's Jacobian of each force's application point."""
+def test_point_jacobian_transposes_match_pinocchio(robot):
+    """J_p^T u from the spatial-force form equals Pinocchio's Jacobian of the application point."""
     m, data = robot
     rng = np.random.default_rng(4)
     q = rng.uniform(-1, 1, m.n)
     pin.computeJointJacobians(m.arm, data, q)
-    wrench = np.zeros((m.arm.njoints, 6))
-    want = np.zeros(m.n)
-    for _ in range(6):
-        j = int(rng.integers(2, m.arm.njoints))
-        p, f = rng.normal(size=3) * 0.3, rng.normal(size=3)
-        wrench[j] += np.concatenate([f, np.cross(p, f)])
-        Jj = pin.getJointJacobian(m.arm, data, j, pin.LOCAL_WORLD_ALIGNED)
-        r = p - data.oMi[j].translation
-        Jp = Jj[:3] - pin.skew(r) @ Jj[3:]
-        want += Jp.T @ f
-    assert np.allclose(joint_torques_from_link_wrenches(data, wrench), want, atol=1e-12)
+    links = rng.integers(2, m.arm.njoints, size=6)
+    points, dirs = rng.normal(size=(6, 3)) * 0.3, rng.normal(size=(6, 3))
+    got = point_jacobians_transpose(data, links, points, dirs)
+    for row, j, p, u in zip(got, links, points, dirs):
+        Jj = pin.getJointJacobian(m.arm, data, int(j), pin.LOCAL_WORLD_ALIGNED)
+        Jp = Jj[:3] - pin.skew(p - data.oMi[int(j)].translation) @ Jj[3:]
+        assert np.allclose(row, Jp.T @ u, atol=1e-12)
 
 
 def test_distances_and_repulsion_direction(robot):
@@ -88,7 +85,9 @@ def test_distances_and_repulsion_direction(robot):
         pin.computeJointJacobians(m.arm, data, qq)
         pin.updateFramePlacements(m.arm, data)
         tip = data.oMf[m.ee_frame].translation.copy()
-        return avoidance_torques(data, tip, sk, pipes, radius, P), tip
+        B = pin.crba(m.arm, data, qq)
+        B_inv = np.linalg.inv(np.triu(B) + np.triu(B, 1).T)
+        return avoidance_torques(data, tip, sk, pipes, radius, B_inv, P), tip
 
     res, tip = evaluate(q)
     starts, ends = segment_points(data, tip, sk)
@@ -101,6 +100,7 @@ def test_distances_and_repulsion_direction(robot):
         assert np.allclose(res.pipe_distance[:, k], expect, atol=1e-5)
     assert np.all(np.isinf(res.pipe_distance[-P.contact_end_links:, 1]))
     assert res.active_pipe > 0 and res.active_self > 0
+    pin.computeJointJacobians(m.arm, data, q)
     B = pin.crba(m.arm, data, q)
     B = np.triu(B) + np.triu(B, 1).T
     dq = np.linalg.solve(B, res.tau)
@@ -108,3 +108,30 @@ def test_distances_and_repulsion_direction(robot):
     active = res.pipe_distance < P.d_start
     gain = later.pipe_distance[active] - res.pipe_distance[active]
     assert np.sum(gain) > 0.0 and later.min_pipe_distance > res.min_pipe_distance
+
+
+def test_each_repulsion_accelerates_its_point_by_its_amplitude(robot):
+    """One active pipe repulsion of a link with effective mass below the cap: the acceleration
+    B^-1 tau_av moves its closest point along n by exactly h(d) (the scaling of eq. 16)."""
+    m, data = robot
+    sk = build_skeleton(m.arm, P)
+    q = np.zeros(m.n)
+    q[0] = q[1] = np.pi / 2                           # straight along -y, bending in the y-z plane
+    pin.computeJointJacobians(m.arm, data, q)
+    pin.updateFramePlacements(m.arm, data)
+    tip = data.oMf[m.ee_frame].translation.copy()
+    starts, ends = segment_points(data, tip, sk)
+    k = 12                                            # a module in the middle of the chain
+    mid = 0.5 * (starts[k] + ends[k])
+    gap, thin = 0.163, 0.01                           # a thin pipe: only module k is within d_start
+    pipes = np.array([mid[1:] + np.array([0.0, -(thin + sk.radius[k] + gap)]), [5.0, 5.0]])
+    B = pin.crba(m.arm, data, q)
+    B_inv = np.linalg.inv(np.triu(B) + np.triu(B, 1).T)
+    no_self = AvoidanceParams(k1_self=0.0)
+    res = avoidance_torques(data, tip, sk, pipes, np.array([thin, thin]), B_inv, no_self)
+    assert res.active_pipe == 1
+    u = np.array([[0.0, 0.0, 1.0]])                   # away from the pipe below
+    row = point_jacobians_transpose(data, sk.seg_joint[[k]], mid[None, :], u)[0]
+    assert 1.0 / (row @ B_inv @ row) < no_self.max_effective_mass
+    assert float(pipe_amplitude(gap, no_self)) > 0.0
+    assert row @ B_inv @ res.tau == pytest.approx(float(pipe_amplitude(gap, no_self)), rel=1e-6)

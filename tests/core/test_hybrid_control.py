@@ -268,13 +268,14 @@ def test_closed_loop_force_tracks_the_ramps(closed_loop):
     assert np.all(log['lam'][log['t'] >= 6.0] == 1.0)
 
 
-def test_closed_loop_avoidance_prevents_the_collisions_of_the_bare_controller(robot, closed_loop):
+def test_closed_loop_avoidance_keeps_d0_where_the_bare_controller_collides(robot, closed_loop):
     """With eq. (16): every link >= d0 from the pipes on the way (the last links touch the inspected pipe
-    by design during the contact), and no link-link contact; without it the coil folds into itself."""
+    by design during the contact) and from each other all along; without it the coil folds into itself."""
     log = closed_loop
     approach = log['t'] < 5.0
-    assert np.min(log['pipe'][approach]) >= HybridParams().avoidance.d0
-    assert np.min(log['self']) > 0.015
+    d0 = HybridParams().avoidance.d0
+    assert np.min(log['pipe'][approach]) >= d0
+    assert np.min(log['self']) >= d0
     base = HybridParams()
     bare = simulate(robot, replace(base, avoidance=replace(base.avoidance, k1_pipe=0.0, k1_self=0.0)), 3.0)
     print(f"\nclearances: link-pipe before contact {np.min(log['pipe'][approach]):.4f} m, overall "

@@ -15,21 +15,26 @@ Distances (clearances, [m]):
   cubes are longer than the 0.0525 m module pitch).
 The two links at the probe end are exempt from the inspected pipe: the task brings them into contact.
 
-Repulsive force (16): f_i = h(d) (p_a - p_b) / ||p_a - p_b|| at the closest point p_a of the link axis,
-(and -f_i at p_b for a link-link pair), with amplitude
+Repulsive force (16): f_i = m_i h(d) n_i, n_i = (p_a - p_b) / ||p_a - p_b||, at the closest point p_a of
+the link axis (and -f_i at p_b for a link-link pair).  h is an acceleration amplitude [m/s^2] and
+m_i = min(Lambda_i, m_max), Lambda_i = 1 / (n_i^T J_i B^-1 J_i^T n_i) the effective mass of the point
+(for a pair: of the two points' relative motion) along n_i [kg].  Why: as raw forces the paper's
+amplitudes (about 1 N) fling this arm's 0.02 kg distal modules at hundreds of rad/s^2 while barely moving
+the heavy base links, whose collisions are the ones that happen; scaled by the effective mass, each
+repulsion gives its point about h along n_i whatever the inertia behind it, and the cap m_max keeps a
+nearly immobile pair (Lambda_i -> inf) from dominating.  The amplitude is
 - pipes, exponential:  h(d) = k1 (exp(k2 xi) - 1),  xi = (d_start - d) / (d_start - d0),
 - self, sigmoid:       h(d) = k1 (s(d) - s(d_start)) / (1 - s(d_start)),  s(d) = 1 / (1 + exp(k2 (d - d_m))),
                        d_m = (d0 + d_start) / 2,
 both zero for d >= d_start, continuous there (the sigmoid is shifted so that it is exactly zero at its
-activation distance, never attractive) and increasing as d decreases.  d in m, k1 in N, k2 in 1 (pipes,
-xi is dimensionless) or 1/m (sigmoid).
+activation distance, never attractive) and increasing as d decreases.  d in m, k1 in m/s^2, k2 in 1
+(pipes, xi is dimensionless) or 1/m (sigmoid).
 
-Generalised force: tau_av = sum_i J_i(p_i)^T f_i, J_i the point Jacobian of the link carrying p_i.
-It is evaluated in O(n) from the joint Jacobians in S (``pin.computeJointJacobians``): each force is the
-spatial force (f, p x f) at S's origin, accumulated per link, summed from the tip down the serial chain
-and projected on each joint's motion axis (tau_j = S_j . sum over links k >= j).  This equals
-J_p^T f with J_p = J_lin - [p]x J_ang (tested against Pinocchio's frame Jacobians).  The acceleration
-u_av = B^-1 tau_av enters eq. (17) at the third priority.
+Generalised force: tau_av = sum_i J_i(p_i)^T f_i, J_i the point Jacobian of the link carrying p_i,
+from the joint Jacobians in S (``pin.computeJointJacobians``): a force f at p is the spatial force
+(f, p x f) at S's origin, and joint j of the serial chain transmits it iff j moves the link, so
+J_p^T f = [S_j . (f, p x f)]_{j <= link} (tested against Pinocchio's point Jacobians).  The
+acceleration u_av = B^-1 tau_av enters eq. (17) at the third priority.
 """
 from __future__ import annotations
 
@@ -54,11 +59,13 @@ class AvoidanceParams:
     probe_radius: float = 0.008
     self_min_separation: int = 3
     contact_end_links: int = 2
+    max_effective_mass: float = 1.0   # m_max [kg]
 
     def validate(self) -> None:
         if not 0.0 < self.d0 < self.d_start:
             raise ValueError(f'need 0 < d0 < d_start, got d0={self.d0}, d_start={self.d_start}')
-        for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius', 'tilt_radius', 'probe_radius'):
+        for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius', 'tilt_radius', 'probe_radius',
+                     'max_effective_mass'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if self.self_min_separation < 2:
@@ -67,13 +74,13 @@ class AvoidanceParams:
 
 
 def pipe_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
-    """Exponential profile h(d) for the pipes [N]."""
+    """Exponential profile h(d) for the pipes [m/s^2]."""
     xi = (p.d_start - np.asarray(d, dtype=float)) / (p.d_start - p.d0)
     return np.where(xi > 0.0, p.k1_pipe * np.expm1(p.k2_pipe * np.maximum(xi, 0.0)), 0.0)
 
 
 def self_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
-    """Sigmoid profile h(d) for link-link pairs [N], exactly zero at and beyond d_start."""
+    """Sigmoid profile h(d) for link-link pairs [m/s^2], exactly zero at and beyond d_start."""
     d = np.asarray(d, dtype=float)
     dm = 0.5 * (p.d0 + p.d_start)
     s_start = 1.0 / (1.0 + np.exp(p.k2_self * (p.d_start - dm)))
@@ -162,17 +169,17 @@ def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
 
 
 def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,
-                      pipe_radius: np.ndarray, params: AvoidanceParams) -> AvoidanceResult:
+                      pipe_radius: np.ndarray, B_inv: np.ndarray, params: AvoidanceParams) -> AvoidanceResult:
     """tau_av of eq. (16) for the current placements and joint Jacobians in ``data``.
 
-    ``pipes_yz`` (2, 2): (y, z) in S of the [support, inspected] pipe axes; ``pipe_radius`` (2,).
-    Needs ``pin.computeJointJacobians`` (which also places the joints) to have been called.
+    ``pipes_yz`` (2, 2): (y, z) in S of the [support, inspected] pipe axes; ``pipe_radius`` (2,);
+    ``B_inv`` the inverse joint-space inertia (effective masses).  Needs ``pin.computeJointJacobians``
+    (which also places the joints) to have been called.
     """
     starts, ends = segment_points(data, tip, sk)
     m = len(sk.seg_joint)
-    nj = len(data.oMi)
-    wrench = np.zeros((nj, 6))
     pipe_d = np.empty((m, 2))
+    rows, amps = [], []
     active_pipe = 0
     for k in range(2):
         p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
@@ -183,37 +190,40 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
         on = h > 0.0
         if np.any(on):
             active_pipe += int(np.count_nonzero(on))
-            f = np.zeros((m, 3))
-            f[:, 1:] = (h / np.maximum(dist, 1e-9))[:, None] * r
-            _accumulate(wrench, sk.seg_joint[on], p[on], f[on])
+            u = np.zeros((int(np.count_nonzero(on)), 3))
+            u[:, 1:] = r[on] / np.maximum(dist[on], 1e-9)[:, None]
+            rows.append(point_jacobians_transpose(data, sk.seg_joint[on], p[on], u))
+            amps.append(h[on])
     pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
     diff = pa - pb
     cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
     self_d = cdist - sk.radius[sk.pair_a] - sk.radius[sk.pair_b]
     h = self_amplitude(self_d, params)
-    on = h > 0.0
+    on = (h > 0.0) & (cdist > 1e-9)   # coincident axes give no direction
     if np.any(on):
-        f = (h[on] / np.maximum(cdist[on], 1e-9))[:, None] * diff[on]
-        _accumulate(wrench, sk.seg_joint[sk.pair_a[on]], pa[on], f)
-        _accumulate(wrench, sk.seg_joint[sk.pair_b[on]], pb[on], -f)
-    tau = joint_torques_from_link_wrenches(data, wrench)
+        u = diff[on] / cdist[on][:, None]
+        rows.append(point_jacobians_transpose(data, sk.seg_joint[sk.pair_a[on]], pa[on], u)
+                    - point_jacobians_transpose(data, sk.seg_joint[sk.pair_b[on]], pb[on], u))
+        amps.append(h[on])
+    tau = np.zeros(data.J.shape[1])
+    if rows:
+        T = np.vstack(rows)                                   # (k, n): J_i^T n_i of each repulsion
+        inv_mass = np.einsum('ij,jk,ik->i', T, B_inv, T)      # n_i^T J_i B^-1 J_i^T n_i
+        mass = np.minimum(1.0 / np.maximum(inv_mass, 1e-12), params.max_effective_mass)
+        tau = T.T @ (mass * np.concatenate(amps))
     return AvoidanceResult(tau, pipe_d, self_d, active_pipe, int(np.count_nonzero(on)))
 
 
-def _accumulate(wrench: np.ndarray, joints: np.ndarray, points: np.ndarray, forces: np.ndarray) -> None:
-    """Add the spatial forces (f, p x f) at S's origin to the links they act on."""
-    w = np.hstack([forces, cross_rows(points, forces)])
-    np.add.at(wrench, joints, w)
+def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndarray, directions: np.ndarray
+                              ) -> np.ndarray:
+    """Rows J_p^T u (k, n) for unit forces u (k, 3) at points p (k, 3) in S on the given links (Pinocchio
+    joint ids) of a serial chain: joint j transmits the spatial force (u, p x u) iff j <= link."""
+    w = np.hstack([directions, cross_rows(points, directions)])
+    n = data.J.shape[1]
+    return (w @ data.J) * (np.arange(1, n + 1)[None, :] <= links[:, None])
 
 
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise a x b for (k, 3) arrays (np.cross costs more than the arithmetic at these sizes)."""
     return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
                             a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
-
-
-def joint_torques_from_link_wrenches(data: pin.Data, wrench: np.ndarray) -> np.ndarray:
-    """tau_j = S_j . sum_{k >= j} W_k for a serial chain; W_k (6,) spatial force on link k at S's
-    origin in S, S_j the j-th column of the joint Jacobian in S (``data.J`` after computeJointJacobians)."""
-    suffix = np.cumsum(wrench[::-1], axis=0)[::-1]
-    return np.einsum('ij,ji->i', suffix[1:], data.J)

@@ -62,7 +62,7 @@ class HybridParams:
     singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
     max_damping: float = 1.0e-3          # mu_max^2
     null_damping: float = 20.0           # joint damping of the self-motion at priority 3 [1/s]
-    max_avoidance_acceleration: float = 15.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
+    max_avoidance_acceleration: float = 100.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     stabilization: StabilizationParams = field(default_factory=StabilizationParams)
@@ -245,7 +245,7 @@ class HybridController:
             sigma, scale = am.sigma, stab.scale
             active.append('stabilization')
         av: AvoidanceResult = avoidance_torques(data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius,
-                                                p.avoidance)
+                                                B_inv, p.avoidance)
         if av.active_pipe or av.active_self:
             active.append('avoidance')
         u_av = B_inv @ av.tau
