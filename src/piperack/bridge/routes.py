@@ -371,6 +371,7 @@ def zenoh_session_settings(mode: str, listen: tuple[str, ...], connect: tuple[st
         'connect/retry': {'period_init_ms': period_ms, 'period_max_ms': 4 * period_ms,
                           'period_increase_factor': 2.0},
         'scouting/multicast/enabled': False,
+        'timestamping/enabled': True,  # needed by the publication caches of latched routes
     }
 
 

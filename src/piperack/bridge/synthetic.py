@@ -27,7 +27,9 @@ TOPIC_TYPES = {
     '/joint_states': 'sensor_msgs/msg/JointState',
     '/rover/odom': 'nav_msgs/msg/Odometry',
     '/probe/wrench': 'geometry_msgs/msg/WrenchStamped',
+    '/planner/path': 'nav_msgs/msg/Path',
 }
+LATCHED = frozenset({'/planner/path'})  # RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 (docs/INTERFACES.md)
 
 
 def _wave(seq: int, k: int) -> float:
@@ -56,6 +58,13 @@ def fields(topic: str, seq: int) -> dict[str, Any]:
         return {'header': {'frame_id': 'probe_tip'},
                 'wrench': {'force': {'x': float(seq), 'y': _wave(seq, 6), 'z': -5.0 + _wave(seq, 7)},
                            'torque': {'x': _wave(seq, 8), 'y': _wave(seq, 9), 'z': 0.0}}}
+    if topic == '/planner/path':
+        return {'header': {'frame_id': 'world'},
+                'poses': [{'header': {'frame_id': 'world'},
+                           'pose': {'position': {'x': float(seq) if k == 0 else _wave(seq, k), 'y': 0.1 * k,
+                                                 'z': 1.0},
+                                    'orientation': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}}
+                          for k in range(3)]}
     raise KeyError(f'no synthetic content for {topic}')
 
 
@@ -65,6 +74,8 @@ def seq_of(topic: str, plain: dict[str, Any]) -> int:
         return int(plain['position'][0])
     if topic == '/rover/odom':
         return int(plain['pose']['pose']['position']['x'])
+    if topic == '/planner/path':
+        return int(plain['poses'][0]['pose']['position']['x'])
     return int(plain['wrench']['force']['x'])
 
 
@@ -72,6 +83,14 @@ def _fill(msg: Any, values: dict[str, Any]) -> None:
     for name, value in values.items():
         if isinstance(value, dict):
             _fill(getattr(msg, name), value)
+        elif name == 'poses':
+            from geometry_msgs.msg import PoseStamped
+            poses = []
+            for item in value:
+                pose = PoseStamped()
+                _fill(pose, item)
+                poses.append(pose)
+            setattr(msg, name, poses)
         else:
             setattr(msg, name, value)
 
@@ -88,7 +107,7 @@ def parse_rates(entries: list[str]) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.utilities import remove_ros_args
 
     argv = list(sys.argv if argv is None else argv)
@@ -97,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, required=True, help='publishing time [s]')
     parser.add_argument('--wait-subscribers', type=float, default=10.0, help='max wait [s]')
     parser.add_argument('--wall-stamp', action='store_true', help='stamp with the wall clock')
+    parser.add_argument('--linger', type=float, default=0.5,
+                        help='time the writers stay alive after the last sample [s]')
     args = parser.parse_args(remove_ros_args(argv)[1:])
     rates = parse_rates(args.rate)
 
@@ -106,11 +127,14 @@ def main(argv: list[str] | None = None) -> int:
     import nav_msgs.msg
     import sensor_msgs.msg
     classes = {'/joint_states': sensor_msgs.msg.JointState, '/rover/odom': nav_msgs.msg.Odometry,
-               '/probe/wrench': geometry_msgs.msg.WrenchStamped}
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    publishers = {t: node.create_publisher(classes[t], t, qos) for t in rates}
+               '/probe/wrench': geometry_msgs.msg.WrenchStamped, '/planner/path': nav_msgs.msg.Path}
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    publishers = {t: node.create_publisher(classes[t], t, latched if t in LATCHED else reliable) for t in rates}
     deadline = time.monotonic() + args.wait_subscribers
-    while time.monotonic() < deadline and not all(p.get_subscription_count() for p in publishers.values()):
+    while (time.monotonic() < deadline and rclpy.ok()
+           and not all(p.get_subscription_count() for p in publishers.values())):
         time.sleep(0.02)
     matched = all(p.get_subscription_count() for p in publishers.values())
     time.sleep(0.2)  # let the matched readers finish their reliable handshake before the first sample
@@ -119,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.monotonic()
     due = {t: start for t in rates}
     late_max = 0.0
-    while True:
+    while rclpy.ok():
         topic = min(due, key=due.__getitem__)
         now = time.monotonic()
         if due[topic] - start >= args.duration:
@@ -137,9 +161,11 @@ def main(argv: list[str] | None = None) -> int:
         counts[topic] += 1
         due[topic] = start + counts[topic] / rates[topic]
     elapsed = time.monotonic() - start
-    time.sleep(0.5)  # keep the writers alive while reliable retransmissions complete
     print(json.dumps({'published': counts, 'elapsed_s': elapsed, 'matched': matched,
                       'max_lateness_s': late_max}), flush=True)
+    linger_end = time.monotonic() + args.linger  # writers stay alive: retransmissions, latched late joiners
+    while time.monotonic() < linger_end and rclpy.ok():  # SIGTERM/SIGINT shut the context down
+        time.sleep(0.02)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -19,6 +19,7 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 import zenoh
+import zenoh.ext
 from rosbags.typesys import Stores, get_typestore
 
 from piperack.bridge.routes import Announcement, all_tokens_selector, parse_route_token
@@ -103,7 +104,7 @@ class TelemetryClient:
         self.lock = threading.Lock()
         self.on_sample = on_sample or (lambda sample: None)
         self.on_event = on_event or (lambda text: None)
-        self._subscribers: dict[str, zenoh.Subscriber] = {}
+        self._subscribers: dict[str, zenoh.Subscriber | zenoh.ext.AdvancedSubscriber] = {}
         self._tokens = session.liveliness().declare_subscriber(all_tokens_selector(), self._on_token,
                                                                history=True)
 
@@ -139,7 +140,11 @@ class TelemetryClient:
             self._event(f'route: /{a.key} [{a.ros_type}] from {a.zid}')
         else:
             self._event(f'unknown type {a.ros_type} for /{a.key}: samples counted, not decoded')
-        subscriber = self.session.declare_subscriber(a.key, self._on_data)
+        if a.qos.durability == 'transient_local':  # latched: fetch what the bridge cached
+            subscriber = zenoh.ext.declare_advanced_subscriber(
+                self.session, a.key, self._on_data, history=zenoh.ext.HistoryConfig(detect_late_publishers=True))
+        else:
+            subscriber = self.session.declare_subscriber(a.key, self._on_data)
         with self.lock:
             self._subscribers[a.key] = subscriber
 

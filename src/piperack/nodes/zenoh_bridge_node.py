@@ -18,10 +18,12 @@ import importlib
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
+import zenoh.ext
 
 from piperack.bridge.routes import (BridgeConfig, QosKey, RateLimiter, RouteStats, DropQueue, max_frequency,
                                     plugin_token, route_token, topic_to_key)
@@ -108,10 +110,11 @@ class ZenohWorker(threading.Thread):
         self.queue = queue
         self.stop_event = threading.Event()
         self.zid = str(session.zid())
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[str, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
         self._tokens: dict[str, zenoh.LivelinessToken] = {}
         self.routers: tuple[str, ...] = ()
         self.peers: tuple[str, ...] = ()
+        self.errors: deque[str] = deque(maxlen=10)
         self._own_token = session.liveliness().declare_token(plugin_token(self.zid))
 
     def token_key(self, route: Route) -> str:
@@ -121,12 +124,17 @@ class ZenohWorker(threading.Thread):
         last_info = 0.0
         while not self.stop_event.is_set():
             control, data = self.queue.get(timeout=0.1)
-            if control is not None:
-                self._handle(*control)  # type: ignore[misc]
-            elif data is not None:
-                route, payload = data
-                self._publishers[route.topic].put(payload)
-                route.stats.forwarded += 1
+            try:
+                if control is not None:
+                    self._handle(*control)  # type: ignore[misc]
+                elif data is not None:
+                    route, payload = data
+                    self._publishers[route.topic].put(payload)
+                    route.stats.forwarded += 1
+            except (zenoh.ZError, KeyError) as exc:
+                # one failing route (e.g. its declaration was refused) must not stop the others
+                self.errors.append(f'{control or data[0].topic}: {exc}')  # type: ignore[index]
+                print(f'{NODE_NAME}: zenoh error: {self.errors[-1]}', file=sys.stderr, flush=True)
             now = time.monotonic()
             if now - last_info > 0.5:
                 last_info = now
@@ -136,9 +144,15 @@ class ZenohWorker(threading.Thread):
 
     def _handle(self, action: str, route: Route) -> None:
         if action == 'declare' and route.kind == 'MP':
-            self._publishers[route.topic] = self.session.declare_publisher(
-                route.key, encoding=zenoh.Encoding.APPLICATION_CDR,
-                congestion_control=zenoh.CongestionControl.DROP)
+            options = {'encoding': zenoh.Encoding.APPLICATION_CDR,
+                       'congestion_control': zenoh.CongestionControl.DROP}
+            if route.qos.durability == 'transient_local':
+                # late joiners query this cache, as zenoh-bridge-ros2dds serves TRANSIENT_LOCAL writers
+                self._publishers[route.topic] = zenoh.ext.declare_advanced_publisher(
+                    self.session, route.key, cache=zenoh.ext.CacheConfig(route.qos.depth),
+                    publisher_detection=True, **options)
+            else:
+                self._publishers[route.topic] = self.session.declare_publisher(route.key, **options)
         if action in ('declare', 'announce'):
             self._tokens[route.topic] = self.session.liveliness().declare_token(self.token_key(route))
         elif action == 'retire' and route.topic in self._tokens:
@@ -275,6 +289,8 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
                 level, message = DiagnosticStatus.WARN, 'not connected to any router or peer (retrying)'
             elif drops:
                 level, message = DiagnosticStatus.WARN, f'{drops} samples dropped (queue full)'
+            if worker.errors:
+                level, message = DiagnosticStatus.ERROR, f'zenoh error: {worker.errors[-1]}'
             values = {'zid': worker.zid, 'mode': config.mode, 'listen': ' '.join(config.listen),
                       'connect': ' '.join(config.connect), 'routers': ' '.join(worker.routers),
                       'peers': ' '.join(worker.peers), 'queue_length': str(len(self.queue)),
