@@ -1,4 +1,5 @@
-"""Read-only by default: Zenoh -> ROS only for the topics `zenoh_to_ros` names (separate processes)."""
+"""Read-only by default: Zenoh -> ROS only for the topics `zenoh_to_ros` names (separate processes),
+under the bridge namespace's keys."""
 from __future__ import annotations
 
 import json
@@ -33,7 +34,7 @@ def test_only_allow_listed_topics_reach_ros(processes, tmp_path):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     env = ros_env()
     endpoint = f'tcp/127.0.0.1:{free_port()}'
-    params = write_bridge_params(tmp_path / 'bridge.yaml', listen=[endpoint],
+    params = write_bridge_params(tmp_path / 'bridge.yaml', listen=[endpoint], namespace='/robot1',
                                  zenoh_to_ros=['/cmd/text=std_msgs/msg/String'])
     bridge = processes.start('bridge', bridge_args(params), env)
     listener = processes.start('listener', [PYTHON, '-c', LISTENER], env)
@@ -45,8 +46,8 @@ def test_only_allow_listed_topics_reach_ros(processes, tmp_path):
     String = typestore.types['std_msgs/msg/String']
 
     def put_both() -> bool:
-        session.put('cmd/text', bytes(typestore.serialize_cdr(String(data='hello ros'), 'std_msgs/msg/String')))
-        session.put('other', bytes(typestore.serialize_cdr(String(data='must not pass'), 'std_msgs/msg/String')))
+        session.put('robot1/cmd/text', bytes(typestore.serialize_cdr(String(data='hello ros'), 'std_msgs/msg/String')))
+        session.put('robot1/other', bytes(typestore.serialize_cdr(String(data='must not pass'), 'std_msgs/msg/String')))
         return listener.poll() is not None
 
     wait_for(put_both, 40, 'the listener to receive 3 samples', period=0.1)
@@ -58,7 +59,10 @@ def test_only_allow_listed_topics_reach_ros(processes, tmp_path):
     assert result['got']['/cmd/text'][:3] == ['hello ros'] * 3
     assert result['got']['/other'] == [] and result['other_publishers'] == 0
     hash_ = typestore.hash_rihs01('std_msgs/msg/String')
-    assert route_token('MS', zid, 'cmd/text', 'std_msgs/msg/String',
+    assert route_token('MS', zid, 'robot1/cmd/text', 'std_msgs/msg/String',
                        QosKey('reliable', 'volatile', 'keep_last', 10, hash_)) in tokens
-    assert f'@/{zid}/@ros2_lv/MS/cmd§text/std_msgs§msg§String/:1:0:0,10:typehash={hash_};' in tokens
-    assert not any('/MP/cmd§text/' in t for t in tokens)  # never echoed back to Zenoh
+    assert f'@/{zid}/@ros2_lv/MS/robot1§cmd§text/std_msgs§msg§String/:1:0:0,10:typehash={hash_};' in tokens
+    assert not any('cmd§text/' in t for t in tokens if '/MP/' in t)  # never echoed back to Zenoh
+    # the namespace prefixes the bridge's ROS -> Zenoh keys too
+    assert any(t.startswith(f'@/{zid}/@ros2_lv/MP/robot1§diagnostics/diagnostic_msgs§msg§DiagnosticArray/')
+               for t in tokens)
