@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from piperack.bridge.routes import (BridgeConfig, DropQueue, QosKey, RateLimiter, TopicFilter, check_endpoint,
-                                    key_to_topic, max_frequency, parse_rate_limits, parse_route_token,
+                                    max_frequency, parse_rate_limits, parse_route_token,
                                     parse_zenoh_to_ros, plugin_token, route_token, topic_to_key)
 from piperack.core.config import ConfigError, build
 
@@ -16,8 +16,6 @@ def test_keys_follow_ros2_name_to_key_expr():
     assert topic_to_key('/', '/joint_states') == 'joint_states'
     assert topic_to_key('/', '/rover/odom') == 'rover/odom'
     assert topic_to_key('/robot1', '/rover/odom') == 'robot1/rover/odom'
-    assert key_to_topic('/robot1', 'robot1/rover/odom') == '/rover/odom'
-    assert key_to_topic('/', 'rover/odom') == '/rover/odom'
     with pytest.raises(ValueError):
         topic_to_key('/', 'joint_states')
     with pytest.raises(ValueError):

@@ -36,7 +36,6 @@ ENDPOINT_PROTOCOLS = ('tcp', 'udp', 'tls', 'quic', 'ws', 'unixsock-stream')
 _HOST_PORT = re.compile(r'^(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<host>[A-Za-z0-9.\-]+)):(?P<port>\d{1,5})$')
 _ROS_TYPE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*$')
 _ROS_NAME = re.compile(r'^(/[A-Za-z_~{][A-Za-z0-9_{}]*)+$')
-RIHS01 = re.compile(r'^RIHS01_[0-9a-f]{64}$')
 
 
 # --------------------------------------------------------------------------------------------- names
@@ -61,13 +60,6 @@ def topic_to_key(namespace: str, topic: str) -> str:
         raise ValueError(f'topic {topic!r} is not an absolute ROS name')
     check_namespace(namespace)
     return topic[1:] if namespace == '/' else f'{namespace[1:]}/{topic[1:]}'
-
-
-def key_to_topic(namespace: str, key: str) -> str:
-    """Inverse of :func:`topic_to_key` (a key outside the namespace maps to ``/<key>``, as the plugin)."""
-    if namespace != '/' and key.startswith(namespace[1:] + '/'):
-        return key[len(namespace) - 1:]
-    return '/' + key
 
 
 def check_ros_type(ros_type: str) -> str:
