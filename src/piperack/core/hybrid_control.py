@@ -37,7 +37,7 @@ from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_
 from piperack.core.geometry import standing_pose
 from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame, rover_rotation
 from piperack.core.params import RackParams, RoverParams
-from piperack.core.redundancy import augmented_jacobian, damped_task_inverse
+from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
                                               stabilization_acceleration)
 from piperack.core.trajectory import TrajectorySample
@@ -230,7 +230,7 @@ class HybridController:
         dV_ref = Ad @ dV_d - (pin.Motion(V_b).cross(pin.Motion(V_ref))).vector
         a_task = P @ (dV_ref + p.k_d * (V_ref - V_b) + p.k_p * err)
         u_v = task.pinv @ (a_task - Jdot_dq)
-        N1 = self.eye - task.pinv @ J
+        N1 = null_space_projector(J, task.pinv)
 
         # (15), (17): priority 2 (rover stabilisation), priority 3 (avoidance + self-motion damping).
         active = ['motion']
@@ -253,8 +253,9 @@ class HybridController:
         if peak > p.max_avoidance_acceleration:
             u_av *= p.max_avoidance_acceleration / peak
         u_av -= p.null_damping * dq
-        aug = damped_task_inverse(augmented_jacobian(*levels), B_inv, p.singular_threshold, p.max_damping)
-        N_aug = self.eye - aug.pinv @ augmented_jacobian(*levels)
+        J_aug = augmented_jacobian(*levels)
+        N_aug = null_space_projector(J_aug, damped_task_inverse(J_aug, B_inv, p.singular_threshold,
+                                                                p.max_damping).pinv)
         ddq += N_aug @ u_av
         if p.stabilization.enabled:
             moment_pred = am.sigma + am.reaction(ddq)
