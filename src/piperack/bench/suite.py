@@ -16,6 +16,7 @@ from piperack.bench.timing import machine
 BENCHMARKS: dict[str, str] = {
     'model': 'piperack.bench.model_bench',
     'mpc': 'piperack.bench.mpc_bench',
+    'controller': 'piperack.bench.controller_bench',
     'plant': 'piperack.bench.plant_bench',
     'recorder': 'piperack.bench.recorder_bench',
 }
