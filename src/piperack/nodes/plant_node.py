@@ -68,6 +68,7 @@ class PlantNode(common.PiperackNode):
         self.model_data = rm.create_data(self.model)
         self.avoidance = AvoidanceParams()
         self.skeleton = build_skeleton(self.model.arm, self.avoidance)
+        self.unit_inertia = np.eye(self.model.n)
         self.arm_names = self.model.joint_names
         self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
         self.period_ns = cv.seconds_to_ns(self.params.control_period)
@@ -151,7 +152,8 @@ class PlantNode(common.PiperackNode):
         pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
                           for p in (rack.support, rack.inspected)])
         radius = np.array([rack.support.radius, rack.inspected.radius])
-        av = avoidance_torques(data, tip, self.skeleton, pipes, radius, self.avoidance)
+        # The clearances do not depend on the effective masses that scale the repulsions: identity.
+        av = avoidance_torques(data, tip, self.skeleton, pipes, radius, self.unit_inertia, self.avoidance)
         return av.min_pipe_distance, av.min_self_distance
 
     def _publish_truth(self, m: Measurement) -> None:

@@ -1,0 +1,72 @@
+"""Watchdogs and malformed messages on the running graph: a controller that stops answering makes
+the plant report a lockstep timeout and hold its safe default (never a silent hang), and a malformed
+command is rejected with a diagnostic, never applied; the run recovers and ends normally."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from system_helpers import ROOT, Run, command, scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+DOMAIN = 26
+
+
+def _publish_malformed_wheel_command(monkeypatch) -> None:
+    """One /rover/wheel_torques with a NaN effort, from a node of this test process."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from piperack.nodes import common
+    from piperack.nodes import conversions as cv
+    rclpy.init(args=[])
+    try:
+        node = rclpy.create_node('malformed_publisher')
+        pub = node.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 2 and time.monotonic() < deadline:  # plant and arm
+            time.sleep(0.05)
+        for _ in range(3):
+            pub.publish(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(math.nan, 0.0)))
+            time.sleep(0.1)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+
+
+def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
+    run_dir = tmp_path / 'run'
+    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, DOMAIN, '--duration', '5'),
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:
+            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+                break
+        mpc = json.loads((run_dir / 'nodes.json').read_text())['mpc_node']['pid']
+        os.kill(mpc, signal.SIGSTOP)
+        _publish_malformed_wheel_command(monkeypatch)
+        time.sleep(3.0)  # > run.lockstep_timeout_s
+        os.kill(mpc, signal.SIGCONT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    run = Run(proc.returncode, out, err, run_dir)
+    assert run.returncode == 0, out + err
+    s = run.summary
+    assert s['lockstep_timeouts'] >= 1 and s['watchdog_holds'] >= 1
+    assert s['commands_rejected'] >= 1
+    assert '[plant_node] WARN: lockstep timeout: no wheel command' in out
+    assert '[plant_node] WARN: rejected /rover/wheel_torques: effort: non-finite value at index 0' in out
+    assert '[plant_node] WARN: no fresh command: safe default for wheel' in out
+    assert s['steps'] == 501 and s['fell'] is False
+    truth = run.series['truth']
+    assert not any(math.isnan(v) for v in truth['tau_w1_applied'])  # the NaN never reached the plant
