@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -99,3 +100,17 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, domain):
     for other in nodes:  # every other node was stopped
         with pytest.raises(ProcessLookupError):
             os.kill(nodes[other]['pid'], 0)
+
+
+def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 27, '--duration', '0.5', '--bag-dir', str(tmp_path / 'bags'))
+    assert run.returncode == 0, run.stdout + run.stderr
+    (bag,) = (tmp_path / 'bags').iterdir()
+    out = tmp_path / 'analysis'
+    subprocess.run([sys.executable, '-m', 'piperack.cli.main', 'analyze', str(bag), '--out', str(out)],
+                   check=True, capture_output=True, cwd=ROOT, timeout=300)
+    analysed = json.loads((out / 'metrics.json').read_text())
+    s = run.summary
+    for key in ('theta_initial_rad', 'theta_ss_error_rad', 'constraint_violations', 'steps',
+                'ee_final_position_error_m', 'min_obstacle_distance_m', 'mpc_solve_ms'):
+        assert analysed[key] == s[key], key
