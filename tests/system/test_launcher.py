@@ -114,3 +114,28 @@ def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
     for key in ('theta_initial_rad', 'theta_ss_error_rad', 'constraint_violations', 'steps',
                 'ee_final_position_error_m', 'min_obstacle_distance_m', 'mpc_solve_ms'):
         assert analysed[key] == s[key], key
+
+
+def test_ctrl_c_stops_every_node_and_leaves_a_summary(tmp_path):
+    run_dir = tmp_path / 'run'
+    proc = subprocess.Popen(command(scenario(CASE1), run_dir, 28, '--duration', '60', '--bridge',
+                                    '--set', 'zenoh_bridge_node.bridge.listen=[tcp/127.0.0.1:17462]'),
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:
+            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+                break
+        nodes = json.loads((run_dir / 'nodes.json').read_text())
+        assert set(nodes) == {'mpc_node', 'arm_controller_node', 'zenoh_bridge_node', 'plant_node'}
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert 'interrupted (Ctrl-C)' in err
+    for pid in (n['pid'] for n in nodes.values()):
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['error'] == 'interrupted (Ctrl-C)' and 0 < summary['steps'] < 6001

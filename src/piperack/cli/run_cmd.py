@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from piperack import resources
 from piperack.core.config import ConfigError
 from piperack.launch import report
 from piperack.launch.run import EXIT_CONFIG, RunOptions, progress_printer, run
@@ -20,6 +21,9 @@ def parser() -> argparse.ArgumentParser:
                     'lockstep unless it says otherwise)')
     ap.add_argument('--duration', type=float, help='simulated duration [s] (default: the scenario\'s)')
     ap.add_argument('--bag-dir', type=Path, help='record the run to a rosbag2 (MCAP) under this directory')
+    ap.add_argument('--bridge', type=Path, nargs='?', const=resources.config_path('zenoh_bridge.yaml'),
+                    metavar='FILE', help='also run the Zenoh bridge (its block from FILE, default '
+                    'config/zenoh_bridge.yaml; --set zenoh_bridge_node.bridge.KEY=... adjusts it)')
     ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: from the process id)')
     ap.add_argument('--quiet', action='store_true', help='no progress output')
@@ -29,7 +33,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
-                         duration=args.duration, bag_dir=args.bag_dir, run_dir=args.run_dir,
+                         duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))

@@ -24,6 +24,8 @@ import numpy as np
 import rclpy
 
 from piperack import metrics
+from piperack.core import config
+from piperack.core.config import ConfigError
 from piperack.launch import graph, report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
@@ -48,6 +50,7 @@ class RunOptions:
     mode: str | None = None
     duration: float | None = None
     bag_dir: Path | None = None
+    bridge: Path | None = None
     run_dir: Path | None = None
     domain_id: int | None = None
     progress: Callable[[float, float, float | None], None] | None = None
@@ -63,14 +66,20 @@ class RunResult:
 
 
 def prepare(options: RunOptions) -> scn.Scenario:
-    """The effective scenario: file + --set + --duration/--mode, the recorder's block for --bag-dir
-    (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError)."""
+    """The effective scenario: file (+ the bridge's block for --bridge) + --set + --duration/--mode,
+    the recorder's block for --bag-dir (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError)."""
     assignments = list(options.overrides)
     if options.duration is not None:
         assignments.append(f'run.duration={options.duration!r}')
     if options.mode is not None:
         assignments.append(f'run.mode={options.mode}')
-    scenario = scn.apply_overrides(scn.load_scenario(options.scenario), assignments)
+    scenario = scn.load_scenario(options.scenario)
+    if options.bridge is not None:  # the bridge's block from its own file, before the overrides
+        bridge = config.read_parameter_file(options.bridge).get(graph.BRIDGE)
+        if bridge is None:
+            raise ConfigError(f'{options.bridge}: no "{graph.BRIDGE}" block')
+        scenario.blocks[graph.BRIDGE] = config.merge(bridge, scenario.blocks.get(graph.BRIDGE, {}))
+    scenario = scn.apply_overrides(scenario, assignments)
     if options.bag_dir is not None:
         plant = scenario.parameters(graph.PLANT).get('plant', {})
         scenario.blocks[graph.RECORDER] = {
