@@ -5,6 +5,7 @@ Two runs with the same message content, each a separate publisher process and a 
 * **bridged** — synthetic rclpy publisher -> DDS -> zenoh_bridge_node -> Zenoh -> client;
 * **direct** — a Zenoh publisher process putting the same CDR messages straight to the client.
 
+Writer and bridge reader are RELIABLE, KEEP_LAST 100 and 1000 (0.1 s and 1 s at 1 kHz).
 Latency = client receive time - header.stamp (the publisher's wall clock at publication; one machine,
 one clock) [ms], median / p99 / max, and the bridged/direct ratios.  Loss is counted: every sequence
 number must arrive exactly once.  Usage: ``python -m piperack.bench.bridge_bench [--quick] [--out F]``.
@@ -35,6 +36,9 @@ from piperack.bridge.synthetic import fields
 RATE_HZ = 1000.0
 TOPIC = '/joint_states'
 TYPE = 'sensor_msgs/msg/JointState'
+# KEEP_LAST depths sized for 1 kHz on shared cores: 0.1 s of writer history, 1 s of bridge reader history
+WRITER_DEPTH = 100
+READER_DEPTH = 1000
 
 
 def _free_port() -> int:
@@ -109,7 +113,7 @@ def run_bridged(duration: float, workdir: Path) -> dict[str, Any]:
     endpoint = f'tcp/127.0.0.1:{_free_port()}'
     params = workdir / 'bridge.yaml'
     params.write_text(yaml.safe_dump({'zenoh_bridge_node': {'ros__parameters': {'bridge': {
-        'listen': [endpoint], 'allow': [TOPIC, '/diagnostics']}}}}))
+        'listen': [endpoint], 'allow': [TOPIC, '/diagnostics'], 'subscription_depth': READER_DEPTH}}}}))
     env = _ros_env()
     receiver = Receiver()
     diagnostics: list[bytes] = []
@@ -121,7 +125,8 @@ def run_bridged(duration: float, workdir: Path) -> dict[str, Any]:
         session.declare_subscriber(TOPIC[1:], receiver)
         session.declare_subscriber('diagnostics', lambda s: diagnostics.append(s.payload.to_bytes()))
         publisher = _start(stack, [sys.executable, '-m', 'piperack.bridge.synthetic', '--rate',
-                                   f'{TOPIC}={RATE_HZ:g}', '--duration', str(duration), '--wall-stamp'],
+                                   f'{TOPIC}={RATE_HZ:g}', '--duration', str(duration), '--wall-stamp',
+                                   '--depth', str(WRITER_DEPTH)],
                            env, workdir / 'publisher.err')
         out, _ = publisher.communicate(timeout=duration + 60)
         report = json.loads(out.strip().splitlines()[-1])
@@ -196,7 +201,8 @@ def run(quick: bool) -> dict[str, Any]:
         bridged = run_bridged(10.0, Path(tmp))
         direct = run_direct(3.0 if quick else 10.0, Path(tmp))
     ratio = {k: bridged['latency_ms'][k] / direct['latency_ms'][k] for k in ('median', 'p99')}
-    return {'rate_hz': RATE_HZ, 'message': f'{TYPE} (26 joints)', 'bridged': bridged, 'direct': direct,
+    return {'rate_hz': RATE_HZ, 'message': f'{TYPE} (26 joints)', 'writer_depth': WRITER_DEPTH,
+            'bridge_reader_depth': READER_DEPTH, 'bridged': bridged, 'direct': direct,
             'latency_ratio_bridged_over_direct': ratio}
 
 

@@ -116,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, required=True, help='publishing time [s]')
     parser.add_argument('--wait-subscribers', type=float, default=10.0, help='max wait [s]')
     parser.add_argument('--wall-stamp', action='store_true', help='stamp with the wall clock')
+    parser.add_argument('--depth', type=int, default=10, help='KEEP_LAST depth of the reliable writers')
     parser.add_argument('--linger', type=float, default=0.5,
                         help='time the writers stay alive after the last sample [s]')
     args = parser.parse_args(remove_ros_args(argv)[1:])
@@ -128,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     import sensor_msgs.msg
     classes = {'/joint_states': sensor_msgs.msg.JointState, '/rover/odom': nav_msgs.msg.Odometry,
                '/probe/wrench': geometry_msgs.msg.WrenchStamped, '/planner/path': nav_msgs.msg.Path}
-    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    reliable = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     publishers = {t: node.create_publisher(classes[t], t, latched if t in LATCHED else reliable) for t in rates}
