@@ -48,16 +48,16 @@ def test_malformed_joint_state_rejected_with_reason(names, position, velocity, r
         cv.parse_joint_state(msg, NAMES)
 
 
-def test_command_needs_finite_efforts_within_limits():
-    ok = cv.parse_command(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(0.5, -1.0)), cv.EQUIVALENT_WHEELS, 1.0)
-    assert ok.effort.tolist() == [0.5, -1.0]
-    with pytest.raises(cv.Rejected, match='exceeds the limit'):
-        cv.parse_command(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(0.5, -1.5)), cv.EQUIVALENT_WHEELS, 1.0)
+def test_command_needs_one_finite_effort_per_joint():
+    ok = cv.parse_joint_state(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(0.5, -1.5)), cv.EQUIVALENT_WHEELS,
+                              require=('effort',))
+    assert ok.effort.tolist() == [0.5, -1.5] and ok.position.size == 0
     with pytest.raises(cv.Rejected, match='non-finite'):
-        cv.parse_command(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(math.nan, 0.0)),
-                         cv.EQUIVALENT_WHEELS, 1.0)
+        cv.parse_joint_state(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(math.nan, 0.0)),
+                             cv.EQUIVALENT_WHEELS, require=('effort',))
     with pytest.raises(cv.Rejected, match='effort: 1 values'):
-        cv.parse_command(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(0.1,)), cv.EQUIVALENT_WHEELS, 1.0)
+        cv.parse_joint_state(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(0.1,)), cv.EQUIVALENT_WHEELS,
+                             require=('effort',))
 
 
 def test_odometry_round_trip_and_rejection():

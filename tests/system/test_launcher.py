@@ -139,3 +139,9 @@ def test_ctrl_c_stops_every_node_and_leaves_a_summary(tmp_path):
             os.kill(pid, 0)
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['error'] == 'interrupted (Ctrl-C)' and 0 < summary['steps'] < 6001
+
+
+def test_duplicated_values_must_agree(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
+    assert run.returncode == 2
+    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr

@@ -93,8 +93,30 @@ def prepare(options: RunOptions) -> scn.Scenario:
     if isinstance(described, dict) and isinstance(described.get('description_file'), str):
         described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
     shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [graph.LAUNCHER]
-    scn.validate(scenario)
+    _check_agreement(scenario, scn.validate(scenario))
     return scenario
+
+
+# Values two nodes must agree on: (node, section, attribute path) pairs.
+AGREEMENT = (
+    ((graph.PLANT, 'plant', 'initial_theta'), (graph.ARM, 'scenario', 'initial_theta')),
+    ((graph.PLANT, 'plant', 'wheel_torque_limit'), (graph.MPC, 'mpc', 'wheel_torque_limit')),
+    ((graph.PLANT, 'plant', 'noise.seed'), (graph.ARM, 'scenario', 'seed')),
+)
+
+
+def _check_agreement(scenario: scn.Scenario, built: dict) -> None:
+    """A ConfigError when a value duplicated in two sections differs (e.g. --set of only one)."""
+    def value(node: str, section: str, path: str):
+        obj = built[node][section]
+        for part in path.split('.'):
+            obj = getattr(obj, part)
+        return obj
+    for a, b in AGREEMENT:
+        va, vb = value(*a), value(*b)
+        if va != vb:
+            raise ConfigError(f'{scenario.path}: {a[1]}.{a[2]} = {va!r} but {b[1]}.{b[2]} = {vb!r}: they must '
+                              f'agree (set both)')
 
 
 def run_name(scenario: Path) -> str:

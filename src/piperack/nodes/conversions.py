@@ -128,16 +128,6 @@ def parse_joint_state(msg: JointState, expected: Sequence[str],
     return JointVector(stamp_ns(msg.header.stamp), expected, out['position'], out['velocity'], out['effort'])
 
 
-def parse_command(msg: JointState, expected: Sequence[str], limit: float | np.ndarray) -> JointVector:
-    """A torque command: one finite effort per expected joint, within +-``limit`` [N m]."""
-    cmd = parse_joint_state(msg, expected, require=('effort',))
-    over = np.abs(cmd.effort) > np.asarray(limit) + 1e-9
-    if np.any(over):
-        i = int(np.flatnonzero(over)[0])
-        raise Rejected(f'effort of {cmd.names[i]} = {cmd.effort[i]:.4g} N m exceeds the limit')
-    return cmd
-
-
 # ---------------------------------------------------------------- Odometry
 
 @dataclass(frozen=True)

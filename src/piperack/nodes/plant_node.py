@@ -15,8 +15,8 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
   default: wheel hold (a PD brake on the wheel angles where the hold began) and zero-acceleration arm
   hold (tau = h(q, q_dot) of the arm model at the measured roll: gravity compensation), reported as
   WARN; back to OK when commands are fresh again.
-- malformed commands (wrong names or lengths, NaN, beyond the torque limits) are rejected with a
-  diagnostic and never applied.
+- malformed commands (wrong names or lengths, NaN) are rejected with a diagnostic and never applied;
+  torques beyond the limits are clipped by the plant (actuator saturation).
 
 Start: the plant waits until every subscription of the contract (piperack.launch.graph) for the
 run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
@@ -101,14 +101,16 @@ class PlantNode(common.PiperackNode):
         self.started = True
 
     def _on_wheels(self, msg: JointState) -> None:
-        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS, self.wheel_limit)
+        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS)
 
     def _on_arm(self, msg: JointState) -> None:
-        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names, self.arm_limit)
+        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names)
 
-    def _accept(self, key: str, topic: str, msg: JointState, names, limit) -> None:
+    def _accept(self, key: str, topic: str, msg: JointState, names) -> None:
+        # Malformed (names, lengths, NaN) is rejected; beyond the torque limits is physics: the plant
+        # clips it (saturation, reported in /joint_states' effort and /plant/truth).
         try:
-            cmd = cv.parse_command(msg, names, limit)
+            cmd = cv.parse_joint_state(msg, names, require=('effort',))
         except cv.Rejected as exc:
             self.counters['commands_rejected'] += 1
             self.reject(topic, str(exc))
