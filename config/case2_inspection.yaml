@@ -18,10 +18,10 @@
       seed: 7                            # every random draw of a run (measurement noise)
       force_reference:                   # f_des(t) along the probe z axis (Fig. 9): quintic ramps
         levels_N: [3.0, 6.0, 9.0]
-        ramp_start_s: [11.0, 23.0, 37.0]  # first ramp at the end of the 11 s trajectory
+        ramp_start_s: [12.5, 24.5, 38.5]  # first ramp after the 12.415 s trajectory (docs/ARM_REFERENCE.md)
         ramp_duration_s: 2.0
     run:                                 # piperack.launch.scenario.RunParams (docs/SYSTEM.md)
-      duration: 42.0                     # simulated seconds: 11 s of motion, the 3/6/9 N plateaus
+      duration: 43.5                     # simulated seconds: 12.415 s of motion, the 3/6/9 N plateaus
       mode: lockstep                     # lockstep | realtime
     mpc:                                 # read by mpc_node (and use_arm_force by arm_controller_node)
       horizon: 10
@@ -46,7 +46,8 @@ planner_node:
       #   beam:      {shape: rectangle, lower: [-2.0, 1.4], upper: [-0.4, 1.45]}
       #   cable_run: {shape: circle, center: [-1.9, 2.6], radius: 0.05}
     timing:
-      mode: given                        # given (below) or limits (from `limits`)
+      mode: limits                       # limits (from `limits`; the paper's `given` 1 s + 1 s through
+                                         # the gap needs 16 rad/s joint speeds: docs/ARM_REFERENCE.md)
       unfold_s: 6.0                      # rest -> first inspection configuration
       path_s: 2.0                        # through the planned waypoints (1 s + 1 s in the paper)
       path_split: equal                  # equal or length (shares of path_s per planned segment)

@@ -26,7 +26,8 @@ def model():
 
 @pytest.fixture(scope='module')
 def plan(model):
-    return plan_case2(SCENARIO, model=model)
+    # the paper's timing (6 s + 5 s); the scenario file itself uses `limits` (docs/ARM_REFERENCE.md)
+    return plan_case2(SCENARIO, {'timing.mode': 'given'}, model=model)
 
 
 def test_scenario_file_values():
@@ -37,6 +38,7 @@ def test_scenario_file_values():
     assert p.grid.resolution == 0.05 and p.grid.shape == (40, 40) and p.grid.connectivity == 4
     assert p.inflation == pytest.approx(0.0375)
     t = cfg.node.timing
+    assert t.mode == 'limits'   # the paper's 1 s + 1 s through the gap exceeds the joint speed limit
     assert t.unfold_s == 6.0 and t.path_s + t.approach_s + t.hold_s == pytest.approx(5.0)
     assert cfg.scenario.force_reference.levels_N == (3.0, 6.0, 9.0)
 

@@ -168,6 +168,52 @@ def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
     return p1 + s[:, None] * d1, p2 + t[:, None] * d2
 
 
+@dataclass(frozen=True)
+class Clearances:
+    """Every checked clearance at one configuration, with its gradient d d_i / dq (n,) per row.
+
+    Pipe rows: u_i^T J(p_i), p_i the segment's closest point to the pipe axis, u_i the unit normal from
+    the axis in the y-z plane; self rows: u_i^T (J(p_a) - J(p_b)), u_i = (p_a - p_b) / |p_a - p_b|.  A
+    distance changes by grad_i . dq dt to first order (the closest points move along the segments only
+    to second order).  Unchecked pipe rows (the last links against the inspected pipe) are +inf with a
+    zero gradient; coincident self axes get a zero gradient (no direction)."""
+
+    pipe_distance: np.ndarray     # (m, 2) segment s to [support, inspected] pipe surface [m]
+    pipe_gradient: np.ndarray     # (m, 2, n) [m/rad]
+    self_distance: np.ndarray     # (p,) checked pair [m]
+    self_gradient: np.ndarray     # (p, n)
+    pipe_normal_dist: np.ndarray  # (m, 2) distance of the closest point to the pipe axis [m]
+    self_axis_dist: np.ndarray    # (p,) distance between the pair's axes [m]
+
+
+def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
+               ) -> Clearances:
+    """Link-pipe and link-link clearances of the capsule skeleton and their gradients, from the
+    placements and joint Jacobians in ``data`` (after ``pin.computeJointJacobians``)."""
+    starts, ends = segment_points(data, tip, sk)
+    m, n = len(sk.seg_joint), data.J.shape[1]
+    pipe_d, axis_d = np.empty((m, 2)), np.empty((m, 2))
+    pipe_g = np.zeros((m, 2, n))
+    for k in range(2):
+        p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
+        pipe_d[:, k] = dist - pipe_radius[k] - sk.radius
+        axis_d[:, k] = dist
+        u = np.zeros((m, 3))
+        u[:, 1:] = r / np.maximum(dist, 1e-9)[:, None]
+        pipe_g[:, k] = point_jacobians_transpose(data, sk.seg_joint, p, u)
+        if k == 1:
+            pipe_d[~sk.inspected_ok, k] = np.inf
+            pipe_g[~sk.inspected_ok, k] = 0.0
+    pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
+    diff = pa - pb
+    cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
+    self_d = cdist - sk.radius[sk.pair_a] - sk.radius[sk.pair_b]
+    u = np.where((cdist > 1e-9)[:, None], diff / np.maximum(cdist, 1e-9)[:, None], 0.0)
+    self_g = (point_jacobians_transpose(data, sk.seg_joint[sk.pair_a], pa, u)
+              - point_jacobians_transpose(data, sk.seg_joint[sk.pair_b], pb, u))
+    return Clearances(pipe_d, pipe_g, self_d, self_g, axis_d, cdist)
+
+
 def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,
                       pipe_radius: np.ndarray, B_inv: np.ndarray, params: AvoidanceParams) -> AvoidanceResult:
     """tau_av of eq. (16) for the current placements and joint Jacobians in ``data``.
@@ -176,34 +222,17 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     ``B_inv`` the inverse joint-space inertia (effective masses).  Needs ``pin.computeJointJacobians``
     (which also places the joints) to have been called.
     """
-    starts, ends = segment_points(data, tip, sk)
-    m = len(sk.seg_joint)
-    pipe_d = np.empty((m, 2))
+    c = clearances(data, tip, sk, pipes_yz, pipe_radius)
     rows, amps = [], []
-    active_pipe = 0
-    for k in range(2):
-        p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
-        pipe_d[:, k] = dist - pipe_radius[k] - sk.radius
-        if k == 1:
-            pipe_d[~sk.inspected_ok, k] = np.inf
-        h = pipe_amplitude(pipe_d[:, k], params)
-        on = h > 0.0
-        if np.any(on):
-            active_pipe += int(np.count_nonzero(on))
-            u = np.zeros((int(np.count_nonzero(on)), 3))
-            u[:, 1:] = r[on] / np.maximum(dist[on], 1e-9)[:, None]
-            rows.append(point_jacobians_transpose(data, sk.seg_joint[on], p[on], u))
-            amps.append(h[on])
-    pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
-    diff = pa - pb
-    cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
-    self_d = cdist - sk.radius[sk.pair_a] - sk.radius[sk.pair_b]
-    h = self_amplitude(self_d, params)
-    on = (h > 0.0) & (cdist > 1e-9)   # coincident axes give no direction
+    h = pipe_amplitude(c.pipe_distance, params)
+    on_pipe = h > 0.0
+    if np.any(on_pipe):
+        rows.append(c.pipe_gradient[on_pipe])
+        amps.append(h[on_pipe])
+    h = self_amplitude(c.self_distance, params)
+    on = (h > 0.0) & (c.self_axis_dist > 1e-9)   # coincident axes give no direction
     if np.any(on):
-        u = diff[on] / cdist[on][:, None]
-        rows.append(point_jacobians_transpose(data, sk.seg_joint[sk.pair_a[on]], pa[on], u)
-                    - point_jacobians_transpose(data, sk.seg_joint[sk.pair_b[on]], pb[on], u))
+        rows.append(c.self_gradient[on])
         amps.append(h[on])
     tau = np.zeros(data.J.shape[1])
     if rows:
@@ -211,7 +240,8 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
         inv_mass = np.einsum('ij,jk,ik->i', T, B_inv, T)      # n_i^T J_i B^-1 J_i^T n_i
         mass = np.minimum(1.0 / np.maximum(inv_mass, 1e-12), params.max_effective_mass)
         tau = T.T @ (mass * np.concatenate(amps))
-    return AvoidanceResult(tau, pipe_d, self_d, active_pipe, int(np.count_nonzero(on)))
+    return AvoidanceResult(tau, c.pipe_distance, c.self_distance, int(np.count_nonzero(on_pipe)),
+                           int(np.count_nonzero(on)))
 
 
 def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndarray, directions: np.ndarray

@@ -17,13 +17,16 @@ gives the derivation and every decision where the paper is silent or wrong; in b
   feed-forward by Lambda too, which is not dimensionally consistent).  Anti-windup: the integral runs
   only at lambda = 1, is frozen while any torque saturates and reset when lambda reaches 0 (contact
   lost).
-- (15), (17) q'' = u_v + N_1 u_stab + N_aug u_av: priority 2 is the rover-stabilising task of
-  :mod:`stabilization_task`, priority 3 the avoidance of :mod:`avoidance` plus a joint damping of the
-  remaining self-motion, in the null space of J_aug = [J_b; J_sigma].
+- (15), (17) q'' = u_v + N_1 u_stab + N_aug (u_av + u_post): priority 2 is the rover-stabilising task
+  of :mod:`stabilization_task`, priority 3 the avoidance of :mod:`avoidance` plus the posture task, in
+  the null space of J_aug = [J_b; J_sigma].  The posture task is u_post = K_Pq (q_ref - q) +
+  K_Dq (q'_ref - q') toward the whole-arm reference of :mod:`arm_reference` when one is set, else
+  -K_Dq q' (a damping of the remaining self-motion).
 - (14) tau = B q'' + h + tau_fc, clipped to the URDF effort limits (or an override).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +36,7 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
 from piperack.core import config
+from piperack.core.arm_reference import ArmReference
 from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_torques, build_skeleton
 from piperack.core.geometry import standing_pose
 from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame, rover_rotation
@@ -61,7 +65,9 @@ class HybridParams:
     lambda_filter: float = 1.0           # lambda <- lambda + c (lambda_step - lambda); 1 = no filter
     singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
     max_damping: float = 1.0e-3          # mu_max^2
-    null_damping: float = 20.0           # joint damping of the self-motion at priority 3 [1/s]
+    null_damping: float = 20.0           # K_Dq: joint damping of the self-motion at priority 3 [1/s]
+    posture_k_p: float = 100.0           # K_Pq toward the whole-arm reference q_ref [1/s^2]
+    posture_avoidance_start: float = 0.035  # d_start of eq. (16) while a posture reference is set [m]
     max_avoidance_acceleration: float = 100.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
@@ -72,7 +78,7 @@ class HybridParams:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit',
-                     'max_avoidance_acceleration'):
+                     'max_avoidance_acceleration', 'posture_k_p'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if not self.lambda_d_free > self.lambda_d_contact:
@@ -150,16 +156,26 @@ class HybridController:
     that travels in :class:`HybridState`), so ``step`` is deterministic."""
 
     def __init__(self, robot: RobotModel, rover: RoverParams, rack: RackParams,
-                 params: HybridParams = HybridParams()):
+                 params: HybridParams = HybridParams(), posture: ArmReference | None = None):
         self.robot, self.rover, self.rack, self.params = robot, rover, rack, params
         self.arm = robot.arm
         self.data = create_data(robot).arm
+        self.set_posture_reference(posture)
         self.skeleton = build_skeleton(self.arm, params.avoidance)
         self.limit = (np.full(robot.n, params.torque_limit) if params.torque_limit > 0.0
                       else np.array(robot.effort_limit, dtype=float))
         self.pipe_radius = np.array([rack.support.radius, rack.inspected.radius])
         self.eye = np.eye(robot.n)
         self.zero = np.zeros(robot.n)
+
+    def set_posture_reference(self, posture: ArmReference | None) -> None:
+        """The whole-arm reference q_ref(t) of the posture task (None: damping of the self-motion only).
+        Set once, before the run: it is part of the controller's fixed data, like the gains."""
+        if posture is not None and posture.q.shape[1] != self.robot.n:
+            raise ValueError(f'posture reference has {posture.q.shape[1]} joints, the arm {self.robot.n}')
+        self.avoidance_params = (self.params.avoidance if posture is None else
+                                 dataclasses.replace(self.params.avoidance, d_start=self.params.posture_avoidance_start))
+        self.posture = posture
 
     def pipes_in_rover_frame(self, roll: float) -> np.ndarray:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
@@ -245,14 +261,19 @@ class HybridController:
             sigma, scale = am.sigma, stab.scale
             active.append('stabilization')
         av: AvoidanceResult = avoidance_torques(data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius,
-                                                B_inv, p.avoidance)
+                                                B_inv, self.avoidance_params)
         if av.active_pipe or av.active_self:
             active.append('avoidance')
         u_av = B_inv @ av.tau
         peak = float(np.max(np.abs(u_av)))
         if peak > p.max_avoidance_acceleration:
             u_av *= p.max_avoidance_acceleration / peak
-        u_av -= p.null_damping * dq
+        if self.posture is not None:
+            q_ref, dq_ref = self.posture.sample(reference.t)
+            u_av += p.posture_k_p * (q_ref - q) + p.null_damping * (dq_ref - dq)
+            active.append('posture')
+        else:
+            u_av -= p.null_damping * dq
         J_aug = augmented_jacobian(*levels)
         N_aug = null_space_projector(J_aug, damped_task_inverse(J_aug, B_inv, p.singular_threshold,
                                                                 p.max_damping).pinv)

@@ -1,0 +1,302 @@
+"""Whole-arm reference for a planned E-E motion: q_ref(t), q'_ref(t) by sequential differential IK.
+
+The planner (Sec. 5) gives only the probe's pose; the 21-joint arm's 15 redundant degrees of freedom are
+left to the controller's null space (Sec. 7), where the E-E task alone lets the coil fold into itself
+and the body cross the pipes on the way through the gap (docs/ARM_REFERENCE.md).  This module computes,
+offline and once, a joint trajectory that follows the plan AND keeps the body clear, so that the
+controller can track it as its lowest-priority posture task (hybrid_control, eq. (17)).
+
+On every control tick t_k = t_0 + k Ts (k = 0 .. N) the joint velocity x = q'_k is the solution of the
+quadratic program (solved with OSQP)
+
+    min_x  ||W (J_b x - V_k)||^2 + w_v ||x||^2 + w_s ||x - q'_(k-1)||^2
+    s.t.   max(-v_max, (q_min - q_k) / Ts) <= x <= min(v_max, (q_max - q_k) / Ts)      (joint limits)
+           d_i(q_k) + grad d_i(q_k) . x Ts >= d_safe                (every link-pipe and link-link pair)
+
+and q_(k+1) = q_k + Ts x.  J_b is the body Jacobian of the probe tip in B, V_k = log6(T_b(q_k)^-1
+T_d(t_(k+1))) / Ts the body twist that reaches the next planned pose in one tick (first order: the
+pose error does not accumulate), W = diag(1, 1, 1, rho, rho, rho) [1, m] weighs rotation against
+translation.  d_i are the capsule-skeleton clearances of piperack.core.avoidance (the same links,
+radii and pairs as eq. (16)), linearised; a row is bounded only while d_i < d_activation.  The plan
+is infeasible for this arm when, at some tick, the pose of the result is farther than the tolerance from
+the planned one, or when the constraints cannot all hold: :class:`ArmReferenceError` names the time,
+the error and the binding constraints.
+
+Everything is in the arm model's frame S with the rover fixed at the plan's pose T_W_S (the plan's
+assumption, piperack.core.case2).  Units: m, s, rad.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import osqp
+import pinocchio as pin
+from scipy import sparse
+
+from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
+from piperack.core.model import RobotModel
+from piperack.core.params import RackParams
+from piperack.core.trajectory import TrajectorySample
+
+PIPE_NAMES = ('support_pipe', 'inspected_pipe')
+
+
+class ArmReferenceError(RuntimeError):
+    """The plan cannot be followed by the arm within its limits and clearances."""
+
+
+class PoseSampler(Protocol):
+    def sample(self, t: float) -> TrajectorySample: ...
+
+
+@dataclass(frozen=True)
+class ArmReferenceParams:
+    """Weights, limits and tolerances of the sequential IK (docs/ARM_REFERENCE.md)."""
+
+    period: float = 0.01                 # Ts, the control period [s]
+    rotation_weight: float = 0.5         # rho [m]: 1 rad of orientation error weighs as rho metres
+    velocity_weight: float = 1.0e-4      # w_v: minimum joint speed [m^2/rad^2]
+    smoothness_weight: float = 1.0e-3    # w_s: change of q' between ticks [m^2/rad^2]
+    velocity_limit: float = 1.57         # v_max [rad/s]; 0 = the URDF limits
+    limit_margin: float = 0.0            # kept inside the joint position limits [rad]
+    safe_distance: float = 0.035         # d_safe: target clearance of every pair [m] (d0 + 0.005)
+    activation_distance: float = 0.20    # clearance rows bounded below this distance [m]
+    max_rows: int = 48                   # at most this many (the nearest) clearance rows per tick
+    limit_band: float = 0.15             # joint-limit avoidance acts in this fraction of each half-range
+    limit_weight: float = 1.0e-2         # w_l [m^2/rad^2]
+    limit_speed: float = 0.3             # inward joint speed it asks for at the limit [rad/s]
+    tolerance: float = 1.0e-5            # OSQP eps_abs = eps_rel (constraints in m, scaled by Ts)
+    position_tolerance: float = 0.01     # largest allowed |p_ref - p_plan| on the way [m]
+    orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
+
+    def validate(self) -> None:
+        for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance'):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
+        if self.max_rows < 1 or not 0.0 < self.limit_band <= 1.0:
+            raise ValueError(f'need max_rows >= 1 and 0 < limit_band <= 1, got {self.max_rows}, {self.limit_band}')
+        for name in ('velocity_weight', 'smoothness_weight', 'velocity_limit', 'limit_margin', 'limit_weight',
+                     'limit_speed', 'tolerance'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
+        if not 0.0 < self.safe_distance < self.activation_distance:
+            raise ValueError(f'need 0 < safe_distance < activation_distance, got {self.safe_distance}, '
+                             f'{self.activation_distance}')
+
+
+@dataclass(frozen=True)
+class ArmReference:
+    """q_ref and q'_ref on the ticks t_0 + k Ts, k = 0 .. N; q' of tick k holds until tick k + 1 (so
+    q_ref is piecewise linear and exact between ticks), q'_N = 0 (the end of the plan is a rest)."""
+
+    t0: float
+    period: float
+    q: np.ndarray                 # (N + 1, n) [rad]
+    dq: np.ndarray                # (N + 1, n) [rad/s]
+    rover_pose: pin.SE3           # T_W_S assumed while building
+    ee_position: np.ndarray       # (N + 1, 3) p(q_k) in W [m]
+    ee_rotation: np.ndarray       # (N + 1, 3, 3) R(q_k) in W
+    ee_twist: np.ndarray          # (N + 1, 6) [v; w] of J(q_k) q'_k in W (local-world-aligned)
+    min_pipe_distance: float      # over all ticks, true (not linearised) clearances [m]
+    min_self_distance: float
+    final_position_error: float   # |p(q_N) - p_plan(t_N)| [m]
+    final_orientation_error: float  # [rad]
+    max_position_error: float     # over all ticks [m]
+    max_orientation_error: float  # [rad]
+
+    @property
+    def end_time(self) -> float:
+        return self.t0 + (len(self.q) - 1) * self.period
+
+    def _tick(self, t: float) -> int:
+        return int(min(max(math.floor((t - self.t0) / self.period + 1e-6), 0), len(self.q) - 1))
+
+    def ee_sample(self, t: float) -> TrajectorySample:
+        """The E-E motion of q_ref in W at the tick at or before t: the plan where the arm can follow it
+        (within the tolerances, exactly at the end), with the twist J q'_ref and its forward difference."""
+        k = self._tick(t)
+        if t < self.t0 or k == len(self.q) - 1:
+            zero = np.zeros(6)
+            return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), zero, zero, 'world')
+        acc = (self.ee_twist[k + 1] - self.ee_twist[k]) / self.period
+        return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), self.ee_twist[k].copy(), acc,
+                                'world')
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref(t), q'_ref(t)); before t_0 the first configuration and after the end the last one,
+        both at rest."""
+        if t <= self.t0:
+            return self.q[0].copy(), np.zeros(self.q.shape[1])
+        k = int(math.floor((t - self.t0) / self.period + 1e-6))
+        if k >= len(self.q) - 1:
+            return self.q[-1].copy(), np.zeros(self.q.shape[1])
+        return self.q[k] + (t - self.t0 - k * self.period) * self.dq[k], self.dq[k].copy()
+
+
+def _dense_csc(M: np.ndarray) -> sparse.csc_matrix:
+    """Every entry stored (zeros included), so OSQP's sparsity pattern stays fixed under updates."""
+    m, n = M.shape
+    return sparse.csc_matrix((M.flatten(order='F'), np.tile(np.arange(m), n), np.arange(0, m * n + 1, m)),
+                             shape=(m, n))
+
+
+def _upper_csc(M: np.ndarray) -> sparse.csc_matrix:
+    n = M.shape[0]
+    rows, cols = np.triu_indices(n)
+    order = np.lexsort((rows, cols))
+    rows, cols = rows[order], cols[order]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+    return sparse.csc_matrix((M[rows, cols], rows, indptr), shape=(n, n))
+
+
+def _upper_values(M: np.ndarray) -> np.ndarray:
+    rows, cols = np.triu_indices(M.shape[0])
+    order = np.lexsort((rows, cols))
+    return M[rows[order], cols[order]]
+
+
+class _Kinematics:
+    """Placements, the E-E body Jacobian and the clearances of one configuration."""
+
+    def __init__(self, robot: RobotModel, skeleton: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray):
+        self.robot, self.arm, self.data = robot, robot.arm, robot.arm.createData()
+        self.skeleton, self.pipes_yz, self.pipe_radius = skeleton, pipes_yz, pipe_radius
+
+    def at(self, q: np.ndarray):
+        pin.computeJointJacobians(self.arm, self.data, q)
+        pin.updateFramePlacements(self.arm, self.data)
+        ee = self.robot.ee_frame
+        T = self.data.oMf[ee].copy()
+        J = pin.getFrameJacobian(self.arm, self.data, ee, pin.LOCAL)
+        c = clearances(self.data, T.translation, self.skeleton, self.pipes_yz, self.pipe_radius)
+        return T, J, c
+
+
+def _pose_error(T: pin.SE3, T_d: pin.SE3) -> tuple[float, float]:
+    return (float(np.linalg.norm(T_d.translation - T.translation)),
+            float(np.linalg.norm(pin.log3(T.rotation.T @ T_d.rotation))))
+
+
+def constraint_names(robot: RobotModel, skeleton: Skeleton) -> list[str]:
+    """Names of the QP's rows: joints, then link-pipe pairs (segment-major), then link-link pairs."""
+    links = [f'arm_link_{j}' for j in skeleton.seg_joint]
+    names = list(robot.joint_names)
+    names += [f'clearance {links[s]} - {PIPE_NAMES[k]}' for s in range(len(links)) for k in range(2)]
+    names += [f'clearance {links[a]} - {links[b]}' for a, b in zip(skeleton.pair_a, skeleton.pair_b)]
+    return names
+
+
+def _bound_name(name: str, joint: bool, upper: bool, speed: bool) -> str:
+    if not joint:
+        return name
+    return f'{"velocity" if speed else "position"} limit of {name} ({"upper" if upper else "lower"})'
+
+
+def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3, plan: PoseSampler,
+                        start_time: float, end_time: float, q0: np.ndarray,
+                        params: ArmReferenceParams = ArmReferenceParams(),
+                        avoidance: AvoidanceParams = AvoidanceParams()) -> ArmReference:
+    """q_ref, q'_ref for ``plan`` (samples in 'world' with the rover at ``rover_pose`` = T_W_S, or in
+    'rover') on the ticks from ``start_time`` to ``end_time`` [s], starting at ``q0`` (see the module
+    docstring).  Deterministic.  Raises ArmReferenceError naming the time, the error and the binding
+    constraints if the plan cannot be followed, or if q0 starts inside a clearance."""
+    params.validate()
+    n, dt = robot.n, params.period
+    skeleton = build_skeleton(robot.arm, avoidance)
+    T_sw = rover_pose.inverse()
+    pipes_yz = np.array([T_sw.act(np.array([0.0, *p.center]))[1:] for p in (rack.support, rack.inspected)])
+    kin = _Kinematics(robot, skeleton, pipes_yz, np.array([rack.support.radius, rack.inspected.radius]))
+    names = constraint_names(robot, skeleton)
+    v_max = (np.full(n, params.velocity_limit) if params.velocity_limit > 0.0
+             else np.array(robot.velocity_limit, dtype=float))
+    q_lo, q_hi = robot.lower + params.limit_margin, robot.upper - params.limit_margin
+    W = np.diag([1.0, 1.0, 1.0, params.rotation_weight, params.rotation_weight, params.rotation_weight])
+    reg = (params.velocity_weight + params.smoothness_weight) * np.eye(n)
+    mid, half = 0.5 * (robot.upper + robot.lower), 0.5 * (robot.upper - robot.lower)
+
+    def in_s(t: float) -> pin.SE3:
+        s = plan.sample(t)
+        return s.pose if s.frame == 'rover' else T_sw * s.pose
+
+    steps = int(math.ceil((end_time - start_time) / dt - 1e-9))
+    q = np.asarray(q0, dtype=float).copy()
+    qs, dqs = np.empty((steps + 1, n)), np.zeros((steps + 1, n))
+    ee_p, ee_R, ee_v = np.empty((steps + 1, 3)), np.empty((steps + 1, 3, 3)), np.zeros((steps + 1, 6))
+    dq_prev = np.zeros(n)
+    solver = None
+    min_pipe = min_self = math.inf
+    worst_p = worst_r = 0.0
+    binding: list[str] = []
+    for k in range(steps + 1):
+        t = start_time + k * dt
+        T, J, c = kin.at(q)
+        d = np.concatenate([c.pipe_distance.ravel(), c.self_distance])
+        grads = np.vstack([c.pipe_gradient.reshape(-1, n), c.self_gradient])
+        min_pipe = min(min_pipe, float(np.min(c.pipe_distance)))
+        min_self = min(min_self, float(np.min(c.self_distance)))
+        if np.min(d) < avoidance.d0:
+            i = int(np.argmin(d))
+            raise ArmReferenceError(f't = {t:.3f} s: {names[n + i]} is {d[i]:.4f} m, below d0 = '
+                                    f'{avoidance.d0} m' + (' at the initial configuration' if k == 0 else ''))
+        e_p, e_r = _pose_error(T, in_s(t))
+        worst_p, worst_r = max(worst_p, e_p), max(worst_r, e_r)
+        if e_p > params.position_tolerance or e_r > params.orientation_tolerance:
+            raise ArmReferenceError(
+                f't = {t:.3f} s: the arm cannot follow the plan: E-E error {e_p:.4f} m / {e_r:.4f} rad '
+                f'(tolerance {params.position_tolerance} m / {params.orientation_tolerance} rad); binding at '
+                f'{t - dt:.3f} s: {", ".join(binding) or "none (kinematic limit of the arm)"}')
+        qs[k] = q
+        T_w = rover_pose * T
+        ee_p[k], ee_R[k] = T_w.translation, T_w.rotation
+        if k == steps:
+            break
+        V = pin.log6(T.actInv(in_s(t + dt))).vector / dt
+        WJ = W @ J
+        # joint-limit avoidance: inside the outer band of a joint's range, ask for an inward speed
+        reach = (np.abs(q - mid) / half - (1.0 - params.limit_band)) / params.limit_band
+        w_lim = params.limit_weight * np.clip(reach, 0.0, 1.0) ** 2
+        v_in = params.limit_speed * np.sign(mid - q)
+        P = 2.0 * (WJ.T @ WJ + reg + np.diag(w_lim))
+        g = -2.0 * (WJ.T @ (W @ V) + params.smoothness_weight * dq_prev + w_lim * v_in)
+        # the nearest clearance rows below the activation distance, padded with free rows
+        order = np.argsort(d, kind='stable')[:params.max_rows]
+        order = order[d[order] < params.activation_distance]
+        rows = np.zeros((params.max_rows, n))
+        rows[:len(order)] = grads[order]
+        G = np.vstack([np.eye(n), rows]) * dt
+        lo, hi = np.full(len(G), -np.inf), np.full(len(G), np.inf)
+        lo[:n] = np.maximum(-v_max, np.minimum((q_lo - q) / dt, 0.0)) * dt
+        hi[:n] = np.minimum(v_max, np.maximum((q_hi - q) / dt, 0.0)) * dt
+        lo[n:n + len(order)] = params.safe_distance - d[order]
+        if solver is None:
+            solver = osqp.OSQP()
+            solver.setup(_upper_csc(P), g, _dense_csc(G), lo, hi, verbose=False, eps_abs=params.tolerance,
+                         eps_rel=params.tolerance, max_iter=20000, polishing=False, warm_starting=True)
+        else:
+            solver.update(Px=_upper_values(P), q=g, Ax=G.flatten(order='F'), l=lo, u=hi)
+        res = solver.solve(raise_error=False)
+        status = res.info.status
+        row_names = [names[i] for i in range(n)] + [names[n + i] for i in order]
+        if status != 'solved':
+            violated = [row_names[i] for i in np.flatnonzero(lo > 0.0)]
+            raise ArmReferenceError(f't = {t:.3f} s: the IK step has no solution (OSQP: {status}); '
+                                    f'constraints that need motion: {", ".join(violated) or "none"}')
+        # the box is met exactly (ADMM meets it to its tolerance only, which would creep past a limit)
+        x = np.clip(np.asarray(res.x, dtype=float), lo[:n] / dt, hi[:n] / dt)
+        ax = G[:n + len(order)] @ x
+        slack = 10.0 * params.tolerance
+        binding = [_bound_name(row_names[i], i < n, hi[i] - ax[i] < slack,
+                               i < n and abs(ax[i]) >= v_max[i] * dt - slack)
+                   for i in np.flatnonzero((ax - lo[:len(ax)] < slack) | (hi[:len(ax)] - ax < slack))]
+        dqs[k] = x
+        V_b = J @ x
+        ee_v[k] = np.concatenate([T_w.rotation @ V_b[:3], T_w.rotation @ V_b[3:]])
+        dq_prev = x
+        q = q + dt * x
+    T_end, _, _ = kin.at(qs[-1])
+    e_p, e_r = _pose_error(T_end, in_s(start_time + steps * dt))
+    return ArmReference(float(start_time), dt, qs, dqs, rover_pose.copy(), ee_p, ee_R, ee_v, min_pipe, min_self,
+                        e_p, e_r, worst_p, worst_r)

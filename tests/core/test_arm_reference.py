@@ -1,0 +1,163 @@
+"""Whole-arm reference (piperack.core.arm_reference): the reference itself on the Case-2 plan, the
+paper's infeasible gap timing, and the whole Case-2 plan in closed loop on a perfect-model plant
+(Pinocchio forward dynamics at 1 kHz, controller at 100 Hz, rover fixed at its standing pose)."""
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from piperack import resources
+from piperack.core import model as rm
+from piperack.core.arm_reference import (ArmReferenceError, ArmReferenceParams, build_arm_reference,
+                                         constraint_names)
+from piperack.core.avoidance import AvoidanceParams, build_skeleton, clearances
+from piperack.core.case2 import plan_case2
+from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
+from piperack.core.stabilization_task import StabilizationRequest
+
+CONTROL_DT = 0.01
+PLANT_SUBSTEPS = 10
+D0 = AvoidanceParams().d0
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return rm.load_robot_model()
+
+
+@pytest.fixture(scope='module')
+def plan(robot):
+    return plan_case2(resources.config_path('case2_inspection.yaml'), model=robot)
+
+
+def build(robot, plan, **overrides):
+    return build_arm_reference(robot, plan.config.description.rack, plan.rover_pose, plan,
+                               plan.trajectory.start_time, plan.trajectory.end_time,
+                               np.array(rm.REST_CONFIGURATION), ArmReferenceParams(**overrides))
+
+
+@pytest.fixture(scope='module')
+def reference(robot, plan):
+    return build(robot, plan)
+
+
+def true_clearances(robot, plan, q):
+    """(min link-pipe, min link-link clearance) by forward kinematics, independent of the builder."""
+    data = robot.arm.createData()
+    sk = build_skeleton(robot.arm, AvoidanceParams())
+    rack = plan.config.description.rack
+    T_sw = plan.rover_pose.inverse()
+    pipes = np.array([T_sw.act(np.array([0.0, *p.center]))[1:] for p in (rack.support, rack.inspected)])
+    pin.computeJointJacobians(robot.arm, data, q)
+    pin.updateFramePlacements(robot.arm, data)
+    c = clearances(data, data.oMf[robot.ee_frame].translation, sk, pipes,
+                   np.array([rack.support.radius, rack.inspected.radius]))
+    return float(np.min(c.pipe_distance)), float(np.min(c.self_distance))
+
+
+def test_reference_respects_limits_and_clearances_and_reaches_the_pose(robot, plan, reference):
+    ref = reference
+    assert ref.q.shape == (int(round(plan.duration / CONTROL_DT)) + 1, robot.n)
+    assert np.all(np.abs(ref.dq) <= 1.57 + 1e-4)
+    assert np.all(ref.q >= robot.lower - 1e-9) and np.all(ref.q <= robot.upper + 1e-9)
+    assert np.allclose(np.diff(ref.q, axis=0), ref.dq[:-1] * CONTROL_DT)     # q' is what moves q
+    worst = np.array([true_clearances(robot, plan, q) for q in ref.q])
+    print(f'\nreference: min link-pipe {worst[:, 0].min():.4f} m, min link-link {worst[:, 1].min():.4f} m, '
+          f'max |dq| {np.abs(ref.dq).max():.3f} rad/s, final error {ref.final_position_error:.2e} m / '
+          f'{ref.final_orientation_error:.2e} rad, max on the way {ref.max_position_error:.4f} m / '
+          f'{ref.max_orientation_error:.4f} rad')
+    assert worst[:, 0].min() >= D0 and worst[:, 1].min() >= D0
+    assert ref.min_pipe_distance == pytest.approx(worst[:, 0].min())
+    T = plan.rover_pose * rm.ee_pose(robot, rm.create_data(robot), ref.q[-1])
+    goal = plan.sample(plan.trajectory.end_time).pose
+    assert np.linalg.norm(T.translation - goal.translation) < 1e-3
+    assert np.linalg.norm(pin.log3(T.rotation.T @ goal.rotation)) < 0.01
+    q, dq = ref.sample(ref.t0 + 2.5 * CONTROL_DT)
+    assert np.allclose(q, ref.q[2] + 0.5 * CONTROL_DT * ref.dq[2]) and np.array_equal(dq, ref.dq[2])
+    assert np.array_equal(ref.sample(1e3)[0], ref.q[-1]) and not ref.sample(1e3)[1].any()
+
+
+def test_reference_is_deterministic(robot, plan, reference):
+    again = build(robot, plan)
+    assert np.array_equal(again.q, reference.q) and np.array_equal(again.dq, reference.dq)
+
+
+def test_the_papers_gap_timing_is_infeasible_and_says_why(robot):
+    """The paper's 1 s + 1 s through the gap: joints at their 1.57 rad/s limit, the E-E falls behind."""
+    paper = plan_case2(resources.config_path('case2_inspection.yaml'), {'timing.mode': 'given'}, model=robot)
+    with pytest.raises(ArmReferenceError, match=r't = 6\.\d+ s: the arm cannot follow the plan.*velocity limit '
+                                                r'of arm_joint_\d+'):
+        build_arm_reference(robot, paper.config.description.rack, paper.rover_pose, paper, 6.0, 7.0,
+                            _unfolded(robot, paper))
+
+
+def _unfolded(robot, plan):
+    """The first inspection configuration, where the paper's plan is at t = 6 s."""
+    q = np.array(rm.REST_CONFIGURATION)
+    q[1] = np.pi / 2
+    assert (plan.rover_pose * rm.ee_pose(robot, rm.create_data(robot), q)).isApprox(plan.sample(6.0).pose, 1e-9)
+    return q
+
+
+def test_a_start_inside_a_clearance_is_rejected(robot, plan):
+    q = np.r_[0.0, 0.0, np.full(robot.n - 2, 1.05)]   # every coil joint at its limit: the coil overlaps
+    with pytest.raises(ArmReferenceError, match=r't = 0\.000 s: clearance arm_link_\d+ - arm_link_\d+ is '
+                                                r'-0\.0550 m, below d0 = 0\.03 m at the initial configuration'):
+        build_arm_reference(robot, plan.config.description.rack, plan.rover_pose, plan, 0.0, 0.1, q)
+
+
+def test_constraint_names_cover_every_row(robot):
+    sk = build_skeleton(robot.arm, AvoidanceParams())
+    names = constraint_names(robot, sk)
+    assert len(names) == robot.n + 2 * len(sk.seg_joint) + len(sk.pair_a)
+    assert names[robot.n] == 'clearance arm_link_2 - support_pipe'
+
+
+# ---------------------------------------------------------------- the whole plan in closed loop
+
+def simulate(robot, plan, posture, duration):
+    roll = float(pin.rpy.matrixToRpy(plan.rover_pose.rotation)[0])
+    desc = plan.config.description
+    # rover fixed, no MPC: priority 2 (the rover task) is off (docs/ARM_REFERENCE.md)
+    base = HybridParams()
+    params = replace(base, stabilization=replace(base.stabilization, enabled=False))
+    ctl = HybridController(robot, desc.robot.rover, desc.rack, params, posture=posture)
+    q, dq, state = np.array(rm.REST_CONFIGURATION), np.zeros(robot.n), HybridState()
+    plant = robot.arm.createData()
+    h = CONTROL_DT / PLANT_SUBSTEPS
+    log = {k: [] for k in ('pos', 'rot', 'pipe', 'self')}
+    for k in range(int(round(duration / CONTROL_DT)) + 1):
+        t = plan.trajectory.start_time + k * CONTROL_DT
+        sample = plan.sample(t) if posture is None else posture.ee_sample(t)
+        out = ctl.step(state, q, dq, roll, 0.0, sample, 0.0, StabilizationRequest(), np.zeros(6))
+        state, d = out.state, out.diagnostics
+        for key, v in (('pos', d.ee_pos_err), ('rot', d.ee_rot_err), ('pipe', d.min_obstacle_distance),
+                       ('self', d.min_self_distance)):
+            log[key].append(v)
+        robot.arm.gravity.linear = rm.gravity_in_rover_frame(roll)
+        for _ in range(PLANT_SUBSTEPS):
+            dq = dq + h * pin.aba(robot.arm, plant, q, dq, out.tau)
+            q = q + h * dq
+    T = plan.rover_pose * rm.ee_pose(robot, rm.create_data(robot), q)
+    goal = plan.sample(plan.trajectory.end_time).pose
+    return (float(np.linalg.norm(T.translation - goal.translation)),
+            float(np.linalg.norm(pin.log3(T.rotation.T @ goal.rotation))), {k: np.array(v) for k, v in log.items()})
+
+
+def test_closed_loop_executes_the_whole_case2_plan(robot, plan, reference):
+    e_p, e_r, log = simulate(robot, plan, reference, plan.duration)
+    print(f'\nclosed loop, whole Case-2 plan ({plan.duration:.3f} s): final {e_p:.2e} m / {e_r:.2e} rad, max '
+          f'tracking {log["pos"].max():.2e} m / {log["rot"].max():.2e} rad, min link-pipe '
+          f'{log["pipe"].min():.4f} m, min link-link {log["self"].min():.4f} m')
+    assert e_p < 2e-3 and e_r < 0.01
+    assert log['pipe'].min() >= D0 and log['self'].min() >= D0
+
+
+def test_without_the_reference_the_gap_is_not_executed(robot, plan):
+    """The same plan with only the E-E task and avoidance in the null space (the state before this
+    module) leaves the clearances or the pose on the way through the gap."""
+    e_p, e_r, log = simulate(robot, plan, None, plan.durations[0] + plan.durations[1])
+    print(f'\nwithout the reference: min link-pipe {log["pipe"].min():.4f} m, min link-link '
+          f'{log["self"].min():.4f} m, max tracking {log["pos"].max():.3f} m')
+    assert log['pipe'].min() < D0 or log['self'].min() < D0 or log['pos'].max() > 0.01
