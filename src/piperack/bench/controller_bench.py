@@ -25,10 +25,20 @@ from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 
 
-def run(quick: bool = False) -> dict:
-    m = rm.load_robot_model()
-    q = np.array(REST_CONFIGURATION)
+def controller_configuration(n: int) -> np.ndarray:
+    """The benchmark's arm configuration for ``n`` joints: the rest configuration with the tilt joint at
+    90 deg (the first inspection posture); for another arm length the rest angles of the modules are
+    resampled along the arm, so the arm's shape stays the same."""
+    rest = np.array(REST_CONFIGURATION)
+    q = np.interp(np.linspace(0.0, 1.0, n), np.linspace(0.0, 1.0, rest.size), rest)
+    q[:3] = rest[:3]
     q[1] = math.pi / 2
+    return q
+
+
+def time_step(m: rm.RobotModel, repeats: int) -> tuple[dict, dict, tuple[str, ...]]:
+    """(controller step, Pinocchio floor) stats [us] and the active tasks, for the arm model ``m``."""
+    q = controller_configuration(m.n)
     dq = np.random.default_rng(0).uniform(-0.2, 0.2, m.n)
     T = rm.ee_pose(m, rm.create_data(m), q)
     ref = TrajectorySample(0.0, T * pin.exp6(pin.Motion(np.array([0.005, 0.0, 0.002, 0.0, 0.01, 0.0]))),
@@ -37,7 +47,6 @@ def run(quick: bool = False) -> dict:
     state = HybridState(0.1, 0.3)
     request = StabilizationRequest(moment=0.5, wheel_torques=(0.4, -0.3))
     wrench = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
-    repeats = 300 if quick else 3000
 
     def step():
         ctl.step(state, q, dq, -0.05, 0.01, ref, 3.0, request, wrench)
@@ -54,10 +63,15 @@ def run(quick: bool = False) -> dict:
 
     ours, ref_t = stats_us(time_calls(step, repeats)), stats_us(time_calls(pinocchio_only, repeats))
     d = ctl.step(state, q, dq, -0.05, 0.01, ref, 3.0, request, wrench).diagnostics
-    return {'benchmark': 'controller', 'arm_joints': m.n, 'active_tasks': list(d.active_tasks),
+    return ours, ref_t, tuple(d.active_tasks)
+
+
+def run(quick: bool = False) -> dict:
+    m = rm.load_robot_model()
+    ours, ref_t, tasks = time_step(m, 300 if quick else 3000)
+    return {'benchmark': 'controller', 'arm_joints': m.n, 'active_tasks': list(tasks),
             'controller_step': ours, 'pinocchio_rnea_crba_jacobians': ref_t,
-            'ratio_median': ours['median_us'] / ref_t['median_us'],
-            'target_median_us': 1000.0, 'meets_target': ours['median_us'] <= 1000.0, 'machine': machine()}
+            'ratio_median': ours['median_us'] / ref_t['median_us'], 'machine': machine()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,82 @@
+"""Where the time goes: cProfile of the parts that miss their targets (docs/PERFORMANCE.md).
+
+- ``controller``: 200 arm controller steps (controller_bench's setup, 21 joints);
+- ``mpc``: the MPC closed loop of scaling_bench at K = 10 (Case-2 constraint set);
+- ``inprocess``: Case 2 in one process (2 s of sim time; the plant, truth, MPC and arm controller).
+For each: the functions with the largest own time (tottime) and cumulative time, as shares of the
+profiled total [%].  cProfile's overhead inflates Python-heavy code: read the shares, not the times.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import sys
+from pathlib import Path
+
+from piperack import resources
+from piperack.bench.timing import machine
+
+TOP = 12
+
+
+def _table(profile: cProfile.Profile, top: int = TOP) -> dict:
+    stats = pstats.Stats(profile)
+    total = stats.total_tt
+    rows = []
+    for (file, line, name), (cc, nc, tt, ct, _) in stats.stats.items():
+        where = f'{Path(file).parent.name}/{Path(file).name}:{line}' if line else file
+        rows.append({'function': f'{name} ({where})', 'calls': nc, 'tottime_share': tt / total,
+                     'cumtime_share': ct / total})
+    own = sorted(rows, key=lambda r: -r['tottime_share'])[:top]
+    cumulative = sorted(rows, key=lambda r: -r['cumtime_share'])[:top]
+    return {'total_s': total, 'by_own_time': own, 'by_cumulative_time': cumulative}
+
+
+def profile(fn) -> dict:
+    prof = cProfile.Profile()
+    prof.enable()
+    fn()
+    prof.disable()
+    return _table(prof)
+
+
+def controller(steps: int = 200) -> dict:
+    from piperack.bench.controller_bench import time_step
+    from piperack.core import model as rm
+    m = rm.load_robot_model()
+    return profile(lambda: time_step(m, steps))
+
+
+def mpc(steps: int = 200) -> dict:
+    from piperack.bench.scaling_bench import mpc_vs_horizon
+    return profile(lambda: mpc_vs_horizon((10,), steps))
+
+
+def inprocess(duration: float = 2.0) -> dict:
+    from piperack.launch.inprocess import run_inprocess
+    return profile(lambda: run_inprocess(resources.config_path('case2_inspection.yaml'), duration=duration))
+
+
+def run(quick: bool = False) -> dict:
+    return {'benchmark': 'profile', 'controller': controller(100 if quick else 300),
+            'mpc': mpc(100 if quick else 300), 'inprocess': inprocess(1.0 if quick else 3.0),
+            'machine': machine()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='piperack bench profile', description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true')
+    parser.add_argument('--out', type=Path)
+    args = parser.parse_args(argv)
+    text = json.dumps(run(args.quick), indent=2)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + '\n')
+    print(text)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,336 @@
+"""The figures of the benchmark suite and docs/PERFORMANCE.md, generated from the suite's JSON.
+
+:data:`FIGURES` is the table of issue 12: each figure names the benchmark it reads, the reference
+measured in the same run and the target; :func:`figure_rows` evaluates them on a suite result (a
+figure whose benchmark did not run says so), :func:`text_table` prints them and :func:`performance_md`
+writes the whole document (targets, scaling, physics trade-off, system breakdown, profiles, and for
+every missed target where the time goes and what would close the gap).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+Result = dict[str, Any]
+SCHEMA = 1
+REGENERATE = ('piperack bench --out bench/results/full.json --doc docs/PERFORMANCE.md   # full run\n'
+              'piperack bench --from-json bench/results/full.json --doc docs/PERFORMANCE.md   # doc only')
+
+
+@dataclass(frozen=True)
+class Row:
+    ours: str
+    reference: str
+    ratio: float | None
+    met: bool | None
+
+
+@dataclass(frozen=True)
+class Figure:
+    key: str
+    label: str
+    benchmark: str
+    reference: str
+    target: str
+    evaluate: Callable[[Result], Row]
+    gap: str = ''          # where the time goes / what would close the gap, shown when missed
+
+
+def _ms(x: float | None, digits: int = 3) -> str:
+    return '-' if x is None else f'{x:.{digits}f} ms'
+
+
+def _mpc_step(r: Result) -> Row:
+    f = r['forms']['urdf']
+    lin, box = f['linear_mpc'], f['box_only_qp']
+    return Row(f'{_ms(lin["median_ms"])} (p99 {_ms(lin["p99_ms"])})',
+               f'box-only QP {_ms(box["median_ms"])} (p99 {_ms(box["p99_ms"])})',
+               f['linear_over_box_qp_median'], lin['median_ms'] <= 0.15)
+
+
+def _mpc_nmpc(r: Result) -> Row:
+    f = r['forms']['urdf']
+    return Row(_ms(f['linear_mpc']['median_ms']), f'NMPC {_ms(f["nmpc"]["median_ms"], 2)}',
+               f['nmpc_over_linear_median'], f['nmpc_over_linear_median'] >= 50.0)
+
+
+def _controller(r: Result) -> Row:
+    s, ref = r['controller_step'], r['pinocchio_rnea_crba_jacobians']
+    return Row(f'{_ms(s["median_us"] / 1e3)} (p99 {_ms(s["p99_us"] / 1e3)}), {r["arm_joints"]} joints',
+               f'Pinocchio floor {_ms(ref["median_us"] / 1e3, 4)}', r['ratio_median'],
+               s['median_us'] <= 250.0)
+
+
+def _plant(r: Result) -> Row:
+    return Row(f'{_ms(r["plant_period"]["median_us"] / 1e3)} per 10 ms', f'bare steps '
+               f'{_ms(r["bare_period"]["median_us"] / 1e3)}', r['ratio_median'], r['ratio_median'] <= 1.5)
+
+
+def _lockstep_ratio(r: Result) -> Row:
+    p, i = r['lockstep']['processes'], r['lockstep']['inprocess']
+    ratio = r['lockstep']['processes_over_inprocess']
+    return Row(f'RTF {p["real_time_factor"]:.2f}' if p.get('real_time_factor') else f'error: {p.get("error")}',
+               f'in-process RTF {i["real_time_factor"]:.2f}', ratio, None if ratio is None else ratio >= 0.6)
+
+
+def _lockstep_rtf(r: Result) -> Row:
+    p = r['lockstep']['processes']
+    rtf = p.get('real_time_factor')
+    return Row('-' if rtf is None else f'RTF {rtf:.2f} over {r["lockstep"]["duration_s"]:g} s', '-', None,
+               None if rtf is None else rtf >= 2.0)
+
+
+def _latency(r: Result) -> Row:
+    lat = r['realtime']['cycle_latency_ms']
+    return Row(f'p99 {_ms(lat["p99"], 2)} (median {_ms(lat["median"], 2)}, n {lat["n"]})', '-', None,
+               None if lat['p99'] is None else lat['p99'] <= 2.0)
+
+
+def _deadlines(r: Result) -> Row:
+    rt = r['realtime']
+    misses = rt.get('deadline_misses')
+    return Row(f'{misses} of {rt.get("steps")} periods in {rt["duration_s"]:g} s', '-', None,
+               None if misses is None else misses == 0)
+
+
+def _bridge_latency(r: Result) -> Row:
+    b, d = r['bridged']['latency_ms'], r['direct']['latency_ms']
+    added = b['p99'] - d['p99']
+    return Row(f'p99 {_ms(b["p99"], 2)} (+{added:.2f} ms)', f'direct zenoh p99 {_ms(d["p99"], 2)}',
+               r['latency_ratio_bridged_over_direct']['p99'], added <= 0.5)
+
+
+def _bridge_loss(r: Result) -> Row:
+    b = r['bridged']
+    return Row(f'{b["lost"]} lost of {b["published"]} at {r["rate_hz"]:g} Hz', f'direct: {r["direct"]["lost"]} lost',
+               None, b['lost'] == 0)
+
+
+def _recorder_ratio(r: Result) -> Row:
+    ours, ref = r.get('node_sustained_msgs_per_s'), r['rosbags_writer_msgs_per_s']
+    ratio = r.get('node_vs_rosbags_writer')
+    return Row('-' if ours is None else f'{ours:.0f} msg/s', f'rosbags Writer {ref:.0f} msg/s', ratio,
+               None if ratio is None else ratio >= 0.8)
+
+
+def _recorder_rate(r: Result) -> Row:
+    ours = r.get('node_sustained_msgs_per_s')
+    return Row('-' if ours is None else f'{ours:.0f} msg/s sustained, 0 lost', '-', None,
+               None if ours is None else ours >= 5000.0)
+
+
+def _model(r: Result) -> Row:
+    return Row(f'{_ms(r["model_step"]["median_us"] / 1e3, 4)}', f'Pinocchio raw {_ms(r["pinocchio_raw"]["median_us"] / 1e3, 4)}',
+               r['ratio_median'], None)
+
+
+FIGURES: tuple[Figure, ...] = (
+    Figure('mpc_step', 'MPC step (update + solve, full constraint set)', 'mpc', 'box-only OSQP QP, same size',
+           'median <= 0.15 ms', _mpc_step,
+           'OSQP itself: the box-only QP of the same size is the floor of any OSQP-based step; the rest is '
+           'the in-place update of q, l, u and A (see the MPC profile). Closing it: fewer ADMM iterations '
+           '(warm start is on; a looser eps_abs), or a smaller QP (horizon).'),
+    Figure('mpc_nmpc', 'MPC speed-up over the NMPC', 'mpc', 'NMPC (CasADi/IPOPT), same problem',
+           '>= 50x faster', _mpc_nmpc,
+           'The reference is what it is: IPOPT on a 10-step problem needs a few ms here; the ratio grows only '
+           'if our step shrinks (see the MPC step row).'),
+    Figure('controller', 'arm controller step, 21 joints', 'controller', 'Pinocchio RNEA+CRBA+Jacobians',
+           'median <= 0.25 ms', _controller,
+           'Python-level work per step, not the dynamics (the Pinocchio floor is ~1 % of it): avoidance '
+           '(capsule distances and point Jacobians) and the three damped task inverses dominate (profile '
+           'below); the step grows weakly with the joints (scaling), i.e. it is per-call overhead. Closing '
+           'it: vectorise the avoidance pairs into one batched distance computation, and cache the '
+           'SVD-based task inverses across the tasks that share a Jacobian.'),
+    Figure('plant', 'plant control period (10 physics steps + sensing)', 'plant', 'bare stepSimulation x 10',
+           '<= 1.5x the bare steps', _plant),
+    Figure('lockstep_ratio', 'whole Case 2 in lockstep, all nodes as processes', 'system',
+           'the same loop in one process, no ROS', '>= 60 % of in-process speed', _lockstep_ratio,
+           'Per period the processes pay two DDS hops (state -> controllers, commands -> plant) and '
+           'the serialisation of ~10 messages; on 2 shared cores the three busy processes also compete.'),
+    Figure('lockstep_rtf', 'Case 2 real-time factor (processes, default physics settings)', 'system', '-',
+           'RTF >= 2', _lockstep_rtf,
+           'The in-process loop is the ceiling (its per-part times below): the plant step and the MPC and '
+           'arm controller steps add up to more than 5 ms per 10 ms period on this machine. The physics '
+           'trade-off below gives the cheapest accurate plant setting; the controller is the next gap.'),
+    Figure('latency', 'cycle latency, realtime (state published -> command received)', 'system', '-',
+           'p99 <= 2 ms', _latency,
+           'The latency is the controllers\' compute (MPC and arm controller in parallel, each in its own '
+           'process) plus two DDS hops; its p99 follows the arm controller\'s and the MPC\'s p99.'),
+    Figure('deadlines', 'deadline misses, realtime at 100 Hz', 'system', '-', '0 over 60 s', _deadlines,
+           'A period is missed when plant step + the slower controller exceed 10 ms: see the lockstep '
+           'real-time factor (below 1 there means misses here).'),
+    Figure('bridge_latency', 'Zenoh bridge latency', 'bridge', 'direct zenoh put/sub, same bytes',
+           'adds <= 0.5 ms p99', _bridge_latency),
+    Figure('bridge_loss', 'Zenoh bridge, 1 kHz JointState', 'bridge', '-', '0 lost', _bridge_loss),
+    Figure('recorder_ratio', 'recorder node sustained rate', 'recorder', 'rosbags Writer in-process',
+           '>= 80 % of it', _recorder_ratio,
+           'The reference writes in-process without DDS; the node receives every message through rclpy '
+           '(deserialisation, one Python callback each): the rclpy executor is the cost.'),
+    Figure('recorder_rate', 'recorder node rate', 'recorder', '-', '>= 5 000 msg/s', _recorder_rate),
+    Figure('model', 'robot model call (FK + Jacobian + B + h + CoM), 21 joints', 'model',
+           'Pinocchio raw calls', '- (context)', _model),
+)
+
+
+def figure_rows(suite: Result) -> list[dict[str, Any]]:
+    """Every figure of :data:`FIGURES` on a suite result: one dict per figure, always."""
+    out = []
+    for f in FIGURES:
+        row: dict[str, Any] = {'key': f.key, 'figure': f.label, 'benchmark': f.benchmark, 'target': f.target}
+        result = suite.get('results', {}).get(f.benchmark)
+        if result is None:
+            error = suite.get('errors', {}).get(f.benchmark)
+            row.update(ours='not run' if error is None else f'failed: {error}', reference=f.reference,
+                       ratio=None, met=None)
+        else:
+            try:
+                r = f.evaluate(result)
+                row.update(ours=r.ours, reference=r.reference, ratio=r.ratio, met=r.met)
+            except (KeyError, TypeError, ZeroDivisionError) as exc:
+                row.update(ours=f'incomplete result ({type(exc).__name__}: {exc})', reference=f.reference,
+                           ratio=None, met=None)
+        out.append(row)
+    return out
+
+
+def _met(met: bool | None) -> str:
+    return {True: 'yes', False: 'NO', None: '-'}[met]
+
+
+def _ratio(x: float | None) -> str:
+    return '-' if x is None or not math.isfinite(x) else f'{x:.2f}'
+
+
+def text_table(rows: list[dict[str, Any]]) -> str:
+    cols = ('figure', 'ours', 'reference', 'ratio', 'target', 'met')
+    cells = [[r['figure'], r['ours'], r['reference'], _ratio(r['ratio']), r['target'], _met(r['met'])] for r in rows]
+    width = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
+    line = lambda xs: '  '.join(x.ljust(w) for x, w in zip(xs, width)).rstrip()  # noqa: E731
+    return '\n'.join([line(cols), line(['-' * w for w in width])] + [line(c) for c in cells])
+
+
+def _md_table(header: list[str], rows: list[list[Any]]) -> list[str]:
+    out = ['| ' + ' | '.join(header) + ' |', '|' + '|'.join('---' for _ in header) + '|']
+    out += ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
+    return out + ['']
+
+
+def _fmt(x: Any, digits: int = 3) -> str:
+    if x is None:
+        return '-'
+    if isinstance(x, bool):
+        return 'yes' if x else 'no'
+    if isinstance(x, float):
+        return f'{x:.{digits}g}'
+    return str(x)
+
+
+def _scaling(results: Result) -> list[str]:
+    out: list[str] = ['## Scaling', '']
+    s = results.get('scaling')
+    if s is None:
+        return out + ['(scaling benchmark not run)', '']
+    out += ['MPC step vs horizon K (Case-1 closed loop, every Case-2 constraint; the authors used K = 100):', '']
+    out += _md_table(['K', 'median [ms]', 'p99 [ms]', 'x K=10', 'solver statuses'],
+                     [[r['horizon'], _fmt(r['median_ms']), _fmt(r['p99_ms']), _fmt(r['over_K10']),
+                       ', '.join(r['statuses'])] for r in s['mpc_vs_horizon']])
+    out += ['Arm controller step vs arm joints (arms generated from config/robot.yaml, n_modules changed):', '']
+    out += _md_table(['joints', 'modules', 'median [us]', 'p99 [us]', 'Pinocchio floor [us]', 'ratio'],
+                     [[r['arm_joints'], r['modules'], _fmt(r['median_us'], 4), _fmt(r['p99_us'], 4),
+                       _fmt(r['pinocchio_floor_median_us']), _fmt(r['ratio_median'])]
+                      for r in s['controller_vs_joints']])
+    p = results.get('physics')
+    if p is not None:
+        it = p['default']['solver_iterations']
+        rows = [r for r in p['rows'] if r['solver_iterations'] == it] or p['rows']
+        out += [f'Lockstep real-time factor vs physics rate (Case 2 in one process, {rows[0]["solver_iterations"]} '
+                f'solver iterations, {p["duration_s"]:g} s of sim time):', '']
+        out += _md_table(['physics rate [Hz]', 'steps per period', 'RTF', 'plant step median [ms]'],
+                         [[_fmt(r['physics_rate_hz']), int(round(r['physics_rate_hz'] * 0.01)),
+                           _fmt(r['real_time_factor']), _fmt(r['plant_step_median_ms'])] for r in rows])
+    return out
+
+
+def _physics(results: Result) -> list[str]:
+    out = ['## Physics settings: the accuracy/speed trade-off', '']
+    p = results.get('physics')
+    if p is None:
+        return out + ['(physics benchmark not run)', '']
+    ref, rec, dft = p['reference'], p['recommended'], p['default']
+    out += [f'Case 2 in one process ({p["duration_s"]:g} s of sim time) at every physics rate x solver '
+            f'iterations; control period 10 ms. Reference: the most accurate setting '
+            f'({_fmt(ref["physics_rate_hz"])} Hz, {ref["solver_iterations"]} iterations). A setting is accepted '
+            'when every scenario metric stays within its tolerance of the reference:', '']
+    out += _md_table(['metric', 'tolerance'], [[k, _fmt(v)] for k, v in p['tolerances'].items()])
+    keys = list(p['tolerances'])
+    out += _md_table(['rate [Hz]', 'iterations', 'RTF'] + [f'd {k}' for k in keys] + ['accepted'],
+                     [[_fmt(r['physics_rate_hz']), r['solver_iterations'], _fmt(r['real_time_factor'])]
+                      + [_fmt(r['deviation'][k], 2) for k in keys] + [_fmt(r['within_tolerance'])]
+                      for r in p['rows']])
+    out += [f'**Measured choice: {_fmt(rec["physics_rate_hz"])} Hz, {rec["solver_iterations"]} solver iterations** '
+            f'(the fastest accepted setting, RTF {rec["real_time_factor"]:.2f} in one process). The plant\'s '
+            f'defaults are {_fmt(dft["physics_rate_hz"])} Hz and {dft["solver_iterations"]} iterations '
+            '(piperack.sim.params.PlantParams); the figures above are measured at the defaults.', '']
+    return out
+
+
+def _system(results: Result) -> list[str]:
+    out = ['## Where the time of one control period goes (Case 2 in one process)', '']
+    s = results.get('system')
+    if s is None:
+        return out + ['(system benchmark not run)', '']
+    i = s['lockstep']['inprocess']
+    out += _md_table(['part', 'median per period [ms]', 'share of wall time'],
+                     [[k, _fmt(v['median_ms']), f'{100 * v["share_of_wall"]:.0f} %'] for k, v in i['parts'].items()])
+    metrics = ('theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m', 'ee_tracking_rmse_m',
+               'constraint_violations', 'fell', 'steps')
+    out += ['Same scenario, processes vs one process (the metrics agree up to the nodes\' scheduling: the '
+            'arm controller may see the MPC request of the current instead of the previous period when it '
+            'arrives first):', '']
+    out += _md_table(['metric', 'processes', 'in-process'],
+                     [[k, _fmt(s['lockstep']['processes'].get(k)), _fmt(i.get(k))] for k in metrics])
+    return out
+
+
+def _profiles(results: Result) -> list[str]:
+    out = ['## Profiles (cProfile: share of the profiled time)', '']
+    p = results.get('profile')
+    if p is None:
+        return out + ['(profile benchmark not run)', '']
+    for name, title in (('controller', 'Arm controller step (21 joints)'), ('mpc', 'MPC closed loop, K = 10'),
+                        ('inprocess', 'Case 2 in one process')):
+        prof = p[name]
+        out += [f'{title}: functions by own time ({prof["total_s"]:.2f} s profiled)', '']
+        out += _md_table(['own %', 'cumulative %', 'calls', 'function'],
+                         [[f'{100 * r["tottime_share"]:.1f}', f'{100 * r["cumtime_share"]:.1f}', r['calls'],
+                           f'`{r["function"]}`'] for r in prof['by_own_time']])
+    return out
+
+
+def performance_md(suite: Result, source: str) -> str:
+    """docs/PERFORMANCE.md for a suite result read from ``source`` (its path, as shown in the header)."""
+    m = suite['machine']
+    rows = figure_rows(suite)
+    results = suite.get('results', {})
+    out = ['# Performance', '',
+           f'<!-- Generated from {source} by `piperack bench`; do not edit by hand. -->',
+           f'Generated from `{source}` ({"quick" if suite.get("quick") else "full"} run) by `piperack bench`. '
+           'Regenerate with:', '', '```', REGENERATE, '```', '',
+           f'Machine: {m.get("processor")} ({m.get("machine")}), {m.get("cpus")} CPUs, {m.get("system")}, '
+           f'Python {m.get("python")}.  Shared and noisy: every figure is measured side by side with its '
+           'reference in the same run and given as a ratio; medians and p99 over the repeats.', '',
+           '## Targets', '']
+    out += _md_table(['figure', 'ours', 'reference (same run)', 'ratio', 'target', 'met'],
+                     [[r['figure'], r['ours'], r['reference'], _ratio(r['ratio']), r['target'], _met(r['met'])]
+                      for r in rows])
+    missed = [(r, f) for r, f in zip(rows, FIGURES) if r['met'] is False]
+    if missed:
+        out += ['### Missed targets: where the time goes, what would close the gap', '']
+        out += [f'- **{r["figure"]}** ({r["ours"]}; target {r["target"]}): {f.gap or "see the profiles below."}'
+                for r, f in missed] + ['']
+    out += _system(results) + _scaling(results) + _physics(results) + _profiles(results)
+    errors = suite.get('errors', {})
+    if errors:
+        out += ['## Benchmarks that failed in this run', ''] + [f'- {k}: {v}' for k, v in errors.items()] + ['']
+    return '\n'.join(out).rstrip() + '\n'

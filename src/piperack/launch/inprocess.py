@@ -1,0 +1,214 @@
+"""A whole scenario in ONE process, without ROS: plant, MPC, arm controller and plan chained as the nodes.
+
+The reference of the distributed system's speed (docs/PERFORMANCE.md) and a cheap way to run a
+scenario many times (the physics-settings trade-off).  It reads the same effective scenario as
+``piperack run`` (:func:`piperack.launch.run.prepare`: file, ``--set`` overrides, duration) and makes
+the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM.md):
+
+- step k, state of t_k: the plant's :class:`~piperack.sim.plant.Measurement` is what plant_node
+  publishes (/joint_states, /rover/odom, /probe/wrench, all stamped t_k);
+- mpc_node: ``conversions.robot_state`` of the odometry and the arm joints, then
+  ``MpcController.step(x, geometry)`` -> u = (u1, tau_w1, tau_w2); the MPC is built from the first
+  state's arm configuration;
+- arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
+  (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan sampled at
+  t_k through the same ``conversions.SampledTrajectory`` the node decodes, f_des(t_k) of the
+  scenario's force reference when a planner runs (else 0 N and the held first E-E pose);
+- plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
+  clearances at the true rover pose.
+
+What is left out is the transport only: no messages, no executor, no watchdogs (in lockstep nothing
+is ever late).  The time series have the columns of /plant/truth, /mpc/status and /arm/status that
+:func:`piperack.metrics.summarize` reads, so the summary is the launcher's summary.json.
+"""
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from piperack import metrics, resources
+from piperack.core import model as rm
+from piperack.core import rover_dynamics as rd
+from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques, build_skeleton
+from piperack.core.case2 import plan_case2
+from piperack.core.hybrid_control import HybridController, HybridState, rover_pose
+from piperack.core.mpc import MpcController
+from piperack.core.params import RackParams, load_description
+from piperack.core.stabilization_task import StabilizationRequest
+from piperack.core.trajectory import TrajectorySample
+from piperack.launch import graph
+from piperack.launch import run as launch_run
+from piperack.launch import scenario as scn
+from piperack.nodes import conversions as cv
+from piperack.sim.plant import Measurement, Plant, PlantCommand
+
+# The parts whose wall time :func:`run_inprocess` splits out [s per control period].
+PARTS = ('plant_step', 'truth', 'mpc', 'arm_controller')
+
+
+@dataclass
+class InProcessResult:
+    """One in-process run: the launcher's summary, wall time per part and the time series."""
+
+    summary: dict[str, Any]
+    wall_s: float
+    sim_s: float
+    part_s: dict[str, np.ndarray]                 # part -> per-period wall time [s]
+    series: dict[str, dict[str, np.ndarray]] = field(repr=False)   # truth / mpc / arm columns
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_s / self.wall_s
+
+
+def truth_clearances(model: rm.RobotModel, data: rm.ModelData, skeleton: Skeleton, rack: RackParams,
+                     params: AvoidanceParams, m: Measurement) -> tuple[float, float]:
+    """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton at the plant's arm
+    configuration and TRUE rover pose: the truth fields ``min_obstacle_distance_m`` and
+    ``min_self_distance_m`` as plant_node computes them (pipe centres expressed in S)."""
+    arm, d = model.arm, data.arm
+    q = m.arm_position
+    pin.computeJointJacobians(arm, d, q)
+    pin.updateFramePlacements(arm, d)
+    tip = d.oMf[model.ee_frame].translation
+    y, z, roll = m.truth.rover_pose
+    R = rm.rover_rotation(float(roll))
+    pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
+                      for p in (rack.support, rack.inspected)])
+    radius = np.array([rack.support.radius, rack.inspected.radius])
+    # The clearances do not depend on the effective masses that scale the repulsions: identity.
+    av = avoidance_torques(d, tip, skeleton, pipes, radius, np.eye(model.n), params)
+    return av.min_pipe_distance, av.min_self_distance
+
+
+def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
+                       ) -> tuple[scn.Scenario, dict[str, dict[str | None, Any]]]:
+    """The effective scenario of ``piperack run SCENARIO --set ... --duration D`` and its sections."""
+    options = launch_run.RunOptions(Path(scenario), overrides=list(overrides), duration=duration,
+                                    mode='lockstep')
+    effective = launch_run.prepare(options)
+    return effective, scn.validate(effective)
+
+
+def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
+                  ) -> InProcessResult:
+    """Run ``scenario`` (with ``--set``-style ``overrides``, and ``duration`` [s] of sim time) in this
+    process, in lockstep, as the nodes would."""
+    effective, built = effective_scenario(scenario, overrides, duration)
+    plant_params = built[graph.PLANT]['plant']
+    mpc_params = built[graph.MPC]['mpc']
+    arm = built[graph.ARM]
+    hybrid = arm['arm_controller']
+    if not arm['mpc'].use_arm_force:   # one switch disables F_p end to end, as in arm_controller_node
+        hybrid = dataclasses.replace(hybrid, stabilization=dataclasses.replace(hybrid.stabilization,
+                                                                               enabled=False))
+    force_reference = arm['scenario'].force_reference
+    with_planner = graph.PLANNER in effective.nodes
+    trajectory = None
+    if with_planner:
+        with tempfile.TemporaryDirectory() as tmp:
+            plan = plan_case2(effective.write(Path(tmp) / 'scenario.yaml'))
+        # Through the message, as the arm controller receives it (the samples' float64 fields).
+        trajectory = cv.parse_trajectory(cv.trajectory_msg(plan.samples(), 0))
+
+    desc = load_description(resources.config_path('robot.yaml'))
+    rover, rack = desc.robot.rover, desc.rack
+    model = rm.load_robot_model()
+    data = rm.create_data(model)                          # the MPC's
+    arm_data = rm.create_data(model)                      # the arm controller's
+    truth_data = rm.create_data(model)                    # the plant's clearances
+    avoidance = AvoidanceParams()
+    skeleton = build_skeleton(model.arm, avoidance)
+    controller = HybridController(model, rover, rack, hybrid)
+    ratio = rack.support.radius / rover.wheel_radius
+    period_ns = cv.seconds_to_ns(plant_params.control_period)
+    n_steps = int(round(effective.run_params().duration / plant_params.control_period))
+
+    rows: dict[str, list[dict[str, float]]] = {'truth': [], 'mpc': [], 'arm': []}
+    parts = {k: np.zeros(n_steps) for k in PARTS}
+    clock = time.perf_counter
+    t_start = clock()
+    with Plant(plant_params, model=model) as plant:
+        m = plant.measure()
+        counters = {'deadline_misses': 0.0, 'lockstep_timeouts': 0.0, 'commands_rejected': 0.0,
+                    'watchdog_holds': 0.0}
+
+        def record_truth(m: Measurement) -> None:
+            fields = m.truth_fields()
+            fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = truth_clearances(
+                model, truth_data, skeleton, rack, avoidance, m)
+            fields.update(counters)
+            rows['truth'].append(fields)
+
+        record_truth(m)
+        mpc: MpcController | None = None
+        state = HybridState()
+        hold_reference: TrajectorySample | None = None
+        request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
+        k = 0
+        while k < n_steps and not m.done:
+            ns = k * period_ns
+            t = cv.ns_to_seconds(ns)
+            y, z, roll = m.rover_pose
+            vy, vz, vroll = m.rover_twist
+            odom = cv.RoverState(ns, float(y), float(z), float(roll), float(vy), float(vz), float(vroll))
+            q, dq = m.arm_position, m.arm_velocity
+
+            t0 = clock()
+            if mpc is None:
+                mpc = MpcController(mpc_params, rd.rover_model_from_urdf(model, rover, rack.support, q))
+            rs = cv.robot_state(model, data, rover, rack.support, odom, q, dq)
+            cmd = mpc.step(rs.x, rs.geometry)
+            u1, tau1, tau2 = cmd.u
+            t1 = clock()
+            rows['mpc'].append({'t': t, 'theta': rs.theta, 'solve_ms': 1e3 * cmd.solve_time_s,
+                                'status': {'ok': 0.0, 'softened': 1.0}.get(cmd.status, 2.0)})
+
+            if trajectory is not None:
+                ref = trajectory.sample(t)
+            else:
+                if hold_reference is None:
+                    pose = rover_pose(rover, rack, odom.roll) * rm.ee_pose(model, arm_data, q)
+                    hold_reference = TrajectorySample(t, pose, np.zeros(6), np.zeros(6), 'world')
+                ref = hold_reference
+            f_des = force_reference.value(t) if with_planner else 0.0
+            moment, wheels = request_prev
+            request = StabilizationRequest(moment=moment, wheel_torques=wheels,
+                                           wheel_torque_limit=arm['mpc'].wheel_torque_limit,
+                                           pipe_to_wheel_ratio=ratio)
+            t2 = clock()
+            out = controller.step(state, q, dq, odom.roll, odom.roll_dot, ref, f_des, request, m.probe_wrench)
+            t3 = clock()
+            state = out.state
+            d = out.diagnostics
+            p_des = ref.pose.translation
+            rows['arm'].append({'t': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas,
+                                'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
+                                'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
+            request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))
+
+            t4 = clock()
+            m = plant.step(PlantCommand(float(tau1), float(tau2), np.asarray(out.tau, dtype=float)))
+            t5 = clock()
+            k += 1
+            record_truth(m)
+            t6 = clock()
+            parts['mpc'][k - 1] = t1 - t0
+            parts['arm_controller'][k - 1] = t3 - t2
+            parts['plant_step'][k - 1] = t5 - t4
+            parts['truth'][k - 1] = t6 - t5
+    wall = clock() - t_start
+    series = {key: metrics.columns(v) for key, v in rows.items()}
+    sim = float(series['truth']['t'][-1] - series['truth']['t'][0])
+    summary = metrics.summarize(series['truth'], series['mpc'], series['arm'], wall_duration_s=wall)
+    summary.update({'scenario': effective.path.name, 'overrides': effective.overrides,
+                    'physics_rate_hz': plant_params.physics_rate,
+                    'solver_iterations': plant_params.solver_iterations})
+    return InProcessResult(summary, wall, sim, {k: v[:len(rows['mpc'])] for k, v in parts.items()}, series)
