@@ -25,7 +25,7 @@ def parser() -> argparse.ArgumentParser:
                     metavar='FILE', help='also run the Zenoh bridge (its block from FILE, default '
                     'config/zenoh_bridge.yaml; --set zenoh_bridge_node.bridge.KEY=... adjusts it)')
     ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
-    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: from the process id)')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: 90..101 from the process id)')
     ap.add_argument('--quiet', action='store_true', help='no progress output')
     return ap
 

@@ -119,6 +119,12 @@ def _check_agreement(scenario: scn.Scenario, built: dict) -> None:
                               f'agree (set both)')
 
 
+def default_domain() -> int:
+    """ROS_DOMAIN_ID of a run without --domain-id: 90..101, from the process id (the tests use 1..60;
+    101 is the largest domain whose DDS ports stay below Linux's ephemeral range)."""
+    return 90 + os.getpid() % 12
+
+
 def run_name(scenario: Path) -> str:
     return f'{scenario.stem}-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}'
 
@@ -141,7 +147,7 @@ def run(options: RunOptions) -> RunResult:
     run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     params_file = scenario.write(run_dir / 'scenario.yaml')
-    domain = options.domain_id if options.domain_id is not None else 1 + os.getpid() % 29
+    domain = options.domain_id if options.domain_id is not None else default_domain()
     env = isolated_env(domain, run_dir)
     for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
         os.environ[key] = env[key]
