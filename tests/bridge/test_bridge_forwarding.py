@@ -91,7 +91,10 @@ def run(module_processes, tmp_path_factory):
         msg = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(raw[-1], 'diagnostic_msgs/msg/DiagnosticArray')
         stats = {s.name.split(': ', 1)[1]: {kv.key: kv.value for kv in s.values}
                  for s in msg.status if ': ' in s.name}
-        done = all(stats.get(t, {}).get('received') == str(n) for t, n in expected_counts.items())
+        # every sample received by the bridge and accounted for (the worker may still be putting)
+        done = all(stats.get(t, {}).get('received') == str(n)
+                   and sum(int(stats[t][k]) for k in ('forwarded', 'downsampled', 'dropped')) == n
+                   for t, n in expected_counts.items())
         return stats if done else None
 
     wait_for(lambda: diagnostics_final() is not None, 15, 'final /diagnostics counters')

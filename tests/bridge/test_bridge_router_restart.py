@@ -84,7 +84,8 @@ def test_router_restart(processes, tmp_path):
         for status in msg.status:
             if status.name.endswith(': /joint_states'):
                 values = {kv.key: int(kv.value) for kv in status.values if kv.value.isdigit()}
-                return values if values['received'] == total else None
+                accounted = values['forwarded'] + values['dropped'] == values['received']
+                return values if values['received'] == total and accounted else None
         return None
 
     wait_for(lambda: final_stats() is not None, 15, 'final bridge counters on /diagnostics')

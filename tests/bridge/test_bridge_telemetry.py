@@ -50,9 +50,15 @@ def test_discovers_decodes_and_reports_unknown_types(fake_bridge):
 
     client = TelemetryClient(session, (), on_sample, events.append)
     wait_for(lambda: len(client.snapshot()) == 2, 10, 'two routes discovered')
-    wait_for(lambda: (bridge.put('probe/force', vector3(1.25)), bridge.put('custom/thing', b'\x00\x01\x00\x00'),
-                      bridge.put('probe/force', b'\x00\x01'), len(samples) > 0)[-1], 10, 'a decoded sample',
-             period=0.05)
+
+    def received_all_three() -> bool:
+        bridge.put('probe/force', vector3(1.25))
+        bridge.put('custom/thing', b'\x00\x01\x00\x00')
+        bridge.put('probe/force', b'\x00\x01')  # truncated CDR
+        states = {s.topic: s for s in client.snapshot()}
+        return bool(samples) and states['/probe/force'].errors > 0 and states['/custom/thing'].count > 0
+
+    wait_for(received_all_three, 10, 'a decoded, an undecodable and an unknown-type sample', period=0.05)
     states = {s.topic: s for s in client.snapshot()}
     client.close()
     session.close()

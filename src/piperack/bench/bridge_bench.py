@@ -134,7 +134,13 @@ def run_bridged(duration: float, workdir: Path) -> dict[str, Any]:
         deadline = time.monotonic() + 10
         while len(receiver.samples) < published and time.monotonic() < deadline:
             time.sleep(0.05)
-        time.sleep(1.2)  # one more /diagnostics period for the final counters
+        deadline = time.monotonic() + 5  # final counters: all received samples forwarded or dropped
+        while time.monotonic() < deadline:
+            counters = _bridge_counters(diagnostics)
+            if counters.get('received') == published and (
+                    counters['forwarded'] + counters['dropped'] + counters['downsampled'] == published):
+                break
+            time.sleep(0.1)
         result = receiver.summary(published)
         result['publisher_elapsed_s'] = report['elapsed_s']
         result['bridge_counters'] = _bridge_counters(diagnostics)
