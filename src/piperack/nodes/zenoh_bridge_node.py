@@ -25,8 +25,8 @@ from typing import Any
 import zenoh
 import zenoh.ext
 
-from piperack.bridge.routes import (BridgeConfig, QosKey, RateLimiter, RouteStats, DropQueue, max_frequency,
-                                    plugin_token, route_token, topic_to_key)
+from piperack.bridge.routes import (BridgeConfig, DropQueue, QosKey, RateLimiter, RouteKind, RouteStats,
+                                    max_frequency, plugin_token, route_token, topic_to_key)
 from piperack.bridge.session import open_session, session_config
 from piperack.core.config import ConfigError, build, merge, node_parameters
 
@@ -90,7 +90,7 @@ def rihs01_from_typestore(ros_type: str) -> str | None:
 @dataclass
 class Route:
     """One forwarded topic.  ``stats`` counters are written by one thread each (no lock needed)."""
-    kind: str  # 'MP' (ROS -> Zenoh) or 'MS' (Zenoh -> ROS)
+    kind: RouteKind  # 'MP' (ROS -> Zenoh) or 'MS' (Zenoh -> ROS)
     topic: str
     ros_type: str
     key: str
@@ -118,7 +118,7 @@ class ZenohWorker(threading.Thread):
         self._own_token = session.liveliness().declare_token(plugin_token(self.zid))
 
     def token_key(self, route: Route) -> str:
-        return route_token(route.kind, self.zid, route.key, route.ros_type, route.qos)  # type: ignore[arg-type]
+        return route_token(route.kind, self.zid, route.key, route.ros_type, route.qos)
 
     def run(self) -> None:
         last_info = 0.0
@@ -133,7 +133,8 @@ class ZenohWorker(threading.Thread):
                     route.stats.forwarded += 1
             except (zenoh.ZError, KeyError) as exc:
                 # one failing route (e.g. its declaration was refused) must not stop the others
-                self.errors.append(f'{control or data[0].topic}: {exc}')  # type: ignore[index]
+                failed = control[1] if control is not None else data[0]  # type: ignore[index]
+                self.errors.append(f'{failed.topic}: {exc}')
                 print(f'{NODE_NAME}: zenoh error: {self.errors[-1]}', file=sys.stderr, flush=True)
             now = time.monotonic()
             if now - last_info > 0.5:
