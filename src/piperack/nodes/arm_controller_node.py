@@ -11,8 +11,11 @@ PREVIOUS period t_(k-1), one control period old (docs/SYSTEM.md).  In lockstep i
 that message (when an MPC runs), so runs are deterministic; in realtime it takes the latest request
 (at most 5 periods old).  At step 0 the request is zero.
 
-Reference: the plan when a planner runs (the controller answers only once it has it), otherwise the
-E-E pose of the first measured state, held (Case 1: the arm stays folded).  Priority 2 (the arm
+Reference: when a planner runs (the controller answers only once it has the plan), the whole-arm
+reference of the plan (piperack.core.arm_reference: q_ref(t) by sequential differential IK within the
+joint limits and clearances, ``arm_reference`` section), built once at the first step from the
+measured configuration: its E-E motion is the E-E task's reference and q_ref the posture task's.
+Without a planner, the E-E pose of the first measured state, held (Case 1: the arm stays folded).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
 (``mpc.use_arm_force``, read from the shared block): one switch disables F_p end to end.
 
@@ -35,7 +38,9 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import resources
+from piperack.core import geometry
 from piperack.core import model as rm
+from piperack.core.arm_reference import ArmReferenceParams, build_arm_reference
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState, rover_pose
 from piperack.core.mpc import MpcParams
@@ -47,7 +52,8 @@ from piperack.launch.scenario import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 
-SECTIONS = {'arm_controller': HybridParams, 'scenario': ScenarioConfig, 'mpc': MpcParams, 'run': RunParams}
+SECTIONS = {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
+            'mpc': MpcParams, 'run': RunParams}
 WATCHDOG_PERIODS = 5
 
 
@@ -57,6 +63,7 @@ class ArmControllerNode(common.PiperackNode):
         params = common.load_section(self, HybridParams, 'arm_controller', required=False)
         mpc = common.load_section(self, MpcParams, 'mpc', required=False)
         self.scenario = common.load_section(self, ScenarioConfig, 'scenario', required=False)
+        self.reference_params = common.load_section(self, ArmReferenceParams, 'arm_reference', required=False)
         run = common.load_section(self, RunParams, 'run')
         if not mpc.use_arm_force:
             params = dataclasses.replace(params, stabilization=dataclasses.replace(params.stabilization,
@@ -85,6 +92,7 @@ class ArmControllerNode(common.PiperackNode):
         self.wheels: tuple[int, tuple[float, float]] | None = None
         self.trajectory: cv.SampledTrajectory | None = None
         self.hold_reference: TrajectorySample | None = None
+        self.posture = None   # ArmReference of the plan, built at the first step
         self.answered_ns = -1
         self.answer: JointState | None = None
         self.last_q: tuple[np.ndarray, float] | None = None
@@ -178,9 +186,28 @@ class ArmControllerNode(common.PiperackNode):
                                     wheel_torque_limit=self.mpc_params.wheel_torque_limit,
                                     pipe_to_wheel_ratio=self.ratio)
 
+    def _build_posture(self, q0: np.ndarray) -> None:
+        """The whole-arm reference q_ref(t) of the plan (piperack.core.arm_reference), built once from the
+        first measured configuration, with the rover where the plan assumes it: standing on the support
+        pipe with the CoM at scenario.initial_theta (as piperack.core.case2 plans)."""
+        com = rm.robot_com(self.model, self.data, q0)
+        roll = geometry.roll_for_theta(self.rover, self.rack.support, com, self.scenario.initial_theta)
+        t0 = time.perf_counter()
+        posture = build_arm_reference(self.model, self.rack, rover_pose(self.rover, self.rack, roll),
+                                      self.trajectory, float(self.trajectory.t[0]), self.trajectory.duration,
+                                      q0, self.reference_params, self.params.avoidance)
+        self.controller.set_posture_reference(posture)
+        self.posture = posture
+        self.diagnostics.report('OK', 'whole-arm reference built', build_s=f'{time.perf_counter() - t0:.2f}',
+                                min_pipe_clearance_m=f'{posture.min_pipe_distance:.4f}',
+                                min_self_clearance_m=f'{posture.min_self_distance:.4f}',
+                                max_position_error_m=f'{posture.max_position_error:.2e}')
+
     def _reference(self, t: float, q: np.ndarray, roll: float) -> TrajectorySample:
         if self.trajectory is not None:
-            return self.trajectory.sample(t)
+            if self.posture is None:
+                self._build_posture(q)
+            return self.posture.ee_sample(t)
         if self.hold_reference is None:
             pose = rover_pose(self.rover, self.rack, roll) * rm.ee_pose(self.model, self.data, q)
             self.hold_reference = TrajectorySample(t, pose, np.zeros(6), np.zeros(6), 'world')
