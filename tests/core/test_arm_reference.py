@@ -1,8 +1,6 @@
 """Whole-arm reference (piperack.core.arm_reference): the reference itself on the Case-2 plan, the
 paper's infeasible gap timing, and the whole Case-2 plan in closed loop on a perfect-model plant
 (Pinocchio forward dynamics at 1 kHz, controller at 100 Hz, rover fixed at its standing pose)."""
-from dataclasses import replace
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -60,6 +58,7 @@ def test_reference_respects_limits_and_clearances_and_reaches_the_pose(robot, pl
     ref = reference
     assert ref.q.shape == (int(round(plan.duration / CONTROL_DT)) + 1, robot.n)
     assert np.all(np.abs(ref.dq) <= 1.57 + 1e-4)
+    assert np.all(np.abs(np.diff(ref.dq, axis=0)) <= 10.0 * CONTROL_DT + 1e-9)   # no tick needed the fallback
     assert np.all(ref.q >= robot.lower - 1e-9) and np.all(ref.q <= robot.upper + 1e-9)
     assert np.allclose(np.diff(ref.q, axis=0), ref.dq[:-1] * CONTROL_DT)     # q' is what moves q
     worst = np.array([true_clearances(robot, plan, q) for q in ref.q])
@@ -116,12 +115,9 @@ def test_constraint_names_cover_every_row(robot):
 
 # ---------------------------------------------------------------- the whole plan in closed loop
 
-def simulate(robot, plan, posture, duration):
+def simulate(robot, plan, posture, duration, params=HybridParams()):
     roll = float(pin.rpy.matrixToRpy(plan.rover_pose.rotation)[0])
     desc = plan.config.description
-    # rover fixed, no MPC: priority 2 (the rover task) is off (docs/ARM_REFERENCE.md)
-    base = HybridParams()
-    params = replace(base, stabilization=replace(base.stabilization, enabled=False))
     ctl = HybridController(robot, desc.robot.rover, desc.rack, params, posture=posture)
     q, dq, state = np.array(rm.REST_CONFIGURATION), np.zeros(robot.n), HybridState()
     plant = robot.arm.createData()
@@ -161,3 +157,31 @@ def test_without_the_reference_the_gap_is_not_executed(robot, plan):
     print(f'\nwithout the reference: min link-pipe {log["pipe"].min():.4f} m, min link-link '
           f'{log["self"].min():.4f} m, max tracking {log["pos"].max():.3f} m')
     assert log['pipe'].min() < D0 or log['self'].min() < D0 or log['pos'].max() > 0.01
+
+
+def test_posture_and_rover_task_leave_the_higher_priorities_unchanged(robot, plan, reference):
+    """The posture task (priority 3) does not change the E-E acceleration nor sigma'' (priority 2); the
+    rover task with a reference integrates the MPC's request into its offset."""
+    from piperack.core.stabilization_task import arm_moment
+    roll = float(pin.rpy.matrixToRpy(plan.rover_pose.rotation)[0])
+    desc = plan.config.description
+    t = 7.0
+    q = reference.sample(t)[0] + np.random.default_rng(3).uniform(-0.02, 0.02, robot.n)
+    dq = np.random.default_rng(4).uniform(-0.2, 0.2, robot.n)
+    args = (HybridState(moment_offset=0.05), q, dq, roll, 0.0, reference.ee_sample(t), 0.0,
+            StabilizationRequest(moment=0.3), np.zeros(6))
+    with_ref = HybridController(robot, desc.robot.rover, desc.rack, posture=reference).step(*args)
+    plain = HybridController(robot, desc.robot.rover, desc.rack, posture=None)
+    bare = HybridController(robot, desc.robot.rover, desc.rack,
+                            HybridParams(null_damping=0.0, posture_k_p=0.0), posture=reference).step(*args)
+    assert with_ref.state.moment_offset == bare.state.moment_offset
+    diff = with_ref.ddq - bare.ddq
+    assert np.linalg.norm(diff) > 1e-1 and 'posture' in with_ref.diagnostics.active_tasks
+    data = rm.create_data(robot)
+    J = rm.body_jacobian(robot, data, q)
+    rm._set_gravity(robot, data, roll)
+    am = arm_moment(robot.arm, data.arm, q, dq, plain.pipes_in_rover_frame(roll)[0])
+    assert np.abs(J @ diff).max() < 1e-9 * np.abs(diff).max()
+    assert abs(am.J_sigma @ diff) < 1e-9 * np.abs(diff).max()
+    assert with_ref.state.moment_offset == pytest.approx(0.05 + 1.0 * 0.3 * CONTROL_DT)
+    assert plain.step(*args).state.moment_offset == 0.05       # no reference: the plain rate task

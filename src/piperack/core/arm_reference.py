@@ -61,6 +61,7 @@ class ArmReferenceParams:
     velocity_weight: float = 1.0e-4      # w_v: minimum joint speed [m^2/rad^2]
     smoothness_weight: float = 1.0e-3    # w_s: change of q' between ticks [m^2/rad^2]
     velocity_limit: float = 1.57         # v_max [rad/s]; 0 = the URDF limits
+    acceleration_limit: float = 10.0     # a_max: |q'_k - q'_(k-1)| <= a_max Ts, braking before limits [rad/s^2]
     limit_margin: float = 0.0            # kept inside the joint position limits [rad]
     safe_distance: float = 0.035         # d_safe: target clearance of every pair [m] (d0 + 0.005)
     activation_distance: float = 0.20    # clearance rows bounded below this distance [m]
@@ -73,7 +74,8 @@ class ArmReferenceParams:
     orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
 
     def validate(self) -> None:
-        for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance'):
+        for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance',
+                     'acceleration_limit'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         if self.max_rows < 1 or not 0.0 < self.limit_band <= 1.0:
@@ -100,6 +102,8 @@ class ArmReference:
     ee_position: np.ndarray       # (N + 1, 3) p(q_k) in W [m]
     ee_rotation: np.ndarray       # (N + 1, 3, 3) R(q_k) in W
     ee_twist: np.ndarray          # (N + 1, 6) [v; w] of J(q_k) q'_k in W (local-world-aligned)
+    com: np.ndarray               # (N + 1, 3) arm CoM c(q_k) in S [m]
+    com_rate: np.ndarray          # (N + 1, 3) J_c(q_k) q'_k in S [m/s]
     min_pipe_distance: float      # over all ticks, true (not linearised) clearances [m]
     min_self_distance: float
     final_position_error: float   # |p(q_N) - p_plan(t_N)| [m]
@@ -124,6 +128,14 @@ class ArmReference:
         acc = (self.ee_twist[k + 1] - self.ee_twist[k]) / self.period
         return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), self.ee_twist[k].copy(), acc,
                                 'world')
+
+    def com_sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c_ref, c'_ref, c''_ref) in S at the tick at or before t: the arm CoM of q_ref, its rate and
+        the rate's forward difference."""
+        k = self._tick(t)
+        if t < self.t0 or k == len(self.q) - 1:
+            return self.com[k].copy(), np.zeros(3), np.zeros(3)
+        return self.com[k].copy(), self.com_rate[k].copy(), (self.com_rate[k + 1] - self.com_rate[k]) / self.period
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(q_ref(t), q'_ref(t)); before t_0 the first configuration and after the end the last one,
@@ -189,10 +201,30 @@ def constraint_names(robot: RobotModel, skeleton: Skeleton) -> list[str]:
     return names
 
 
-def _bound_name(name: str, joint: bool, upper: bool, speed: bool) -> str:
-    if not joint:
+def _joint_box(q: np.ndarray, dq_prev: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, v_max: np.ndarray,
+               a_max: float, dt: float) -> np.ndarray:
+    """(2, n) bounds on q'_k: speed limit; position limits, braking at a_max in time (v <= sqrt(2 a_max
+    (q_max - q))); acceleration limit where it is compatible with those (the limits win where not)."""
+    room_hi, room_lo = np.maximum(q_hi - q, 0.0), np.maximum(q - q_lo, 0.0)
+    hi = np.minimum(v_max, np.minimum(room_hi / dt, np.sqrt(2.0 * a_max * room_hi)))
+    lo = -np.minimum(v_max, np.minimum(room_lo / dt, np.sqrt(2.0 * a_max * room_lo)))
+    acc_lo, acc_hi = np.maximum(lo, dq_prev - a_max * dt), np.minimum(hi, dq_prev + a_max * dt)
+    ok = acc_lo <= acc_hi
+    return np.array([np.where(ok, acc_lo, lo), np.where(ok, acc_hi, hi)])
+
+
+def _bound_name(name: str, row: int, upper: bool, v_max: np.ndarray, dq_prev: np.ndarray, a_max: float,
+                x: float, dt: float) -> str:
+    """What a binding row is: a clearance, or which of a joint's speed, acceleration or position bounds."""
+    if row >= len(v_max):
         return name
-    return f'{"velocity" if speed else "position"} limit of {name} ({"upper" if upper else "lower"})'
+    if abs(abs(x) - v_max[row]) < 1e-6:
+        kind = 'velocity'
+    elif math.isfinite(a_max) and abs(abs(x - dq_prev[row]) - a_max * dt) < 1e-6:
+        kind = 'acceleration'
+    else:
+        kind = 'position'
+    return f'{kind} limit of {name} ({"upper" if upper else "lower"})'
 
 
 def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3, plan: PoseSampler,
@@ -225,6 +257,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
     q = np.asarray(q0, dtype=float).copy()
     qs, dqs = np.empty((steps + 1, n)), np.zeros((steps + 1, n))
     ee_p, ee_R, ee_v = np.empty((steps + 1, 3)), np.empty((steps + 1, 3, 3)), np.zeros((steps + 1, 6))
+    com, com_rate = np.empty((steps + 1, 3)), np.zeros((steps + 1, 3))
     dq_prev = np.zeros(n)
     solver = None
     min_pipe = min_self = math.inf
@@ -251,6 +284,8 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
         qs[k] = q
         T_w = rover_pose * T
         ee_p[k], ee_R[k] = T_w.translation, T_w.rotation
+        J_c = pin.jacobianCenterOfMass(robot.arm, kin.data, q, False)
+        com[k] = kin.data.com[0]
         if k == steps:
             break
         V = pin.log6(T.actInv(in_s(t + dt))).vector / dt
@@ -268,35 +303,39 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
         rows[:len(order)] = grads[order]
         G = np.vstack([np.eye(n), rows]) * dt
         lo, hi = np.full(len(G), -np.inf), np.full(len(G), np.inf)
-        lo[:n] = np.maximum(-v_max, np.minimum((q_lo - q) / dt, 0.0)) * dt
-        hi[:n] = np.minimum(v_max, np.maximum((q_hi - q) / dt, 0.0)) * dt
         lo[n:n + len(order)] = params.safe_distance - d[order]
+        row_names = [names[i] for i in range(n)] + [names[n + i] for i in order]
         if solver is None:
             solver = osqp.OSQP()
             solver.setup(_upper_csc(P), g, _dense_csc(G), lo, hi, verbose=False, eps_abs=params.tolerance,
                          eps_rel=params.tolerance, max_iter=20000, polishing=False, warm_starting=True)
         else:
-            solver.update(Px=_upper_values(P), q=g, Ax=G.flatten(order='F'), l=lo, u=hi)
-        res = solver.solve(raise_error=False)
-        status = res.info.status
-        row_names = [names[i] for i in range(n)] + [names[n + i] for i in order]
-        if status != 'solved':
-            violated = [row_names[i] for i in np.flatnonzero(lo > 0.0)]
-            raise ArmReferenceError(f't = {t:.3f} s: the IK step has no solution (OSQP: {status}); '
-                                    f'constraints that need motion: {", ".join(violated) or "none"}')
+            solver.update(Px=_upper_values(P), q=g, Ax=G.flatten(order='F'))
+        # the acceleration limit is a smoothness bound: dropped for a tick where it makes the step infeasible
+        for a_max in (params.acceleration_limit, math.inf):
+            lo[:n], hi[:n] = _joint_box(q, dq_prev, q_lo, q_hi, v_max, a_max, dt) * dt
+            solver.update(l=lo, u=hi)
+            res = solver.solve(raise_error=False)
+            if res.info.status == 'solved':
+                break
+        else:
+            needed = [f'{row_names[i]} ({d[order[i - n]]:.4f} m)' for i in np.flatnonzero(lo > 0.0) if i >= n]
+            raise ArmReferenceError(f't = {t:.3f} s: the IK step has no solution (OSQP: {res.info.status}): the '
+                                    f'joint speed and position limits cannot restore '
+                                    f'{", ".join(needed) or "the clearances"} to {params.safe_distance} m')
         # the box is met exactly (ADMM meets it to its tolerance only, which would creep past a limit)
         x = np.clip(np.asarray(res.x, dtype=float), lo[:n] / dt, hi[:n] / dt)
         ax = G[:n + len(order)] @ x
         slack = 10.0 * params.tolerance
-        binding = [_bound_name(row_names[i], i < n, hi[i] - ax[i] < slack,
-                               i < n and abs(ax[i]) >= v_max[i] * dt - slack)
+        binding = [_bound_name(row_names[i], i, hi[i] - ax[i] < slack, v_max, dq_prev, a_max, ax[i] / dt, dt)
                    for i in np.flatnonzero((ax - lo[:len(ax)] < slack) | (hi[:len(ax)] - ax < slack))]
         dqs[k] = x
         V_b = J @ x
         ee_v[k] = np.concatenate([T_w.rotation @ V_b[:3], T_w.rotation @ V_b[3:]])
+        com_rate[k] = J_c @ x
         dq_prev = x
         q = q + dt * x
     T_end, _, _ = kin.at(qs[-1])
     e_p, e_r = _pose_error(T_end, in_s(start_time + steps * dt))
-    return ArmReference(float(start_time), dt, qs, dqs, rover_pose.copy(), ee_p, ee_R, ee_v, min_pipe, min_self,
-                        e_p, e_r, worst_p, worst_r)
+    return ArmReference(float(start_time), dt, qs, dqs, rover_pose.copy(), ee_p, ee_R, ee_v, com, com_rate,
+                        min_pipe, min_self, e_p, e_r, worst_p, worst_r)

@@ -42,7 +42,7 @@ from piperack.core.geometry import standing_pose
 from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame, rover_rotation
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
+from piperack.core.stabilization_task import (ArmMoment, StabilizationParams, StabilizationRequest, arm_moment,
                                               stabilization_acceleration)
 from piperack.core.trajectory import TrajectorySample
 
@@ -68,6 +68,8 @@ class HybridParams:
     null_damping: float = 20.0           # K_Dq: joint damping of the self-motion at priority 3 [1/s]
     posture_k_p: float = 100.0           # K_Pq toward the whole-arm reference q_ref [1/s^2]
     posture_avoidance_start: float = 0.035  # d_start of eq. (16) while a posture reference is set [m]
+    moment_k_p: float = 100.0            # K_Ps: rover task around sigma(q_ref), stiffness [1/s^2]
+    moment_k_d: float = 20.0             # K_Ds: and damping [1/s]
     max_avoidance_acceleration: float = 100.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
@@ -78,7 +80,8 @@ class HybridParams:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit',
-                     'max_avoidance_acceleration', 'posture_k_p'):
+                     'max_avoidance_acceleration', 'posture_k_p', 'moment_k_p',
+                     'moment_k_d'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if not self.lambda_d_free > self.lambda_d_contact:
@@ -116,6 +119,7 @@ class HybridState:
 
     force_integral: float = 0.0          # int e_F dt along the probing axis [N s]
     lam: float = 0.0
+    moment_offset: float = 0.0           # int k_r M* dt: the rover task's shift of sigma off sigma(q_ref) [N m]
 
 
 @dataclass(frozen=True)
@@ -173,9 +177,34 @@ class HybridController:
         Set once, before the run: it is part of the controller's fixed data, like the gains."""
         if posture is not None and posture.q.shape[1] != self.robot.n:
             raise ValueError(f'posture reference has {posture.q.shape[1]} joints, the arm {self.robot.n}')
-        self.avoidance_params = (self.params.avoidance if posture is None else
-                                 dataclasses.replace(self.params.avoidance, d_start=self.params.posture_avoidance_start))
+        stab = self.params.stabilization
+        if posture is not None and stab.enabled and min(stab.k_r, stab.k_d) <= 0.0:
+            raise ValueError(f'a posture reference with the rover task needs k_r, k_d > 0, got {stab.k_r}, {stab.k_d}')
+        # With a reference that keeps d_safe by construction, eq. (16) is the safety net below it only:
+        # at its paper d_start (0.164 m) it pushes the coil away from q_ref through most of the gap.
+        self.avoidance_params = (self.params.avoidance if posture is None else dataclasses.replace(
+            self.params.avoidance, d_start=self.params.posture_avoidance_start))
         self.posture = posture
+
+    def _relative_to_posture(self, request: StabilizationRequest, t: float, am: ArmMoment, pipe_center: np.ndarray,
+                             offset: float) -> StabilizationRequest:
+        """The rover task around the posture reference, written as the request M'* of the unchanged
+        task sigma'' = -k_d (sigma' - k_r M'*) (docs/ARM_REFERENCE.md):
+
+            sigma'' = sigma''_ref + K_Ps (sigma_ref + offset - sigma) + K_Ds (sigma'_ref + k_r M* - sigma'),
+
+        sigma_ref = sigma(q_ref), offset = int k_r M* dt.  Why: the planned motion's own weight shift
+        is no disturbance for the task to damp, and sigma cannot drift off sigma_ref through the
+        posture task, which lies below it; the MPC's request keeps its meaning (a rate of sigma)."""
+        stab, p = self.params.stabilization, self.params
+        c, dc, ddc = self.posture.com_sample(t)
+        G = self.robot.arm_mass * self.arm.gravity.linear
+        r = c - pipe_center
+        sigma_ref = float(r[1] * G[2] - r[2] * G[1])
+        rate_ref = float(dc[1] * G[2] - dc[2] * G[1])
+        acc = (float(ddc[1] * G[2] - ddc[2] * G[1]) + p.moment_k_p * (sigma_ref + offset - am.sigma)
+               + p.moment_k_d * (rate_ref + stab.k_r * request.moment - am.sigma_dot))
+        return dataclasses.replace(request, moment=(acc / stab.k_d + am.sigma_dot) / stab.k_r)
 
     def pipes_in_rover_frame(self, roll: float) -> np.ndarray:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
@@ -253,8 +282,14 @@ class HybridController:
         ddq = u_v.copy()
         levels = [J]
         moment_pred, sigma, scale = float('nan'), float('nan'), 0.0
+        if self.posture is not None:
+            q_ref, dq_ref = self.posture.sample(reference.t)
+        offset = state.moment_offset
         if p.stabilization.enabled:
             am = arm_moment(arm, data, q, dq, pipes[0])
+            if self.posture is not None:
+                offset += p.stabilization.k_r * request.moment * p.period
+                request = self._relative_to_posture(request, reference.t, am, pipes[0], state.moment_offset)
             stab = stabilization_acceleration(am, request, p.stabilization, u_v, N1, B_inv)
             ddq += stab.ddq
             levels.append(am.J_sigma[None, :])
@@ -269,7 +304,6 @@ class HybridController:
         if peak > p.max_avoidance_acceleration:
             u_av *= p.max_avoidance_acceleration / peak
         if self.posture is not None:
-            q_ref, dq_ref = self.posture.sample(reference.t)
             u_av += p.posture_k_p * (q_ref - q) + p.null_damping * (dq_ref - dq)
             active.append('posture')
         else:
@@ -307,4 +341,4 @@ class HybridController:
             cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
             min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
             arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale)
-        return HybridOutput(tau, HybridState(integral, lam), diag, ddq)
+        return HybridOutput(tau, HybridState(integral, lam, offset), diag, ddq)
