@@ -62,7 +62,8 @@ def test_scaling_rows_tiny():
 def _row(rate, it, rtf, theta):
     metrics = {k: 0.0 for k in physics_bench.TOLERANCES}
     metrics['theta_ss_error_rad'] = theta
-    return {'physics_rate_hz': rate, 'solver_iterations': it, 'real_time_factor': rtf, 'metrics': metrics}
+    return {'physics_rate_hz': rate, 'solver_iterations': it, 'real_time_factor': rtf, 'plant_step_median_ms': 10.0 / rtf,
+            'metrics': metrics}
 
 
 def test_physics_judge_picks_the_fastest_accepted_setting():
@@ -73,3 +74,11 @@ def test_physics_judge_picks_the_fastest_accepted_setting():
     assert verdict['recommended']['physics_rate_hz'] == 1000.0
     assert [r['within_tolerance'] for r in rows] == [True, False, True]
     assert np.isclose(rows[1]['deviation']['theta_ss_error_rad'], 2 * tol)
+
+
+def test_physics_tolerance_widens_to_the_noise_floor():
+    tol = physics_bench.TOLERANCES['theta_ss_error_rad']
+    rows = [_row(2000.0, 50, 1.0, 0.01), _row(500.0, 10, 9.0, 0.01 + 2 * tol)]
+    verdict = physics_bench.judge(rows, other_seed=_row(2000.0, 50, 1.0, 0.01 - 3 * tol))
+    assert np.isclose(verdict['tolerance_applied']['theta_ss_error_rad'], 3 * tol)
+    assert verdict['recommended']['physics_rate_hz'] == 500.0

@@ -2,7 +2,8 @@
 
 - ``controller``: 200 arm controller steps (controller_bench's setup, 21 joints);
 - ``mpc``: the MPC closed loop of scaling_bench at K = 10 (Case-2 constraint set);
-- ``inprocess``: Case 2 in one process (2 s of sim time; the plant, truth, MPC and arm controller).
+- ``inprocess``: Case 2 in one process (3 s of sim time; the plant, truth, MPC and arm controller);
+- ``terminal_refresh``: the one optimisation made here, before/after (see :func:`terminal_refresh`).
 For each: the functions with the largest own time (tottime) and cumulative time, as shares of the
 profiled total [%].  cProfile's overhead inflates Python-heavy code: read the shares, not the times.
 """
@@ -59,10 +60,34 @@ def inprocess(duration: float = 2.0) -> dict:
     return profile(lambda: run_inprocess(resources.config_path('case2_inspection.yaml'), duration=duration))
 
 
+def terminal_refresh(duration: float, tolerances=(1.0e-6, None)) -> list[dict]:
+    """The optimisation of the MPC's terminal refresh, measured: Case 2 in one process with the old
+    (1e-6) and the current ``mpc.TERMINAL_REFRESH_REL``; the MPC part's wall time and the metrics."""
+    import numpy as np
+
+    from piperack.core import mpc as mpc_module
+    from piperack.launch.inprocess import run_inprocess
+    current = mpc_module.TERMINAL_REFRESH_REL
+    out = []
+    try:
+        for tol in tolerances:
+            mpc_module.TERMINAL_REFRESH_REL = current if tol is None else tol
+            r = run_inprocess(resources.config_path('case2_inspection.yaml'), duration=duration)
+            s = r.summary
+            out.append({'terminal_refresh_rel': mpc_module.TERMINAL_REFRESH_REL, 'duration_s': duration,
+                        'mpc_median_ms': float(np.median(r.part_s['mpc']) * 1e3),
+                        'mpc_p99_ms': float(np.percentile(r.part_s['mpc'], 99) * 1e3),
+                        **{k: s[k] for k in ('theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m',
+                                             'constraint_violations', 'mpc_status_nonzero_steps')}})
+    finally:
+        mpc_module.TERMINAL_REFRESH_REL = current
+    return out
+
+
 def run(quick: bool = False) -> dict:
     return {'benchmark': 'profile', 'controller': controller(100 if quick else 300),
             'mpc': mpc(100 if quick else 300), 'inprocess': inprocess(1.0 if quick else 3.0),
-            'machine': machine()}
+            'terminal_refresh': terminal_refresh(3.0 if quick else 12.0), 'machine': machine()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -128,9 +128,13 @@ def _model(r: Result) -> Row:
 FIGURES: tuple[Figure, ...] = (
     Figure('mpc_step', 'MPC step (update + solve, full constraint set)', 'mpc', 'box-only OSQP QP, same size',
            'median <= 0.15 ms', _mpc_step,
-           'OSQP itself: the box-only QP of the same size is the floor of any OSQP-based step; the rest is '
-           'the in-place update of q, l, u and A (see the MPC profile). Closing it: fewer ADMM iterations '
-           '(warm start is on; a looser eps_abs), or a smaller QP (horizon).'),
+           'In the Case-1 benchmark the step is about 3x the box-only QP of the same size (OSQP\'s floor); '
+           'the rest is the in-place update of A, l, u (see the MPC profile). In Case 2 the step is far '
+           'slower (MPC median in the system section): the arm moves, so the terminal ingredients (a DARE, '
+           'scipy.linalg.solve_discrete_are, and an OSQP update of P that refactorises the KKT system) are '
+           'recomputed at every step, and under the theta noise OSQP needs ~10x the iterations of the '
+           'noise-free run. Closing it: refresh the terminal ingredients only when alpha, beta move by more '
+           'than ~1 % (or on a slower clock), and tune OSQP for the noisy case (adaptive rho, eps).'),
     Figure('mpc_nmpc', 'MPC speed-up over the NMPC', 'mpc', 'NMPC (CasADi/IPOPT), same problem',
            '>= 50x faster', _mpc_nmpc,
            'The reference is what it is: IPOPT on a 10-step problem needs a few ms here; the ratio grows only '
@@ -261,15 +265,21 @@ def _physics(results: Result) -> list[str]:
     out += [f'Case 2 in one process ({p["duration_s"]:g} s of sim time) at every physics rate x solver '
             f'iterations; control period 10 ms. Reference: the most accurate setting '
             f'({_fmt(ref["physics_rate_hz"])} Hz, {ref["solver_iterations"]} iterations). A setting is accepted '
-            'when every scenario metric stays within its tolerance of the reference:', '']
-    out += _md_table(['metric', 'tolerance'], [[k, _fmt(v)] for k, v in p['tolerances'].items()])
+            'when every scenario metric stays within its tolerance of the reference: the stated one, or the '
+            'metric\'s change under another measurement-noise seed at the reference setting when that is '
+            'larger (the scenario\'s own noise floor):', '']
+    floor, applied = p.get('noise_floor', {}), p.get('tolerance_applied', p['tolerances'])
+    out += _md_table(['metric', 'stated tolerance', 'noise floor', 'applied'],
+                     [[k, _fmt(v), _fmt(floor.get(k), 2), _fmt(applied.get(k), 2)] for k, v in p['tolerances'].items()])
     keys = list(p['tolerances'])
-    out += _md_table(['rate [Hz]', 'iterations', 'RTF'] + [f'd {k}' for k in keys] + ['accepted'],
-                     [[_fmt(r['physics_rate_hz']), r['solver_iterations'], _fmt(r['real_time_factor'])]
+    out += _md_table(['rate [Hz]', 'iterations', 'plant step [ms]', 'RTF'] + [f'd {k}' for k in keys] + ['accepted'],
+                     [[_fmt(r['physics_rate_hz']), r['solver_iterations'], _fmt(r['plant_step_median_ms']),
+                       _fmt(r['real_time_factor'])]
                       + [_fmt(r['deviation'][k], 2) for k in keys] + [_fmt(r['within_tolerance'])]
                       for r in p['rows']])
     out += [f'**Measured choice: {_fmt(rec["physics_rate_hz"])} Hz, {rec["solver_iterations"]} solver iterations** '
-            f'(the fastest accepted setting, RTF {rec["real_time_factor"]:.2f} in one process). The plant\'s '
+            f'(the accepted setting with the cheapest plant step, {rec["plant_step_median_ms"]:.2f} ms per period, '
+            f'RTF {rec["real_time_factor"]:.2f} in one process). The plant\'s '
             f'defaults are {_fmt(dft["physics_rate_hz"])} Hz and {dft["solver_iterations"]} iterations '
             '(piperack.sim.params.PlantParams); the figures above are measured at the defaults.', '']
     return out
@@ -281,8 +291,15 @@ def _system(results: Result) -> list[str]:
     if s is None:
         return out + ['(system benchmark not run)', '']
     i = s['lockstep']['inprocess']
+    out += [f'Case 2, {s["lockstep"]["duration_s"]:g} s of sim time, default physics settings, real-time factor '
+            f'{i["real_time_factor"]:.2f}:', '']
     out += _md_table(['part', 'median per period [ms]', 'share of wall time'],
                      [[k, _fmt(v['median_ms']), f'{100 * v["share_of_wall"]:.0f} %'] for k, v in i['parts'].items()])
+    if 'mpc_iterations_median' in i:
+        out += [f'In Case 2 the MPC step takes {_fmt(i["mpc_solve_ms"]["median"])} ms median (p99 '
+                f'{_fmt(i["mpc_solve_ms"]["p99"])} ms) with {i["mpc_iterations_median"]:.0f} OSQP iterations '
+                f'median, the arm controller {_fmt(i["controller_step_ms"]["median"])} ms (p99 '
+                f'{_fmt(i["controller_step_ms"]["p99"])} ms).', '']
     metrics = ('theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m', 'ee_tracking_rmse_m',
                'constraint_violations', 'fell', 'steps')
     out += ['Same scenario, processes vs one process (the metrics agree up to the nodes\' scheduling: the '
@@ -308,6 +325,22 @@ def _profiles(results: Result) -> list[str]:
     return out
 
 
+def _optimisations(results: Result) -> list[str]:
+    out = ['## Optimisation made, measured', '']
+    rows = (results.get('profile') or {}).get('terminal_refresh')
+    if not rows:
+        return out + ['(profile benchmark not run)', '']
+    out += ['The MPC re-solved its terminal DARE and updated P in OSQP (a KKT refactorisation) whenever '
+            'alpha or beta changed by 1e-6 relative, i.e. at every step while the arm moves. Refreshing '
+            'only beyond 0.1 % (`piperack.core.mpc.TERMINAL_REFRESH_REL`), Case 2 in one process, '
+            f'{rows[0]["duration_s"]:g} s of sim time:', '']
+    keys = ('mpc_median_ms', 'mpc_p99_ms', 'theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m',
+            'constraint_violations', 'mpc_status_nonzero_steps')
+    out += _md_table(['refresh above'] + list(keys),
+                     [[_fmt(r['terminal_refresh_rel'])] + [_fmt(r[k], 4) for k in keys] for r in rows])
+    return out
+
+
 def performance_md(suite: Result, source: str) -> str:
     """docs/PERFORMANCE.md for a suite result read from ``source`` (its path, as shown in the header)."""
     m = suite['machine']
@@ -329,7 +362,7 @@ def performance_md(suite: Result, source: str) -> str:
         out += ['### Missed targets: where the time goes, what would close the gap', '']
         out += [f'- **{r["figure"]}** ({r["ours"]}; target {r["target"]}): {f.gap or "see the profiles below."}'
                 for r, f in missed] + ['']
-    out += _system(results) + _scaling(results) + _physics(results) + _profiles(results)
+    out += _system(results) + _scaling(results) + _physics(results) + _optimisations(results) + _profiles(results)
     errors = suite.get('errors', {})
     if errors:
         out += ['## Benchmarks that failed in this run', ''] + [f'- {k}: {v}' for k, v in errors.items()] + ['']

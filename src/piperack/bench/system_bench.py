@@ -128,6 +128,9 @@ def lockstep(duration: float, workdir: Path) -> dict:
                 'real_time_factor', 'wall_time_s', 'launcher_wall_s', 'lockstep_timeouts', 'steps',
                 'mpc_solve_ms', 'controller_step_ms', 'error') + same},
             'inprocess': {'real_time_factor': rtf_i, 'wall_s': inproc.wall_s, 'parts': parts,
+                          'mpc_solve_ms': inproc.summary['mpc_solve_ms'],
+                          'mpc_iterations_median': float(np.median(inproc.series['mpc']['iterations'])),
+                          'controller_step_ms': inproc.summary['controller_step_ms'],
                           'period_s': period, **{k: inproc.summary.get(k) for k in same}},
             'processes_over_inprocess': rtf_p / rtf_i if rtf_p else None}
 

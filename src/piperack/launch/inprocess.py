@@ -11,9 +11,10 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   ``MpcController.step(x, geometry)`` -> u = (u1, tau_w1, tau_w2); the MPC is built from the first
   state's arm configuration;
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
-  (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan sampled at
-  t_k through the same ``conversions.SampledTrajectory`` the node decodes, f_des(t_k) of the
-  scenario's force reference when a planner runs (else 0 N and the held first E-E pose);
+  (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan decoded
+  through the same ``conversions.SampledTrajectory`` as the node, its whole-arm reference
+  (``arm_controller_node.plan_posture``, built at the first step) as E-E and posture reference,
+  f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the held first E-E pose);
 - plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
   clearances at the true rover pose.
 
@@ -47,6 +48,7 @@ from piperack.launch import graph
 from piperack.launch import run as launch_run
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
+from piperack.nodes.arm_controller_node import plan_posture
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 
 # The parts whose wall time :func:`run_inprocess` splits out [s per control period].
@@ -127,6 +129,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     avoidance = AvoidanceParams()
     skeleton = build_skeleton(model.arm, avoidance)
     controller = HybridController(model, rover, rack, hybrid)
+    posture = None
     ratio = rack.support.radius / rover.wheel_radius
     period_ns = cv.seconds_to_ns(plant_params.control_period)
     n_steps = int(round(effective.run_params().duration / plant_params.control_period))
@@ -158,7 +161,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             t = cv.ns_to_seconds(ns)
             y, z, roll = m.rover_pose
             vy, vz, vroll = m.rover_twist
-            odom = cv.RoverState(ns, float(y), float(z), float(roll), float(vy), float(vz), float(vroll))
+            # Through the message, as the nodes receive it (the roll travels as a quaternion).
+            odom = cv.parse_odometry(cv.odometry_msg(cv.RoverState(ns, float(y), float(z), float(roll), float(vy),
+                                                                   float(vz), float(vroll))))
             q, dq = m.arm_position, m.arm_velocity
 
             t0 = clock()
@@ -169,10 +174,15 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             u1, tau1, tau2 = cmd.u
             t1 = clock()
             rows['mpc'].append({'t': t, 'theta': rs.theta, 'solve_ms': 1e3 * cmd.solve_time_s,
+                                'iterations': float(cmd.iterations),
                                 'status': {'ok': 0.0, 'softened': 1.0}.get(cmd.status, 2.0)})
 
             if trajectory is not None:
-                ref = trajectory.sample(t)
+                if posture is None:   # as arm_controller_node: built at the first step
+                    posture = plan_posture(model, rover, rack, trajectory, arm['scenario'].initial_theta, q,
+                                           arm['arm_reference'], hybrid.avoidance)
+                    controller.set_posture_reference(posture)
+                ref = posture.ee_sample(t)
             else:
                 if hold_reference is None:
                     pose = rover_pose(rover, rack, odom.roll) * rm.ee_pose(model, arm_data, q)
