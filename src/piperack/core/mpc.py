@@ -123,6 +123,12 @@ def terminal_weight(model: RoverModel, geo: RoverPipeGeometry, params: MpcParams
                                            np.diag(np.asarray(params.r_diag)[cols]))
 
 
+# Relative change of alpha or beta that re-solves the terminal DARE and updates P in OSQP (which
+# refactorises).  While the arm moves they change at every step: at 1e-6 the refresh was half of the
+# Case-2 MPC step (1.4 -> 0.7 ms median, docs/PERFORMANCE.md) with the scenario metrics unchanged at 1e-3.
+TERMINAL_REFRESH_REL = 1.0e-3
+
+
 class _Layout:
     """Fixed QP structure over z = [x_0..x_K, u_0..u_{K-1}, s]: triplets (row, col, slot) of the
     constraint matrix and a bound slot per row; a slot names one per-step coefficient."""
@@ -299,7 +305,7 @@ class MpcController:
     def _refresh_terminal(self, alpha: float, beta: tuple[float, float, float], geo: RoverPipeGeometry) -> None:
         key = (alpha,) + beta
         old = self._terminal_key
-        if old is not None and all(abs(a - b) <= 1e-6 * abs(b) for a, b in zip(key, old)):
+        if old is not None and all(abs(a - b) <= TERMINAL_REFRESH_REL * abs(b) for a, b in zip(key, old)):
             return
         self._terminal_key = key
         P = terminal_weight(self.model, geo, self.params)
