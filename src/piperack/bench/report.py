@@ -350,9 +350,12 @@ def performance_md(suite: Result, source: str) -> str:
            f'<!-- Generated from {source} by `piperack bench`; do not edit by hand. -->',
            f'Generated from `{source}` ({"quick" if suite.get("quick") else "full"} run) by `piperack bench`. '
            'Regenerate with:', '', '```', REGENERATE, '```', '',
-           f'Machine: {m.get("processor")} ({m.get("machine")}), {m.get("cpus")} CPUs, {m.get("system")}, '
-           f'Python {m.get("python")}.  Shared and noisy: every figure is measured side by side with its '
-           'reference in the same run and given as a ratio; medians and p99 over the repeats.', '',
+           f'Machine: {m.get("processor")} ({m.get("machine")}), {m.get("cpus")} CPUs, '
+           f'{m.get("memory_gb", "?")} GB, {m.get("system")}, Python {m.get("python")}; load average '
+           f'{_fmt(m.get("load_average_1min"))} at the start.  Shared and noisy (other work ran beside this '
+           'run): every figure is measured side by side with its reference in the same run and given as a '
+           'ratio; medians and p99 over the repeats; suite time '
+           f'{sum(suite.get("elapsed_s", {}).values()) / 60:.1f} min.', '',
            '## Targets', '']
     out += _md_table(['figure', 'ours', 'reference (same run)', 'ratio', 'target', 'met'],
                      [[r['figure'], r['ours'], r['reference'], _ratio(r['ratio']), r['target'], _met(r['met'])]

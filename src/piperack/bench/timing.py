@@ -29,7 +29,23 @@ def stats_us(samples_s: np.ndarray) -> dict[str, float]:
             'mean_us': float(us.mean()), 'n': int(us.size)}
 
 
+def _proc_field(path: str, key: str) -> str | None:
+    """The value of ``key:`` in a /proc file (Linux), or None elsewhere."""
+    try:
+        with open(path) as f:
+            for line in f:
+                if line.startswith(key):
+                    return line.split(':', 1)[1].strip()
+    except OSError:
+        return None
+    return None
+
+
 def machine() -> dict[str, object]:
+    """What the figures were measured on, with the load average at the time (the machines are shared)."""
+    memory = _proc_field('/proc/meminfo', 'MemTotal')
     return {'python': platform.python_version(), 'machine': platform.machine(),
-            'processor': platform.processor() or platform.machine(), 'cpus': os.cpu_count(),
-            'system': f'{platform.system()} {platform.release()}'}
+            'processor': _proc_field('/proc/cpuinfo', 'model name') or platform.processor() or platform.machine(),
+            'cpus': os.cpu_count(), 'memory_gb': round(int(memory.split()[0]) / 2 ** 20, 1) if memory else None,
+            'system': f'{platform.system()} {platform.release()}',
+            'load_average_1min': os.getloadavg()[0] if hasattr(os, 'getloadavg') else None}
