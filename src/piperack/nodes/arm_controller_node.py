@@ -40,11 +40,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from piperack import resources
 from piperack.core import geometry
 from piperack.core import model as rm
-from piperack.core.arm_reference import ArmReferenceParams, build_arm_reference
+from piperack.core.arm_reference import ArmReference, ArmReferenceParams, build_arm_reference
+from piperack.core.avoidance import AvoidanceParams
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState, rover_pose
 from piperack.core.mpc import MpcParams
-from piperack.core.params import load_description
+from piperack.core.params import RackParams, RoverParams, load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 from piperack.launch import graph
@@ -55,6 +56,18 @@ from piperack.nodes import conversions as cv
 SECTIONS = {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
             'mpc': MpcParams, 'run': RunParams}
 WATCHDOG_PERIODS = 5
+
+
+def plan_posture(model: rm.RobotModel, rover: RoverParams, rack: RackParams, plan: cv.SampledTrajectory,
+                 initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
+                 avoidance: AvoidanceParams) -> ArmReference:
+    """The whole-arm reference q_ref(t) of the plan (piperack.core.arm_reference) from the configuration
+    q0, with the rover where the plan assumes it: standing on the support pipe with the CoM at
+    ``initial_theta`` (as piperack.core.case2 plans)."""
+    com = rm.robot_com(model, rm.create_data(model), q0)
+    roll = geometry.roll_for_theta(rover, rack.support, com, initial_theta)
+    return build_arm_reference(model, rack, rover_pose(rover, rack, roll), plan, float(plan.t[0]), plan.duration,
+                               q0, params, avoidance)
 
 
 class ArmControllerNode(common.PiperackNode):
@@ -88,8 +101,10 @@ class ArmControllerNode(common.PiperackNode):
         self.joints: cv.JointVector | None = None
         self.odom: cv.RoverState | None = None
         self.wrench: tuple[int, np.ndarray] | None = None
-        self.force: tuple[int, float] | None = None       # (stamp, F_p moment about the pipe axis)
-        self.wheels: tuple[int, tuple[float, float]] | None = None
+        # The MPC's answers by stamp: F_p's moment about the pipe axis, and the wheel torques (the MPC may
+        # answer step k before this controller has taken step k, so one slot is not enough).
+        self.moments: dict[int, float] = {}
+        self.wheel_torques: dict[int, tuple[float, float]] = {}
         self.trajectory: cv.SampledTrajectory | None = None
         self.hold_reference: TrajectorySample | None = None
         self.posture = None   # ArmReference of the plan, built at the first step
@@ -137,7 +152,7 @@ class ArmControllerNode(common.PiperackNode):
             w = cv.parse_wrench(msg, cv.WORLD_FRAME)
         except cv.Rejected as exc:
             return self.reject('/mpc/stabilizing_force', str(exc))
-        self.force = (cv.stamp_ns(msg.header.stamp), float(w[3]))
+        self._keep(self.moments, cv.stamp_ns(msg.header.stamp), float(w[3]))
         self._maybe_step()
 
     def _on_wheels(self, msg: JointState) -> None:
@@ -145,7 +160,7 @@ class ArmControllerNode(common.PiperackNode):
             cmd = cv.parse_joint_state(msg, cv.EQUIVALENT_WHEELS, require=('effort',))
         except cv.Rejected as exc:
             return self.reject('/rover/wheel_torques', str(exc))
-        self.wheels = (cmd.stamp_ns, (float(cmd.effort[0]), float(cmd.effort[1])))
+        self._keep(self.wheel_torques, cmd.stamp_ns, (float(cmd.effort[0]), float(cmd.effort[1])))
         self._maybe_step()
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
@@ -171,31 +186,36 @@ class ArmControllerNode(common.PiperackNode):
         if self.with_planner and self.trajectory is None:
             return
         previous = ns - self.period_ns
-        if self.lockstep and self.with_mpc and ns > 0 and any(m is None or m[0] < previous
-                                                               for m in (self.force, self.wheels)):
+        if self.lockstep and self.with_mpc and ns > 0 and not (previous in self.moments
+                                                               and previous in self.wheel_torques):
             return  # the MPC's answer to the previous step is still in flight
         self._step(ns, j, o, w[1])
 
+    def _keep(self, store: dict, stamp: int, value) -> None:
+        store[stamp] = value
+        for old in [s for s in store if s < stamp - WATCHDOG_PERIODS * self.period_ns]:
+            del store[old]
+
     def _request(self, ns: int) -> StabilizationRequest:
-        # lockstep: exactly the previous period's request; realtime: the latest one of at most
-        # WATCHDOG_PERIODS periods ago.
-        oldest = ns - (self.period_ns if self.lockstep else WATCHDOG_PERIODS * self.period_ns)
-        moment = self.force[1] if self.force is not None and self.force[0] >= oldest else 0.0
-        wheels = self.wheels[1] if self.wheels is not None and self.wheels[0] >= oldest else (0.0, 0.0)
+        """The MPC's request of the previous period t_(k-1) (lockstep: exactly that one, zero at step
+        0); realtime: the newest one older than t_k, if at most WATCHDOG_PERIODS periods old."""
+        if self.lockstep:
+            stamp = ns - self.period_ns
+        else:
+            older = [s for s in self.moments if s < ns and s in self.wheel_torques]
+            stamp = max(older) if older else -1
+        if stamp < 0 or stamp < ns - WATCHDOG_PERIODS * self.period_ns or stamp not in self.moments:
+            moment, wheels = 0.0, (0.0, 0.0)
+        else:
+            moment, wheels = self.moments[stamp], self.wheel_torques[stamp]
         return StabilizationRequest(moment=moment, wheel_torques=wheels,
                                     wheel_torque_limit=self.mpc_params.wheel_torque_limit,
                                     pipe_to_wheel_ratio=self.ratio)
 
     def _build_posture(self, q0: np.ndarray) -> None:
-        """The whole-arm reference q_ref(t) of the plan (piperack.core.arm_reference), built once from the
-        first measured configuration, with the rover where the plan assumes it: standing on the support
-        pipe with the CoM at scenario.initial_theta (as piperack.core.case2 plans)."""
-        com = rm.robot_com(self.model, self.data, q0)
-        roll = geometry.roll_for_theta(self.rover, self.rack.support, com, self.scenario.initial_theta)
         t0 = time.perf_counter()
-        posture = build_arm_reference(self.model, self.rack, rover_pose(self.rover, self.rack, roll),
-                                      self.trajectory, float(self.trajectory.t[0]), self.trajectory.duration,
-                                      q0, self.reference_params, self.params.avoidance)
+        posture = plan_posture(self.model, self.rover, self.rack, self.trajectory, self.scenario.initial_theta,
+                               q0, self.reference_params, self.params.avoidance)
         self.controller.set_posture_reference(posture)
         self.posture = posture
         self.diagnostics.report('OK', 'whole-arm reference built', build_s=f'{time.perf_counter() - t0:.2f}',
