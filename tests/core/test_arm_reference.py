@@ -185,3 +185,18 @@ def test_posture_and_rover_task_leave_the_higher_priorities_unchanged(robot, pla
     assert abs(am.J_sigma @ diff) < 1e-9 * np.abs(diff).max()
     assert with_ref.state.moment_offset == pytest.approx(0.05 + 1.0 * 0.3 * CONTROL_DT)
     assert plain.step(*args).state.moment_offset == 0.05       # no reference: the plain rate task
+
+
+def test_balanced_rover_starts_where_the_plan_does_and_ends_balanced(robot, plan):
+    from piperack.core import geometry
+    from piperack.core.arm_reference import balanced_rover
+    desc = plan.config.description
+    place = balanced_rover(robot, desc.robot.rover, desc.rack, plan.config.scenario.initial_theta, 3.0)
+    q0 = np.array(rm.REST_CONFIGURATION)
+    assert place(0.0, q0).isApprox(plan.rover_pose, 1e-12)
+    q = np.array(rm.REST_CONFIGURATION)
+    q[1] = np.pi / 2
+    T = place(3.0, q)
+    com = T.act(rm.robot_com(robot, rm.create_data(robot), q))
+    assert geometry.com_angle(com[1:], np.array(desc.rack.support.center)) == pytest.approx(0.0, abs=1e-12)
+    assert place(1.5, q).rotation[2, 1] != pytest.approx(T.rotation[2, 1])      # still rolling at 1.5 s

@@ -29,16 +29,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol, Union
 
 import numpy as np
 import osqp
 import pinocchio as pin
 from scipy import sparse
 
+from piperack.core import geometry
 from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
-from piperack.core.model import RobotModel
-from piperack.core.params import RackParams
+from piperack.core.model import RobotModel, create_data, robot_com, rover_rotation
+from piperack.core.params import RackParams, RoverParams
+from piperack.core.time_law import quintic
 from piperack.core.trajectory import TrajectorySample
 
 PIPE_NAMES = ('support_pipe', 'inspected_pipe')
@@ -50,6 +52,27 @@ class ArmReferenceError(RuntimeError):
 
 class PoseSampler(Protocol):
     def sample(self, t: float) -> TrajectorySample: ...
+
+
+# T_W_S for the arm at q at time t [s]
+RoverPlacement = Callable[[float, np.ndarray], pin.SE3]
+
+
+def balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackParams, initial_theta: float,
+                   settle_s: float, t0: float = 0.0, theta_ref: float = 0.0) -> RoverPlacement:
+    """Where the MPC holds the rover while the arm moves: standing on the support pipe, rolled so that
+    the whole-robot CoM angle (with the arm at q) is theta_nom(t) = theta_0 + (theta_ref - theta_0)
+    s((t - t0) / settle_s), s the quintic rest-to-rest profile: from the start angle to the MPC's
+    setpoint in ``settle_s`` [s], then held there as the arm's CoM moves (the rover rolls with it)."""
+    data = create_data(robot)
+
+    def placement(t: float, q: np.ndarray) -> pin.SE3:
+        tau = (t - t0) / settle_s if settle_s > 0.0 else 1.0
+        theta = initial_theta + (theta_ref - initial_theta) * quintic(min(max(tau, 0.0), 1.0))[0]
+        roll = geometry.roll_for_theta(rover, rack.support, robot_com(robot, data, q), theta)
+        y, z = geometry.standing_pose(rover, rack.support, roll)
+        return pin.SE3(rover_rotation(roll), np.array([0.0, y, z]))
+    return placement
 
 
 @dataclass(frozen=True)
@@ -69,13 +92,14 @@ class ArmReferenceParams:
     limit_band: float = 0.15             # joint-limit avoidance acts in this fraction of each half-range
     limit_weight: float = 1.0e-2         # w_l [m^2/rad^2]
     limit_speed: float = 0.3             # inward joint speed it asks for at the limit [rad/s]
+    rover_settle_s: float = 3.0          # balanced rover: theta_0 -> 0 in this time (build_for_rover) [s]
     tolerance: float = 1.0e-5            # OSQP eps_abs = eps_rel (constraints in m, scaled by Ts)
     position_tolerance: float = 0.01     # largest allowed |p_ref - p_plan| on the way [m]
     orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
 
     def validate(self) -> None:
         for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance',
-                     'acceleration_limit'):
+                     'acceleration_limit', 'rover_settle_s'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         if self.max_rows < 1 or not 0.0 < self.limit_band <= 1.0:
@@ -98,10 +122,10 @@ class ArmReference:
     period: float
     q: np.ndarray                 # (N + 1, n) [rad]
     dq: np.ndarray                # (N + 1, n) [rad/s]
-    rover_pose: pin.SE3           # T_W_S assumed while building
-    ee_position: np.ndarray       # (N + 1, 3) p(q_k) in W [m]
-    ee_rotation: np.ndarray       # (N + 1, 3, 3) R(q_k) in W
-    ee_twist: np.ndarray          # (N + 1, 6) [v; w] of J(q_k) q'_k in W (local-world-aligned)
+    rover_pose: pin.SE3           # T_W_S at the start (fixed, or the first of the placement's)
+    ee_position: np.ndarray       # (N + 1, 3) p(q_k) in S [m]
+    ee_rotation: np.ndarray       # (N + 1, 3, 3) R(q_k) in S
+    ee_twist: np.ndarray          # (N + 1, 6) [v; w] = J(q_k) q'_k in S (local-world-aligned)
     com: np.ndarray               # (N + 1, 3) arm CoM c(q_k) in S [m]
     com_rate: np.ndarray          # (N + 1, 3) J_c(q_k) q'_k in S [m/s]
     min_pipe_distance: float      # over all ticks, true (not linearised) clearances [m]
@@ -119,15 +143,17 @@ class ArmReference:
         return int(min(max(math.floor((t - self.t0) / self.period + 1e-6), 0), len(self.q) - 1))
 
     def ee_sample(self, t: float) -> TrajectorySample:
-        """The E-E motion of q_ref in W at the tick at or before t: the plan where the arm can follow it
-        (within the tolerances, exactly at the end), with the twist J q'_ref and its forward difference."""
+        """The E-E motion of q_ref in the rover frame S at the tick at or before t: pose, twist J q'_ref
+        and its forward difference.  In S, so that the arm executes q_ref relative to the rover whatever
+        the rover does; in W it is the plan (within the tolerances, exactly at the end) where the rover
+        is where ``rover_pose`` put it."""
         k = self._tick(t)
         if t < self.t0 or k == len(self.q) - 1:
             zero = np.zeros(6)
-            return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), zero, zero, 'world')
+            return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), zero, zero, 'rover')
         acc = (self.ee_twist[k + 1] - self.ee_twist[k]) / self.period
         return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), self.ee_twist[k].copy(), acc,
-                                'world')
+                                'rover')
 
     def com_sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(c_ref, c'_ref, c''_ref) in S at the tick at or before t: the arm CoM of q_ref, its rate and
@@ -227,20 +253,21 @@ def _bound_name(name: str, row: int, upper: bool, v_max: np.ndarray, dq_prev: np
     return f'{kind} limit of {name} ({"upper" if upper else "lower"})'
 
 
-def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3, plan: PoseSampler,
-                        start_time: float, end_time: float, q0: np.ndarray,
+def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[pin.SE3, RoverPlacement],
+                        plan: PoseSampler, start_time: float, end_time: float, q0: np.ndarray,
                         params: ArmReferenceParams = ArmReferenceParams(),
                         avoidance: AvoidanceParams = AvoidanceParams()) -> ArmReference:
-    """q_ref, q'_ref for ``plan`` (samples in 'world' with the rover at ``rover_pose`` = T_W_S, or in
-    'rover') on the ticks from ``start_time`` to ``end_time`` [s], starting at ``q0`` (see the module
-    docstring).  Deterministic.  Raises ArmReferenceError naming the time, the error and the binding
-    constraints if the plan cannot be followed, or if q0 starts inside a clearance."""
+    """q_ref, q'_ref for ``plan`` (samples in 'world', or in 'rover') on the ticks from ``start_time``
+    to ``end_time`` [s], starting at ``q0`` (see the module docstring), with the rover at ``rover_pose``
+    = T_W_S: fixed, or a placement (t, q) -> T_W_S such as :func:`balanced_rover` (evaluated at q_k
+    for tick k: quasi-static, the roll's dependence on q is not in the gradients).  Deterministic.
+    Raises ArmReferenceError naming the time, the error and the binding constraints if the plan cannot
+    be followed, or if q0 starts inside a clearance."""
     params.validate()
     n, dt = robot.n, params.period
     skeleton = build_skeleton(robot.arm, avoidance)
-    T_sw = rover_pose.inverse()
-    pipes_yz = np.array([T_sw.act(np.array([0.0, *p.center]))[1:] for p in (rack.support, rack.inspected)])
-    kin = _Kinematics(robot, skeleton, pipes_yz, np.array([rack.support.radius, rack.inspected.radius]))
+    placement = rover_pose if callable(rover_pose) else (lambda t, q: rover_pose)
+    kin = _Kinematics(robot, skeleton, np.zeros((2, 2)), np.array([rack.support.radius, rack.inspected.radius]))
     names = constraint_names(robot, skeleton)
     v_max = (np.full(n, params.velocity_limit) if params.velocity_limit > 0.0
              else np.array(robot.velocity_limit, dtype=float))
@@ -249,9 +276,15 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
     reg = (params.velocity_weight + params.smoothness_weight) * np.eye(n)
     mid, half = 0.5 * (robot.upper + robot.lower), 0.5 * (robot.upper - robot.lower)
 
-    def in_s(t: float) -> pin.SE3:
+    def in_s(t: float, T_sw: pin.SE3) -> pin.SE3:
         s = plan.sample(t)
         return s.pose if s.frame == 'rover' else T_sw * s.pose
+
+    def place(t: float, q: np.ndarray) -> tuple[pin.SE3, pin.SE3]:
+        T_ws = placement(t, q)
+        T_sw = T_ws.inverse()
+        kin.pipes_yz = np.array([T_sw.act(np.array([0.0, *p.center]))[1:] for p in (rack.support, rack.inspected)])
+        return T_ws, T_sw
 
     steps = int(math.ceil((end_time - start_time) / dt - 1e-9))
     q = np.asarray(q0, dtype=float).copy()
@@ -265,6 +298,9 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
     binding: list[str] = []
     for k in range(steps + 1):
         t = start_time + k * dt
+        T_ws, T_sw = place(t, q)
+        if k == 0:
+            T_ws0 = T_ws.copy()
         T, J, c = kin.at(q)
         d = np.concatenate([c.pipe_distance.ravel(), c.self_distance])
         grads = np.vstack([c.pipe_gradient.reshape(-1, n), c.self_gradient])
@@ -274,7 +310,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
             i = int(np.argmin(d))
             raise ArmReferenceError(f't = {t:.3f} s: {names[n + i]} is {d[i]:.4f} m, below d0 = '
                                     f'{avoidance.d0} m' + (' at the initial configuration' if k == 0 else ''))
-        e_p, e_r = _pose_error(T, in_s(t))
+        e_p, e_r = _pose_error(T, in_s(t, T_sw))
         worst_p, worst_r = max(worst_p, e_p), max(worst_r, e_r)
         if e_p > params.position_tolerance or e_r > params.orientation_tolerance:
             raise ArmReferenceError(
@@ -282,13 +318,12 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
                 f'(tolerance {params.position_tolerance} m / {params.orientation_tolerance} rad); binding at '
                 f'{t - dt:.3f} s: {", ".join(binding) or "none (kinematic limit of the arm)"}')
         qs[k] = q
-        T_w = rover_pose * T
-        ee_p[k], ee_R[k] = T_w.translation, T_w.rotation
+        ee_p[k], ee_R[k] = T.translation, T.rotation
         J_c = pin.jacobianCenterOfMass(robot.arm, kin.data, q, False)
         com[k] = kin.data.com[0]
         if k == steps:
             break
-        V = pin.log6(T.actInv(in_s(t + dt))).vector / dt
+        V = pin.log6(T.actInv(in_s(t + dt, T_sw))).vector / dt
         WJ = W @ J
         # joint-limit avoidance: inside the outer band of a joint's range, ask for an inward speed
         reach = (np.abs(q - mid) / half - (1.0 - params.limit_band)) / params.limit_band
@@ -331,11 +366,23 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: pin.SE3
                    for i in np.flatnonzero((ax - lo[:len(ax)] < slack) | (hi[:len(ax)] - ax < slack))]
         dqs[k] = x
         V_b = J @ x
-        ee_v[k] = np.concatenate([T_w.rotation @ V_b[:3], T_w.rotation @ V_b[3:]])
+        ee_v[k] = np.concatenate([T.rotation @ V_b[:3], T.rotation @ V_b[3:]])
         com_rate[k] = J_c @ x
         dq_prev = x
         q = q + dt * x
+    t_end = start_time + steps * dt
+    _, T_sw = place(t_end, qs[-1])
     T_end, _, _ = kin.at(qs[-1])
-    e_p, e_r = _pose_error(T_end, in_s(start_time + steps * dt))
-    return ArmReference(float(start_time), dt, qs, dqs, rover_pose.copy(), ee_p, ee_R, ee_v, com, com_rate,
+    e_p, e_r = _pose_error(T_end, in_s(t_end, T_sw))
+    return ArmReference(float(start_time), dt, qs, dqs, T_ws0, ee_p, ee_R, ee_v, com, com_rate,
                         min_pipe, min_self, e_p, e_r, worst_p, worst_r)
+
+
+def build_for_balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackParams, plan: PoseSampler,
+                             start_time: float, end_time: float, q0: np.ndarray, initial_theta: float,
+                             params: ArmReferenceParams = ArmReferenceParams(),
+                             avoidance: AvoidanceParams = AvoidanceParams()) -> ArmReference:
+    """:func:`build_arm_reference` with the rover where the MPC holds it (:func:`balanced_rover`, from
+    ``initial_theta`` to 0 in ``params.rover_settle_s``): what the arm controller node builds."""
+    placement = balanced_rover(robot, rover, rack, initial_theta, params.rover_settle_s, start_time)
+    return build_arm_reference(robot, rack, placement, plan, start_time, end_time, q0, params, avoidance)
