@@ -14,7 +14,8 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan decoded
   through the same ``conversions.SampledTrajectory`` as the node, its whole-arm reference
   (``arm_controller_node.plan_posture``, built at the first step) as E-E and posture reference,
-  f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the held first E-E pose);
+  f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
+  held in S);
 - plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
   clearances at the true rover pose.
 
@@ -39,7 +40,7 @@ from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
 from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques, build_skeleton
 from piperack.core.case2 import plan_case2
-from piperack.core.hybrid_control import HybridController, HybridState, rover_pose
+from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc import MpcController
 from piperack.core.params import RackParams, load_description
 from piperack.core.stabilization_task import StabilizationRequest
@@ -48,7 +49,7 @@ from piperack.launch import graph
 from piperack.launch import run as launch_run
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
-from piperack.nodes.arm_controller_node import plan_posture
+from piperack.nodes.arm_controller_node import desired_position_in_world, hold_reference, plan_posture
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 
 # The parts whose wall time :func:`run_inprocess` splits out [s per control period].
@@ -153,7 +154,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         record_truth(m)
         mpc: MpcController | None = None
         state = HybridState()
-        hold_reference: TrajectorySample | None = None
+        held: TrajectorySample | None = None
         request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
         k = 0
         while k < n_steps and not m.done:
@@ -184,10 +185,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
                     controller.set_posture_reference(posture)
                 ref = posture.ee_sample(t)
             else:
-                if hold_reference is None:
-                    pose = rover_pose(rover, rack, odom.roll) * rm.ee_pose(model, arm_data, q)
-                    hold_reference = TrajectorySample(t, pose, np.zeros(6), np.zeros(6), 'world')
-                ref = hold_reference
+                if held is None:
+                    held = hold_reference(model, arm_data, q, t)
+                ref = held
             f_des = force_reference.value(t) if with_planner else 0.0
             moment, wheels = request_prev
             request = StabilizationRequest(moment=moment, wheel_torques=wheels,
@@ -198,7 +198,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             t3 = clock()
             state = out.state
             d = out.diagnostics
-            p_des = ref.pose.translation
+            p_des = desired_position_in_world(ref, rover, rack, odom.roll)
             rows['arm'].append({'t': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas,
                                 'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})

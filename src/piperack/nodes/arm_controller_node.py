@@ -15,7 +15,8 @@ Reference: when a planner runs (the controller answers only once it has the plan
 reference of the plan (piperack.core.arm_reference: q_ref(t) by sequential differential IK within the
 joint limits and clearances, ``arm_reference`` section), built once at the first step from the
 measured configuration: its E-E motion is the E-E task's reference and q_ref the posture task's.
-Without a planner, the E-E pose of the first measured state, held (Case 1: the arm stays folded).  Priority 2 (the arm
+Without a planner, the E-E pose of the first measured state, held in the rover frame S (Case 1: the
+arm stays folded and the CoM fixed in S).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
 (``mpc.use_arm_force``, read from the shared block): one switch disables F_p end to end.
 
@@ -70,6 +71,20 @@ def plan_posture(model: rm.RobotModel, rover: RoverParams, rack: RackParams, pla
                                q0, params, avoidance)
 
 
+def hold_reference(model: rm.RobotModel, data: rm.ModelData, q0: np.ndarray, t: float) -> TrajectorySample:
+    """Without a plan: the E-E pose of q0 held in the rover frame S, so the folded arm keeps its
+    configuration and the robot's CoM stays fixed in S (Sec. 8.1) while the rover rolls."""
+    return TrajectorySample(t, rm.ee_pose(model, data, q0), np.zeros(6), np.zeros(6), 'rover')
+
+
+def desired_position_in_world(ref: TrajectorySample, rover: RoverParams, rack: RackParams, roll: float) -> np.ndarray:
+    """The desired E-E position in W (/arm/status ee_*_des), a rover-frame reference placed with the
+    rover standing at the measured roll."""
+    if ref.frame == 'world':
+        return ref.pose.translation.copy()
+    return rover_pose(rover, rack, roll).act(ref.pose.translation)
+
+
 class ArmControllerNode(common.PiperackNode):
     def __init__(self) -> None:
         super().__init__(graph.ARM)
@@ -118,8 +133,9 @@ class ArmControllerNode(common.PiperackNode):
         self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
         self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
         self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.LATEST)
-        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.LATEST)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.LATEST)
+        # The MPC's answers keep their history: the one of t_(k-1) must survive the arrival of t_k's.
+        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.RELIABLE)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
         self.create_subscription(MultiDOFJointTrajectory, '/planner/ee_trajectory', self._on_trajectory,
                                  common.LATCHED)
         self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
@@ -229,8 +245,7 @@ class ArmControllerNode(common.PiperackNode):
                 self._build_posture(q)
             return self.posture.ee_sample(t)
         if self.hold_reference is None:
-            pose = rover_pose(self.rover, self.rack, roll) * rm.ee_pose(self.model, self.data, q)
-            self.hold_reference = TrajectorySample(t, pose, np.zeros(6), np.zeros(6), 'world')
+            self.hold_reference = hold_reference(self.model, self.data, q, t)
         return self.hold_reference
 
     def _step(self, ns: int, j: cv.JointVector, o: cv.RoverState, wrench: np.ndarray) -> None:
@@ -250,7 +265,7 @@ class ArmControllerNode(common.PiperackNode):
         self.pub_tau.publish(msg)
         self.answered_ns, self.answer = ns, msg
         d = out.diagnostics
-        p_des = ref.pose.translation
+        p_des = desired_position_in_world(ref, self.rover, self.rack, o.roll)
         self.pub_status.publish(cv.labelled_msg({
             't': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas, 'ee_pos_err_m': d.ee_pos_err,
             'ee_rot_err_rad': d.ee_rot_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1], 'ee_z_des': p_des[2],
