@@ -274,6 +274,10 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
         for key in ('lockstep_timeouts', 'commands_rejected', 'watchdog_holds'):
             if key in cols['truth']:
                 out[key] = int(np.max(cols['truth'][key]))
+        for key in ('command_wait_ms', 'plant_step_ms'):  # wall time per step, the plant's view
+            if key in cols['truth']:
+                values = cols['truth'][key]
+                out[key] = metrics.percentiles_ms(values[np.isfinite(values)])
     else:
         missing = [k for k in ('truth', 'mpc', 'arm') if not cols.get(k)]
         out['error_metrics'] = f'no samples of {", ".join(SERIES_TOPICS[k] for k in missing)}'

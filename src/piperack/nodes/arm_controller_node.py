@@ -13,8 +13,9 @@ that message (when an MPC runs), so runs are deterministic; in realtime it takes
 
 Reference: when a planner runs (the controller answers only once it has the plan), the whole-arm
 reference of the plan (piperack.core.arm_reference: q_ref(t) by sequential differential IK within the
-joint limits and clearances, ``arm_reference`` section), built once at the first step from the
-measured configuration: its E-E motion is the E-E task's reference and q_ref the posture task's.
+joint limits and clearances, with the rover where the MPC holds it; ``arm_reference`` section), built
+once at the first step from the measured configuration: its E-E motion (in S) is the E-E task's
+reference and q_ref the posture task's.
 Without a planner, the E-E pose of the first measured state, held in the rover frame S (Case 1: the
 arm stays folded and the CoM fixed in S).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
@@ -39,9 +40,8 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import resources
-from piperack.core import geometry
 from piperack.core import model as rm
-from piperack.core.arm_reference import ArmReference, ArmReferenceParams, build_arm_reference
+from piperack.core.arm_reference import ArmReference, ArmReferenceParams, build_for_balanced_rover
 from piperack.core.avoidance import AvoidanceParams
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState, rover_pose
@@ -62,13 +62,10 @@ WATCHDOG_PERIODS = 5
 def plan_posture(model: rm.RobotModel, rover: RoverParams, rack: RackParams, plan: cv.SampledTrajectory,
                  initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
                  avoidance: AvoidanceParams) -> ArmReference:
-    """The whole-arm reference q_ref(t) of the plan (piperack.core.arm_reference) from the configuration
-    q0, with the rover where the plan assumes it: standing on the support pipe with the CoM at
-    ``initial_theta`` (as piperack.core.case2 plans)."""
-    com = rm.robot_com(model, rm.create_data(model), q0)
-    roll = geometry.roll_for_theta(rover, rack.support, com, initial_theta)
-    return build_arm_reference(model, rack, rover_pose(rover, rack, roll), plan, float(plan.t[0]), plan.duration,
-                               q0, params, avoidance)
+    """The whole-arm reference q_ref(t) of the plan from the configuration q0, with the rover where the
+    MPC holds it (piperack.core.arm_reference.build_for_balanced_rover: from ``initial_theta`` to 0)."""
+    return build_for_balanced_rover(model, rover, rack, plan, float(plan.t[0]), plan.duration, q0, initial_theta,
+                                    params, avoidance)
 
 
 def hold_reference(model: rm.RobotModel, data: rm.ModelData, q0: np.ndarray, t: float) -> TrajectorySample:

@@ -27,6 +27,7 @@ with ``finished=true`` and idles until stopped.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -93,6 +94,8 @@ class PlantNode(common.PiperackNode):
         self.hold_wheel_angle: np.ndarray | None = None
         self.counters = {'deadline_misses': 0, 'lockstep_timeouts': 0, 'commands_rejected': 0,
                          'watchdog_holds': 0}
+        self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan}  # of the step just taken
+        self.published_at = time.monotonic()
         self.k = 0
         self.measurement = self.plant.measure()
 
@@ -130,6 +133,7 @@ class PlantNode(common.PiperackNode):
     # -- outputs -----------------------------------------------------------------------------------
     def _publish_state(self, m: Measurement) -> None:
         ns = self.k * self.period_ns
+        self.published_at = time.monotonic()
         self.pub_clock.publish(cv.clock_msg(ns))
         self.pub_joints.publish(cv.joint_state_msg(
             ns, self.joint_names, np.concatenate([m.arm_position, m.wheel_position]),
@@ -162,6 +166,7 @@ class PlantNode(common.PiperackNode):
         fields = m.truth_fields()
         fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = self._clearances(m)
         fields.update({k: float(v) for k, v in self.counters.items()})
+        fields.update(self.timing)
         self.pub_truth.publish(cv.labelled_msg(fields))
 
     # -- the command of one step -------------------------------------------------------------------
@@ -218,7 +223,11 @@ class PlantNode(common.PiperackNode):
         while self.k < self.n_steps and not self.measurement.done:
             due = t0 + (self.k + 1) * self.params.control_period
             late = self._await_realtime(executor, due) if realtime else self._await_lockstep(executor)
+            # Wall-time observability (not physics): state out -> both commands in, and the physics step.
+            self.timing['command_wait_ms'] = 1e3 * (time.monotonic() - self.published_at)
+            t_step = time.monotonic()
             self.measurement = self.plant.step(self._command())
+            self.timing['plant_step_ms'] = 1e3 * (time.monotonic() - t_step)
             if realtime:
                 self._pace(due, late)
             self.k += 1
