@@ -74,6 +74,7 @@ arm_controller_node:
       k_d: 35.0
       k_pf: 1.0
       k_if: 3.0
+      friction_compensation: 0.05        # = plant.joint_friction: fed forward along the arm reference's motion
 
 plant_node:
   ros__parameters:

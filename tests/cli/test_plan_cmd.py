@@ -13,7 +13,8 @@ SCENARIO = resources.config_path('case2_inspection.yaml')
 
 
 def test_plan_writes_json_and_potential_map(tmp_path, capsys):
-    assert cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'out')]) == 0
+    # the paper's timing; the scenario file itself derives durations from limits (docs/ARM_REFERENCE.md)
+    assert cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'out'), '--set', 'timing.mode=given']) == 0
     plan = json.loads((tmp_path / 'out' / 'plan.json').read_text())
     assert plan['frame'] == 'world'
     assert len(plan['waypoints']) == 5 and all(len(w) == 3 for w in plan['waypoints'])

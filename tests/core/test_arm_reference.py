@@ -200,3 +200,16 @@ def test_balanced_rover_starts_where_the_plan_does_and_ends_balanced(robot, plan
     com = T.act(rm.robot_com(robot, rm.create_data(robot), q))
     assert geometry.com_angle(com[1:], np.array(desc.rack.support.center)) == pytest.approx(0.0, abs=1e-12)
     assert place(1.5, q).rotation[2, 1] != pytest.approx(T.rotation[2, 1])      # still rolling at 1.5 s
+
+
+def test_friction_feed_forward_follows_the_reference_motion(robot, plan, reference):
+    roll = float(pin.rpy.matrixToRpy(plan.rover_pose.rotation)[0])
+    desc = plan.config.description
+    t = 5.0
+    q, dq_ref = reference.sample(t)
+    args = (HybridState(), q, dq_ref, roll, 0.0, reference.ee_sample(t), 0.0, StabilizationRequest(), np.zeros(6))
+    plain = HybridController(robot, desc.robot.rover, desc.rack, posture=reference).step(*args)
+    comp = HybridController(robot, desc.robot.rover, desc.rack, HybridParams(friction_compensation=0.05),
+                            posture=reference).step(*args)
+    assert np.abs(dq_ref).max() > 0.1 and not comp.diagnostics.saturated
+    assert np.allclose(comp.tau - plain.tau, 0.05 * np.tanh(dq_ref / 0.01), atol=1e-12)

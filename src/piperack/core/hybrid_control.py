@@ -70,6 +70,8 @@ class HybridParams:
     posture_avoidance_start: float = 0.035  # d_start of eq. (16) while a posture reference is set [m]
     moment_k_p: float = 100.0            # K_Ps: rover task around sigma(q_ref), stiffness [1/s^2]
     moment_k_d: float = 20.0             # K_Ds: and damping [1/s]
+    friction_compensation: float = 0.0   # Coulomb joint friction fed forward along q'_ref [N m]
+    friction_velocity: float = 0.01      # its tanh smoothing speed [rad/s]
     max_avoidance_acceleration: float = 100.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
@@ -81,12 +83,14 @@ class HybridParams:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit',
                      'max_avoidance_acceleration', 'posture_k_p', 'moment_k_p',
-                     'moment_k_d'):
+                     'moment_k_d', 'friction_compensation'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if not self.lambda_d_free > self.lambda_d_contact:
             raise ValueError(f'lambda_d_free ({self.lambda_d_free}) must exceed lambda_d_contact '
                              f'({self.lambda_d_contact})')
+        if self.friction_velocity <= 0.0:
+            raise ValueError(f'friction_velocity: must be > 0, got {self.friction_velocity}')
         if not 0.0 < self.lambda_filter <= 1.0:
             raise ValueError(f'lambda_filter: must be in (0, 1], got {self.lambda_filter}')
 
@@ -327,6 +331,10 @@ class HybridController:
             a_f = p.k_pf * e_f + p.k_if * integral
             tau_fc = lam * (J[FORCE_AXIS] * f_des + (J.T @ task.Lambda[:, FORCE_AXIS]) * a_f)
         tau = B @ ddq + h + tau_fc
+        if self.posture is not None and p.friction_compensation > 0.0:
+            # Coulomb joint friction fed forward in the direction of the reference's motion: the light
+            # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.
+            tau += p.friction_compensation * np.tanh(dq_ref / p.friction_velocity)
         saturated = bool(np.any(np.abs(tau) > self.limit))
         tau = np.clip(tau, -self.limit, self.limit)
         if lam <= 0.0:
