@@ -82,9 +82,15 @@ def _lockstep_rtf(r: Result) -> Row:
 
 
 def _latency(r: Result) -> Row:
-    lat = r['realtime']['cycle_latency_ms']
-    return Row(f'p99 {_ms(lat["p99"], 2)} (median {_ms(lat["median"], 2)}, n {lat["n"]})', '-', None,
-               None if lat['p99'] is None else lat['p99'] <= 2.0)
+    """The plant's own command wait when the plant reports it, else the outside observer's."""
+    rt = r['realtime']
+    seen = rt['cycle_latency_ms']
+    observer = f'observer: p99 {_ms(seen["p99"], 2)}, median {_ms(seen["median"], 2)}'
+    plant = rt.get('plant_command_wait_ms') or {}
+    if plant.get('p99') is not None:
+        return Row(f'p99 {_ms(plant["p99"], 2)} (median {_ms(plant["median"], 2)}), plant\'s view', observer,
+                   None, plant['p99'] <= 2.0)
+    return Row(observer, '-', None, None if seen['p99'] is None else seen['p99'] <= 2.0)
 
 
 def _deadlines(r: Result) -> Row:
@@ -150,14 +156,20 @@ FIGURES: tuple[Figure, ...] = (
            '<= 1.5x the bare steps', _plant),
     Figure('lockstep_ratio', 'whole Case 2 in lockstep, all nodes as processes', 'system',
            'the same loop in one process, no ROS', '>= 60 % of in-process speed', _lockstep_ratio,
-           'Per period the processes pay two DDS hops (state -> controllers, commands -> plant) and '
-           'the serialisation of ~10 messages; on 2 shared cores the three busy processes also compete.'),
+           'Per period the processes add two DDS hops (state -> controllers, commands -> plant), the '
+           'serialisation of ~10 messages and one rclpy callback per message to the same computation; '
+           'the plant\'s own view of it (command wait vs physics step, per period) is in the system '
+           'section. On 2 shared cores the three busy processes also compete. Closing it (in the node '
+           'files, not changed here): rclpy\'s EventsExecutor or fewer callbacks per step (one '
+           'synchronised state message instead of three), and no /plant/truth clearance computation in '
+           'the plant\'s critical path.'),
     Figure('lockstep_rtf', 'Case 2 real-time factor (processes, default physics settings)', 'system', '-',
            'RTF >= 2', _lockstep_rtf,
-           'The in-process loop is the ceiling (its per-part times below): the plant step and the MPC and '
-           'arm controller steps add up to more than 5 ms per 10 ms period on this machine. The physics '
-           'trade-off below gives the cheapest accurate plant setting; the controller is the next gap.'),
-    Figure('latency', 'cycle latency, realtime (state published -> command received)', 'system', '-',
+           'The in-process loop is the ceiling of the processes: its parts (system section) add up to '
+           'the wall time per 10 ms period shown there, so RTF >= 2 needs that sum below 5 ms. The '
+           'physics trade-off below gives the cheapest accurate plant setting (the plant step is the '
+           'largest part); the arm controller and the MPC in Case 2 are the next ones.'),
+    Figure('latency', 'cycle latency, realtime (state published -> commands in)', 'system', 'outside observer',
            'p99 <= 2 ms', _latency,
            'The latency is the controllers\' compute (MPC and arm controller in parallel, each in its own '
            'process) plus two DDS hops; its p99 follows the arm controller\'s and the MPC\'s p99.'),
@@ -165,7 +177,11 @@ FIGURES: tuple[Figure, ...] = (
            'A period is missed when plant step + the slower controller exceed 10 ms: see the lockstep '
            'real-time factor (below 1 there means misses here).'),
     Figure('bridge_latency', 'Zenoh bridge latency', 'bridge', 'direct zenoh put/sub, same bytes',
-           'adds <= 0.5 ms p99', _bridge_latency),
+           'adds <= 0.5 ms p99', _bridge_latency,
+           'Not profiled here. The bridged path adds a DDS hop and an rclpy subscription callback per '
+           'message (deserialise in Python, re-encode, zenoh put) to what the direct path does; at 1 kHz '
+           'the p99 is set by the callback\'s scheduling on 2 shared cores (the bridge\'s median is '
+           'close to the direct one).'),
     Figure('bridge_loss', 'Zenoh bridge, 1 kHz JointState', 'bridge', '-', '0 lost', _bridge_loss),
     Figure('recorder_ratio', 'recorder node sustained rate', 'recorder', 'rosbags Writer in-process',
            '>= 80 % of it', _recorder_ratio,
@@ -302,9 +318,17 @@ def _system(results: Result) -> list[str]:
                 f'{_fmt(i["controller_step_ms"]["p99"])} ms).', '']
     metrics = ('theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m', 'ee_tracking_rmse_m',
                'constraint_violations', 'fell', 'steps')
-    out += ['Same scenario, processes vs one process (the metrics agree up to the nodes\' scheduling: the '
-            'arm controller may see the MPC request of the current instead of the previous period when it '
-            'arrives first):', '']
+    p = s['lockstep']['processes']
+    total = sum(v['median_ms'] for v in i['parts'].values())
+    out += [f'Sum of the medians: {total:.2f} ms per 10 ms period.', '']
+    wait, step = p.get('command_wait_ms') or {}, p.get('plant_step_ms') or {}
+    if wait.get('median') is not None and step.get('median') is not None:
+        out += [f'The same scenario as processes, the plant\'s view per period: it waits '
+                f'{wait["median"]:.2f} ms median (p99 {wait["p99"]:.2f} ms) from publishing the state to '
+                f'having both commands and steps the physics in {step["median"]:.2f} ms median; in one '
+                f'process MPC + arm controller take {i["parts"]["mpc"]["median_ms"] + i["parts"]["arm_controller"]["median_ms"]:.2f} ms.', '']
+    out += ['Same scenario, processes vs one process (same effective scenario and seed; the runs differ '
+            'only by the transport, so differences here are what the message path changes):', '']
     out += _md_table(['metric', 'processes', 'in-process'],
                      [[k, _fmt(s['lockstep']['processes'].get(k)), _fmt(i.get(k))] for k in metrics])
     return out

@@ -9,8 +9,8 @@
   (summary.json).  The cycle latency state published -> command received is measured by an observer
   node in this process (own rclpy context, the run's ROS domain): per stamp t_k, the later arrival of
   /rover/wheel_torques and /arm/joint_torques of t_k minus the arrival of /joint_states of t_k, on
-  this process' monotonic clock [ms].  It is an outside view (one more DDS hop than the plant's), so
-  it bounds the plant's own latency from above by the observer's scheduling delay.
+  this process' monotonic clock [ms]: an outside view, beside the plant's own
+  (``command_wait_ms`` of summary.json: state published -> both commands in, per step).
 """
 from __future__ import annotations
 
@@ -126,7 +126,7 @@ def lockstep(duration: float, workdir: Path) -> dict:
             'constraint_violations', 'fell', 'steps')
     return {'duration_s': duration, 'processes': {k: procs.get(k) for k in (
                 'real_time_factor', 'wall_time_s', 'launcher_wall_s', 'lockstep_timeouts', 'steps',
-                'mpc_solve_ms', 'controller_step_ms', 'error') + same},
+                'mpc_solve_ms', 'controller_step_ms', 'command_wait_ms', 'plant_step_ms', 'error') + same},
             'inprocess': {'real_time_factor': rtf_i, 'wall_s': inproc.wall_s, 'parts': parts,
                           'mpc_solve_ms': inproc.summary['mpc_solve_ms'],
                           'mpc_iterations_median': float(np.median(inproc.series['mpc']['iterations'])),
@@ -144,6 +144,7 @@ def realtime(duration: float, workdir: Path) -> dict:
     lat = observer.latencies_ms()
     return {'duration_s': duration, 'rate_hz': 100.0, 'deadline_misses': procs.get('deadline_misses'),
             'steps': procs.get('steps'), 'error': procs.get('error'),
+            'plant_command_wait_ms': procs.get('command_wait_ms'), 'plant_step_ms': procs.get('plant_step_ms'),
             'cycle_latency_ms': _percentiles(lat),
             'latency_over_2ms': int(np.count_nonzero(lat > 2.0)) if lat.size else None}
 
