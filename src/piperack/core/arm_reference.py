@@ -128,6 +128,10 @@ class ArmReference:
     ee_twist: np.ndarray          # (N + 1, 6) [v; w] = J(q_k) q'_k in S (local-world-aligned)
     com: np.ndarray               # (N + 1, 3) arm CoM c(q_k) in S [m]
     com_rate: np.ndarray          # (N + 1, 3) J_c(q_k) q'_k in S [m/s]
+    world_position: np.ndarray    # (N + 1, 3) T_W_S,k p(q_k): the E-E in W with the assumed placement [m]
+    world_rotation: np.ndarray    # (N + 1, 3, 3)
+    world_twist: np.ndarray       # (N + 1, 6) [v; w] in W from tick k to k + 1 (the placement's roll included)
+    world_from: float             # ee_sample is in W from this time on, in S before [s]
     min_pipe_distance: float      # over all ticks, true (not linearised) clearances [m]
     min_self_distance: float
     final_position_error: float   # |p(q_N) - p_plan(t_N)| [m]
@@ -143,17 +147,20 @@ class ArmReference:
         return int(min(max(math.floor((t - self.t0) / self.period + 1e-6), 0), len(self.q) - 1))
 
     def ee_sample(self, t: float) -> TrajectorySample:
-        """The E-E motion of q_ref in the rover frame S at the tick at or before t: pose, twist J q'_ref
-        and its forward difference.  In S, so that the arm executes q_ref relative to the rover whatever
-        the rover does; in W it is the plan (within the tolerances, exactly at the end) where the rover
-        is where ``rover_pose`` put it."""
+        """The E-E motion of q_ref at the tick at or before t: pose, twist and the twist's forward
+        difference.  Before ``world_from`` in the rover frame S (J q'_ref), so that the arm executes q_ref
+        relative to the rover whatever the rover does (the MPC's fast initial roll); from then on in W
+        with the assumed rover placement, so that the probe holds the plan (within the tolerances,
+        exactly at the end) against the rover's roll, as the contact with the pipe needs."""
         k = self._tick(t)
+        world = t >= self.world_from
+        p, R, tw = ((self.world_position, self.world_rotation, self.world_twist) if world
+                    else (self.ee_position, self.ee_rotation, self.ee_twist))
+        frame = 'world' if world else 'rover'
         if t < self.t0 or k == len(self.q) - 1:
             zero = np.zeros(6)
-            return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), zero, zero, 'rover')
-        acc = (self.ee_twist[k + 1] - self.ee_twist[k]) / self.period
-        return TrajectorySample(t, pin.SE3(self.ee_rotation[k], self.ee_position[k]), self.ee_twist[k].copy(), acc,
-                                'rover')
+            return TrajectorySample(t, pin.SE3(R[k], p[k]), zero, zero, frame)
+        return TrajectorySample(t, pin.SE3(R[k], p[k]), tw[k].copy(), (tw[k + 1] - tw[k]) / self.period, frame)
 
     def com_sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(c_ref, c'_ref, c''_ref) in S at the tick at or before t: the arm CoM of q_ref, its rate and
@@ -256,13 +263,14 @@ def _bound_name(name: str, row: int, upper: bool, v_max: np.ndarray, dq_prev: np
 def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[pin.SE3, RoverPlacement],
                         plan: PoseSampler, start_time: float, end_time: float, q0: np.ndarray,
                         params: ArmReferenceParams = ArmReferenceParams(),
-                        avoidance: AvoidanceParams = AvoidanceParams()) -> ArmReference:
+                        avoidance: AvoidanceParams = AvoidanceParams(), world_after: float = 0.0) -> ArmReference:
     """q_ref, q'_ref for ``plan`` (samples in 'world', or in 'rover') on the ticks from ``start_time``
     to ``end_time`` [s], starting at ``q0`` (see the module docstring), with the rover at ``rover_pose``
     = T_W_S: fixed, or a placement (t, q) -> T_W_S such as :func:`balanced_rover` (evaluated at q_k
     for tick k: quasi-static, the roll's dependence on q is not in the gradients).  Deterministic.
     Raises ArmReferenceError naming the time, the error and the binding constraints if the plan cannot
-    be followed, or if q0 starts inside a clearance."""
+    be followed, or if q0 starts inside a clearance.  ``ee_sample`` is in W from ``start_time +
+    world_after`` on (see :meth:`ArmReference.ee_sample`)."""
     params.validate()
     n, dt = robot.n, params.period
     skeleton = build_skeleton(robot.arm, avoidance)
@@ -290,6 +298,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     q = np.asarray(q0, dtype=float).copy()
     qs, dqs = np.empty((steps + 1, n)), np.zeros((steps + 1, n))
     ee_p, ee_R, ee_v = np.empty((steps + 1, 3)), np.empty((steps + 1, 3, 3)), np.zeros((steps + 1, 6))
+    w_p, w_R, w_v = np.empty((steps + 1, 3)), np.empty((steps + 1, 3, 3)), np.zeros((steps + 1, 6))
     com, com_rate = np.empty((steps + 1, 3)), np.zeros((steps + 1, 3))
     dq_prev = np.zeros(n)
     solver = None
@@ -319,6 +328,8 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
                 f'{t - dt:.3f} s: {", ".join(binding) or "none (kinematic limit of the arm)"}')
         qs[k] = q
         ee_p[k], ee_R[k] = T.translation, T.rotation
+        T_w = T_ws * T
+        w_p[k], w_R[k] = T_w.translation, T_w.rotation
         J_c = pin.jacobianCenterOfMass(robot.arm, kin.data, q, False)
         com[k] = kin.data.com[0]
         if k == steps:
@@ -374,7 +385,11 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     _, T_sw = place(t_end, qs[-1])
     T_end, _, _ = kin.at(qs[-1])
     e_p, e_r = _pose_error(T_end, in_s(t_end, T_sw))
-    return ArmReference(float(start_time), dt, qs, dqs, T_ws0, ee_p, ee_R, ee_v, com, com_rate,
+    for k in range(steps):
+        V_b = pin.log6(pin.SE3(w_R[k], w_p[k]).actInv(pin.SE3(w_R[k + 1], w_p[k + 1]))).vector / dt
+        w_v[k] = np.concatenate([w_R[k] @ V_b[:3], w_R[k] @ V_b[3:]])
+    return ArmReference(float(start_time), dt, qs, dqs, T_ws0, ee_p, ee_R, ee_v, com, com_rate, w_p, w_R, w_v,
+                        float(start_time) + world_after,
                         min_pipe, min_self, e_p, e_r, worst_p, worst_r)
 
 
@@ -385,4 +400,5 @@ def build_for_balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackPa
     """:func:`build_arm_reference` with the rover where the MPC holds it (:func:`balanced_rover`, from
     ``initial_theta`` to 0 in ``params.rover_settle_s``): what the arm controller node builds."""
     placement = balanced_rover(robot, rover, rack, initial_theta, params.rover_settle_s, start_time)
-    return build_arm_reference(robot, rack, placement, plan, start_time, end_time, q0, params, avoidance)
+    return build_arm_reference(robot, rack, placement, plan, start_time, end_time, q0, params, avoidance,
+                               world_after=params.rover_settle_s)
