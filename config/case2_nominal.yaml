@@ -1,6 +1,6 @@
 # Case 2 without the robustness test (Sec. 8.2 nominal): exact measurements (no noise on theta) and
 # the exact robot mass in the MPC's model.  Everything else is config/case2_inspection.yaml verbatim
-# (tests/system/test_case2.py checks that the two files differ only in these values).
+# (tests/system/test_case2_end_to_end.py checks that the two files differ only in these values).
 #   piperack run config/case2_nominal.yaml
 /**:
   ros__parameters:

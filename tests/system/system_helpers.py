@@ -1,11 +1,14 @@
 """Helpers of the system tests: `piperack run` as a real subprocess, each run in its own ROS domain.
 
-ROS_DOMAIN_ID values 1..29 belong to these tests (every test module uses its own ones), with
-ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (set by the launcher), so parallel runs never hear each other.
+ROS_DOMAIN_ID values 1..29 belong to these tests, with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (set
+by the launcher).  Every test names its own slot 1..29; :func:`domain` rotates the slots by the
+session's process id, so two test sessions on one machine are unlikely to share a domain (and the
+launcher refuses a domain where another run's plant is already publishing /clock).
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -43,12 +46,17 @@ class Run:
         return json.loads((self.run_dir / NODES_FILE).read_text())
 
 
-def command(scenario_path: Path, run_dir: Path, domain: int, *args: str) -> list[str]:
+def domain(slot: int) -> int:
+    """The ROS domain of test slot 1..29 in this session."""
+    return 1 + (slot - 1 + os.getpid()) % 29
+
+
+def command(scenario_path: Path, run_dir: Path, slot: int, *args: str) -> list[str]:
     return [sys.executable, '-m', 'piperack.cli.main', 'run', str(scenario_path), '--run-dir', str(run_dir),
-            '--domain-id', str(domain), *args]
+            '--domain-id', str(domain(slot)), *args]
 
 
-def piperack_run(scenario_path: Path, run_dir: Path, domain: int, *args: str, timeout: float = 400.0) -> Run:
-    proc = subprocess.run(command(scenario_path, run_dir, domain, *args), capture_output=True, text=True,
+def piperack_run(scenario_path: Path, run_dir: Path, slot: int, *args: str, timeout: float = 400.0) -> Run:
+    proc = subprocess.run(command(scenario_path, run_dir, slot, *args), capture_output=True, text=True,
                           timeout=timeout, cwd=ROOT)
     return Run(proc.returncode, proc.stdout, proc.stderr, run_dir)

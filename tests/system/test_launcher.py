@@ -77,10 +77,10 @@ def test_realtime_mode_counts_deadline_misses(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('victim, domain', [('plant_node', 23), ('mpc_node', 24), ('arm_controller_node', 25)])
-def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, domain):
+@pytest.mark.parametrize('victim, slot', [('plant_node', 23), ('mpc_node', 24), ('arm_controller_node', 25)])
+def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
     run_dir = tmp_path / 'run'
-    proc = subprocess.Popen(command(scenario(CASE1), run_dir, domain, '--duration', '60'), cwd=ROOT,
+    proc = subprocess.Popen(command(scenario(CASE1), run_dir, slot, '--duration', '60'), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stdout:  # plain progress lines (not a TTY): wait for sim time to advance
@@ -145,3 +145,20 @@ def test_duplicated_values_must_agree(tmp_path):
     run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
     assert run.returncode == 2
     assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr
+
+
+def test_a_domain_in_use_is_refused(tmp_path):
+    first = subprocess.Popen(command(scenario(CASE1), tmp_path / 'a', 29, '--duration', '60'), cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in first.stdout:
+            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+                break
+        second = piperack_run(scenario(CASE1), tmp_path / 'b', 29, '--duration', '1')
+        assert second.returncode == 1
+        assert 'is in use by another run (found' in second.stderr
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=60)
+    finally:
+        if first.poll() is None:
+            first.kill()

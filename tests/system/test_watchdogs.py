@@ -12,15 +12,15 @@ import time
 
 import pytest
 
-from system_helpers import ROOT, Run, command, scenario
+from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-DOMAIN = 26
+SLOT = 26
 
 
 def _publish_malformed_wheel_command(monkeypatch) -> None:
     """One /rover/wheel_torques with a NaN effort, from a node of this test process."""
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN))
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain(SLOT)))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from sensor_msgs.msg import JointState
@@ -44,7 +44,7 @@ def _publish_malformed_wheel_command(monkeypatch) -> None:
 
 def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     run_dir = tmp_path / 'run'
-    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, DOMAIN, '--duration', '5'),
+    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, SLOT, '--duration', '5'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stdout:
@@ -64,7 +64,7 @@ def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     s = run.summary
     assert s['lockstep_timeouts'] >= 1 and s['watchdog_holds'] >= 1
     assert s['commands_rejected'] >= 1
-    assert '[plant_node] WARN: lockstep timeout: no wheel command' in out
+    assert '[plant_node] WARN: lockstep timeout: no wheel' in out   # and arm: it waits for the MPC
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort: non-finite value at index 0' in out
     assert '[plant_node] WARN: no fresh command: safe default for wheel' in out
     assert s['steps'] == 501 and s['fell'] is False

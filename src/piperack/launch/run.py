@@ -37,6 +37,7 @@ EXIT_CONFIG = 2
 EXIT_INTERRUPTED = 130
 SERIES_FILE = 'series.npz'
 NODES_FILE = 'nodes.json'
+DISCOVERY_S = 1.0  # wall time to discover a foreign run in the domain before starting
 
 
 class RunFailed(RuntimeError):
@@ -167,6 +168,7 @@ def run(options: RunOptions) -> RunResult:
     message, code = '', EXIT_OK
     wall0 = time.monotonic()
     try:
+        _check_domain_free(monitor, domain)
         for node in scenario.nodes:
             supervisor.start(node, graph.NODE_MODULES[node], params_file)
         (run_dir / NODES_FILE).write_text(json.dumps(
@@ -213,7 +215,21 @@ def _wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> 
     raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}')
 
 
+def _check_domain_free(monitor, domain: int) -> None:
+    """Refuse a ROS domain another run is using (its nodes would answer ours)."""
+    time.sleep(DISCOVERY_S)
+    names = monitor.get_node_names()
+    foreign = sorted({n for n in names if n in graph.NODE_MODULES} | ({graph.LAUNCHER} if names.count(graph.LAUNCHER) > 1
+                                                                       else set()))
+    if foreign:
+        raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use by another run (found {", ".join(foreign)}); '
+                        f'choose another with --domain-id')
+
+
 def _check_alive(supervisor, monitor) -> None:
+    if monitor.count_publishers('/clock') > 1:
+        raise RunFailed('another plant publishes /clock in this ROS domain: two runs share it; choose another '
+                        'with --domain-id')
     dead = supervisor.dead()
     if dead:
         sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
@@ -246,6 +262,13 @@ def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, sa
         time.sleep(0.1)
     _print_events(monitor, say)
     fin = monitor.finished
+    # The controllers answer the last state too: wait for their status of it (bounded).
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        counts = {k: len(v) for k, v in monitor.snapshot_rows().items()}
+        if counts['mpc'] >= counts['truth'] and counts['arm'] >= counts['truth']:
+            break
+        time.sleep(0.05)
     say(f'scenario finished: {fin.message}')
 
 
