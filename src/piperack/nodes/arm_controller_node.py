@@ -32,6 +32,7 @@ import sys
 import time
 
 import numpy as np
+import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -291,7 +292,11 @@ class ArmControllerNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return common.main_for(ArmControllerNode, args)
+    rclpy.init(args=args)
+    try:
+        return common.spin_node(ArmControllerNode)
+    finally:
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -17,6 +17,7 @@ import math
 import sys
 
 import numpy as np
+import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -153,7 +154,11 @@ class MpcNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return common.main_for(MpcNode, args)
+    rclpy.init(args=args)
+    try:
+        return common.spin_node(MpcNode)
+    finally:
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 
+import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -44,7 +45,11 @@ class PlannerNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return common.main_for(PlannerNode, args)
+    rclpy.init(args=args)
+    try:
+        return common.spin_node(PlannerNode)
+    finally:
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

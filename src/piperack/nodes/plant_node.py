@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
@@ -321,7 +322,11 @@ class PlantNode(common.PiperackNode):
             self.counters['deadline_misses'] += 1
 
 def main(args: list[str] | None = None) -> int:
-    return common.main_for(PlantNode, args)
+    rclpy.init(args=args)
+    try:
+        return common.spin_node(PlantNode)
+    finally:
+        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':
