@@ -54,7 +54,7 @@ class RunOptions:
     bridge: Path | None = None
     run_dir: Path | None = None
     domain_id: int | None = None
-    progress: Callable[[float, float, float | None], None] | None = None
+    progress: Callable[..., None] | None = None   # (sim t, duration, real-time factor, final)
     say: Callable[[str], None] = print
 
 
@@ -260,6 +260,10 @@ def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, sa
             wall = (monitor.last_clock_wall or now) - (monitor.first_clock_wall or now)
             options.progress(sim_ns / 1e9, params.duration, sim_ns / 1e9 / wall if wall > 0 else None)
         time.sleep(0.1)
+    if options.progress is not None and monitor.sim_ns is not None:  # the bar's last state, and its newline
+        wall = (monitor.last_clock_wall or 0.0) - (monitor.first_clock_wall or 0.0)
+        options.progress(monitor.sim_ns / 1e9, params.duration, monitor.sim_ns / 1e9 / wall if wall > 0 else None,
+                         True)
     _print_events(monitor, say)
     fin = monitor.finished
     # The controllers answer the last state too: wait for their status of it (bounded).
@@ -318,22 +322,22 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
     return out
 
 
-def progress_printer(stream=sys.stdout, tty: bool | None = None) -> Callable[[float, float, float | None], None]:
+def progress_printer(stream=sys.stdout, tty: bool | None = None) -> Callable[..., None]:
     """A progress bar of sim time on a TTY (or ``tty=True``); otherwise one plain line per 10 % of the
     duration."""
     state = {'decile': -1}
     tty = stream.isatty() if tty is None else tty
 
-    def show(t: float, duration: float, rtf: float | None) -> None:
+    def show(t: float, duration: float, rtf: float | None, final: bool = False) -> None:
         frac = min(1.0, t / duration) if duration > 0 else 1.0
         rtf_s = f'  RTF {rtf:.2f}' if rtf else ''
         if tty:
             bar = '#' * int(30 * frac)
             stream.write(f'\r[{bar:<30}] {t:6.2f} / {duration:.2f} s{rtf_s}   ')
-            if frac >= 1.0:
+            if final:
                 stream.write('\n')
             stream.flush()
-        elif int(frac * 10) > state['decile']:
+        elif final or int(frac * 10) > state['decile']:
             state['decile'] = int(frac * 10)
             stream.write(f'sim time {t:.2f} / {duration:.2f} s{rtf_s}\n')
             stream.flush()
