@@ -6,23 +6,28 @@ run``, in lockstep, :func:`piperack.launch.inprocess.run_inprocess`) with ``plan
 period).  Accuracy is judged against the most accurate setting of the grid (highest rate, most
 iterations) by the scenario metrics of summary.json, each within a stated tolerance (TOLERANCES, or
 the metric's change under another noise seed at the reference setting when that is larger); speed is
-the plant step's median wall time (the lockstep real-time factor is reported too).  The recommended
+the plant's control period measured round-robin over all settings (:func:`interleaved_plant_cost`;
+the scenario runs' own plant times and real-time factors are reported too).  The recommended
 setting is the fastest one within every tolerance.
 The row at the plant's default iterations is also the "RTF vs physics rate" scaling.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from piperack import resources
+from piperack.bench.plant_bench import HoldPolicy
 from piperack.bench.timing import machine
 from piperack.launch.inprocess import run_inprocess
 from piperack.sim.params import PlantParams
+from piperack.sim.plant import Plant
 
 RATES_HZ = (500.0, 1000.0, 2000.0)
 # The unfold and path (11 s), the first force ramp (11-13 s) and 3 s of its 3 N plateau: every kind of
@@ -59,6 +64,33 @@ def setting(rate: float, iterations: int, duration: float | None, extra: tuple[s
             'metrics': {k: metric(r.summary, k) for k in TOLERANCES}}
 
 
+def interleaved_plant_cost(settings: list[tuple[float, int]], rounds: int, periods: int) -> dict:
+    """Median wall time of one control period of ``Plant.step`` [ms] per (rate, iterations), measured
+    round-robin: every round times ``periods`` periods of each setting in turn (plant_bench's holding
+    policy from its start pose), so a load burst on the shared machine hits all settings alike."""
+    plants = []
+    for rate, iterations in settings:
+        plant = Plant(dataclasses.replace(PlantParams(), physics_rate=rate, solver_iterations=iterations))
+        plants.append((plant, HoldPolicy(plant), [plant.reset()], []))
+    try:
+        clock = time.perf_counter
+        for _ in range(rounds):
+            for plant, policy, last, samples in plants:
+                m = last[0]
+                for _ in range(periods):
+                    cmd = policy(m)
+                    t0 = clock()
+                    m = plant.step(cmd)
+                    samples.append(clock() - t0)
+                    if m.done:
+                        m = plant.reset()
+                last[0] = m
+    finally:
+        for plant, *_ in plants:
+            plant.close()
+    return {f'{rate:g}/{it}': float(np.median(p[3]) * 1e3) for (rate, it), p in zip(settings, plants)}
+
+
 def _deviation(row: dict, ref: dict) -> dict[str, float | None]:
     a, b = row['metrics'], ref['metrics']
     return {k: None if a[k] is None or b[k] is None else abs(a[k] - b[k]) for k in TOLERANCES}
@@ -78,15 +110,17 @@ def judge(rows: list[dict], other_seed: dict | None = None) -> dict:
         row['deviation'] = dev
         row['within_tolerance'] = all(d is None or d <= tolerance[k] + 1e-12 for k, d in dev.items())
     ok = [r for r in rows if r['within_tolerance']]
-    # Ranked by the plant step, the only part the settings change: less noisy than the whole loop's RTF.
-    best = min(ok, key=lambda r: r['plant_step_median_ms'])
+    # Ranked by the plant period measured round-robin (the only part the settings change; the
+    # sequential runs' own times drift with the machine's load), else by their plant step.
+    best = min(ok, key=lambda r: r.get('plant_period_interleaved_ms', r['plant_step_median_ms']))
     default = PlantParams()
     return {'reference': {'physics_rate_hz': ref['physics_rate_hz'], 'solver_iterations': ref['solver_iterations']},
             'noise_floor': floor, 'tolerance_applied': tolerance,
             'recommended': {'physics_rate_hz': best['physics_rate_hz'],
                             'solver_iterations': best['solver_iterations'],
                             'real_time_factor': best['real_time_factor'],
-                            'plant_step_median_ms': best['plant_step_median_ms']},
+                            'plant_step_median_ms': best['plant_step_median_ms'],
+                            'plant_period_interleaved_ms': best.get('plant_period_interleaved_ms')},
             'default': {'physics_rate_hz': default.physics_rate, 'solver_iterations': default.solver_iterations}}
 
 
@@ -97,6 +131,9 @@ def run(quick: bool = False, rates=RATES_HZ, iterations=ITERATIONS, duration: fl
         rates, iterations = (rates[0], rates[-1]), (iterations[0], iterations[-1])
     duration = duration or (QUICK_DURATION_S if quick else FULL_DURATION_S)
     rows = [setting(r, i, duration) for r in rates for i in iterations]
+    cost = interleaved_plant_cost([(r, i) for r in rates for i in iterations], 3 if quick else 10, 20)
+    for row in rows:
+        row['plant_period_interleaved_ms'] = cost[f'{row["physics_rate_hz"]:g}/{row["solver_iterations"]}']
     other_seed = setting(max(rates), max(iterations), duration,
                          (f'plant.noise.seed={OTHER_SEED}', f'scenario.seed={OTHER_SEED}'))
     return {'benchmark': 'physics', 'duration_s': duration, 'tolerances': TOLERANCES, 'rows': rows,

@@ -288,14 +288,16 @@ def _physics(results: Result) -> list[str]:
     out += _md_table(['metric', 'stated tolerance', 'noise floor', 'applied'],
                      [[k, _fmt(v), _fmt(floor.get(k), 2), _fmt(applied.get(k), 2)] for k, v in p['tolerances'].items()])
     keys = list(p['tolerances'])
-    out += _md_table(['rate [Hz]', 'iterations', 'plant step [ms]', 'RTF'] + [f'd {k}' for k in keys] + ['accepted'],
-                     [[_fmt(r['physics_rate_hz']), r['solver_iterations'], _fmt(r['plant_step_median_ms']),
-                       _fmt(r['real_time_factor'])]
+    out += _md_table(['rate [Hz]', 'iterations', 'plant period, round-robin [ms]', 'plant step in the run [ms]',
+                      'RTF of the run'] + [f'd {k}' for k in keys] + ['accepted'],
+                     [[_fmt(r['physics_rate_hz']), r['solver_iterations'], _fmt(r.get('plant_period_interleaved_ms')),
+                       _fmt(r['plant_step_median_ms']), _fmt(r['real_time_factor'])]
                       + [_fmt(r['deviation'][k], 2) for k in keys] + [_fmt(r['within_tolerance'])]
                       for r in p['rows']])
     out += [f'**Measured choice: {_fmt(rec["physics_rate_hz"])} Hz, {rec["solver_iterations"]} solver iterations** '
-            f'(the accepted setting with the cheapest plant step, {rec["plant_step_median_ms"]:.2f} ms per period, '
-            f'RTF {rec["real_time_factor"]:.2f} in one process). The plant\'s '
+            f'(the accepted setting with the cheapest plant period, '
+            f'{_fmt(rec.get("plant_period_interleaved_ms") or rec["plant_step_median_ms"])} ms measured round-robin '
+            'against all the others, which removes the drift of the machine\'s load between the runs). The plant\'s '
             f'defaults are {_fmt(dft["physics_rate_hz"])} Hz and {dft["solver_iterations"]} iterations '
             '(piperack.sim.params.PlantParams); the figures above are measured at the defaults.', '']
     return out
