@@ -1,9 +1,11 @@
 # piperack across containers: one service per node on the robot network (DDS), the Zenoh router and a
 # telemetry client on the monitoring network; only the Zenoh bridge sits on both.
 #   docker compose -f docker/compose.yaml up --build
-# Every node service runs `piperack run SCENARIO --deployment docker/deployment.yaml --host SERVICE`,
-# which starts the nodes placed on that host with its DDS settings (piperack.deploy) and follows the
-# whole run; the plant's service ends the run and writes summary.json under ./runs (docs/DEPLOYMENT.md).
+# Every node service runs the same `piperack run SCENARIO --bridge --bag-dir ... --deployment
+# docker/deployment.yaml --host SERVICE`: the same effective scenario everywhere (so every launcher knows the
+# whole graph), of which each starts only the nodes placed on its host, with that host's DDS settings
+# (piperack.deploy). The plant's launcher starts and ends the run and writes summary.json under ./runs
+# (docs/DEPLOYMENT.md).
 name: piperack
 
 x-node: &node
@@ -18,36 +20,46 @@ services:
     <<: *node
     build: {context: .., dockerfile: docker/Dockerfile}
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, plant, --run-dir, runs/compose-plant]
+              --host, plant, --run-dir, runs/compose-plant, --bridge, --bag-dir, runs/bags,
+              --set, "zenoh_bridge_node.bridge.mode=client",
+              --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks: {robot: {ipv4_address: 192.0.2.10}}
   mpc:
     <<: *node
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, mpc, --run-dir, runs/compose-mpc]
+              --host, mpc, --run-dir, runs/compose-mpc, --bridge, --bag-dir, runs/bags,
+              --set, "zenoh_bridge_node.bridge.mode=client",
+              --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks: {robot: {ipv4_address: 192.0.2.11}}
     depends_on: [plant]
   arm_controller:
     <<: *node
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, arm_controller, --run-dir, runs/compose-arm]
+              --host, arm_controller, --run-dir, runs/compose-arm, --bridge, --bag-dir, runs/bags,
+              --set, "zenoh_bridge_node.bridge.mode=client",
+              --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks: {robot: {ipv4_address: 192.0.2.12}}
     depends_on: [plant]
   planner:
     <<: *node
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, planner, --run-dir, runs/compose-planner]
+              --host, planner, --run-dir, runs/compose-planner, --bridge, --bag-dir, runs/bags,
+              --set, "zenoh_bridge_node.bridge.mode=client",
+              --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks: {robot: {ipv4_address: 192.0.2.13}}
     depends_on: [plant]
   recorder:
     <<: *node
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, recorder, --run-dir, runs/compose-recorder, --bag-dir, runs/bags]
+              --host, recorder, --run-dir, runs/compose-recorder, --bridge, --bag-dir, runs/bags,
+              --set, "zenoh_bridge_node.bridge.mode=client",
+              --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks: {robot: {ipv4_address: 192.0.2.14}}
     depends_on: [plant]
   zenoh_bridge:
     <<: *node
     command: [piperack, run, config/case2_inspection.yaml, --deployment, docker/deployment.yaml,
-              --host, zenoh_bridge, --run-dir, runs/compose-bridge,
+              --host, zenoh_bridge, --run-dir, runs/compose-bridge, --bridge, --bag-dir, runs/bags,
               --set, "zenoh_bridge_node.bridge.mode=client",
               --set, "zenoh_bridge_node.bridge.connect=['tcp/198.51.100.2:7447']"]
     networks:

@@ -82,8 +82,9 @@ class Topology:
                              check=True, capture_output=True, text=True).stdout.split()
         return {'rx_bytes': int(out[0]), 'tx_bytes': int(out[1])}
 
-    def udp_sockets(self, host: str) -> str:
-        return subprocess.run([*self.prefix(host), 'ss', '-u', '-a', '-n'], capture_output=True,
+    def addresses(self, host: str) -> str:
+        """`ip -brief addr` of ``host``: its interfaces and addresses."""
+        return subprocess.run(['ip', '-n', self.names[host], '-brief', 'addr'], capture_output=True,
                               text=True).stdout
 
     def destroy(self) -> None:

@@ -26,6 +26,9 @@ def parser() -> argparse.ArgumentParser:
                     'config/zenoh_bridge.yaml; --set zenoh_bridge_node.bridge.KEY=... adjusts it)')
     ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: 90..101 from the process id)')
+    ap.add_argument('--deployment', type=Path, help='multi-host run: the deployment file placing nodes on hosts '
+                    '(docs/DEPLOYMENT.md); with --host, start only that host\'s nodes with its DDS settings')
+    ap.add_argument('--host', help='this computer\'s host name in the deployment')
     ap.add_argument('--quiet', action='store_true', help='no progress output')
     return ap
 
@@ -34,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
-                         domain_id=args.domain_id,
+                         domain_id=args.domain_id, deployment=args.deployment, host=args.host,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     try:

@@ -26,6 +26,7 @@ import rclpy
 from piperack import metrics
 from piperack.core import config
 from piperack.core.config import ConfigError
+from piperack.deploy.spec import Deployment, dds_environment, load_deployment
 from piperack.launch import graph, report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
@@ -54,6 +55,8 @@ class RunOptions:
     bridge: Path | None = None
     run_dir: Path | None = None
     domain_id: int | None = None
+    deployment: Path | None = None
+    host: str | None = None
     progress: Callable[..., None] | None = None   # (sim t, duration, real-time factor, final)
     say: Callable[[str], None] = print
 
@@ -147,11 +150,19 @@ def run(options: RunOptions) -> RunResult:
     params = scenario.run_params()
     run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
+    deployment = _deployment(options, scenario.nodes)
+    local_nodes = [n for n in scenario.nodes if deployment is None or deployment.host_of(n) == options.host]
     params_file = scenario.write(run_dir / 'scenario.yaml')
-    domain = options.domain_id if options.domain_id is not None else default_domain()
-    env = isolated_env(domain, run_dir)
-    for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR'):
-        os.environ[key] = env[key]
+    if deployment is not None:
+        domain = deployment.domain_id
+        env = {**isolated_env(domain, run_dir), **dds_environment(deployment, options.host, run_dir)}
+    else:
+        domain = options.domain_id if options.domain_id is not None else default_domain()
+        env = isolated_env(domain, run_dir)
+    for key in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_STATIC_PEERS',
+                'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION'):
+        if key in env:
+            os.environ[key] = env[key]
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # rclpy reads the domain at init, below
 
     interrupted = {'flag': False}
@@ -168,14 +179,17 @@ def run(options: RunOptions) -> RunResult:
     message, code = '', EXIT_OK
     wall0 = time.monotonic()
     try:
-        _check_domain_free(monitor, domain)
-        for node in scenario.nodes:
+        if deployment is None:  # a deployment's domain holds the other hosts' nodes by design
+            _check_domain_free(monitor, domain)
+        for node in local_nodes:
             supervisor.start(node, graph.NODE_MODULES[node], params_file)
         (run_dir / NODES_FILE).write_text(json.dumps(
             {p.name: {'pid': p.popen.pid, 'log': str(p.log_path)} for p in supervisor.processes}, indent=2))
-        say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}, nodes: {", ".join(scenario.nodes)})')
+        where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
+        say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
-        monitor.start_run()
+        if graph.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
+            monitor.start_run()
         _follow(monitor, supervisor, params, options, interrupted, say)
     except RunFailed as exc:
         message, code = str(exc), EXIT_FAILED
@@ -196,6 +210,29 @@ def run(options: RunOptions) -> RunResult:
     save_series(rows, run_dir / SERIES_FILE)
     report.write(summary, run_dir / 'summary.json')
     return RunResult(run_dir, summary, code, message)
+
+
+def _deployment(options: RunOptions, nodes: list[str]) -> Deployment | None:
+    """The deployment of a multi-host run (None for a single-host run); every scenario node must be
+    placed on one of its hosts (ConfigError otherwise)."""
+    if options.deployment is None:
+        if options.host is not None:
+            raise ConfigError('--host needs --deployment')
+        return None
+    if options.host is None:
+        raise ConfigError(f'--deployment {options.deployment} needs --host (one of its hosts)')
+    if options.domain_id is not None:
+        raise ConfigError('--domain-id and --deployment both set the ROS domain: use the deployment\'s domain_id')
+    deployment = load_deployment(options.deployment)
+    if options.host not in deployment.hosts:
+        raise ConfigError(f'{options.deployment}: --host {options.host}: unknown host '
+                          f'(hosts: {", ".join(sorted(deployment.hosts))})')
+    for node in nodes:
+        try:
+            deployment.host_of(node)
+        except KeyError as exc:
+            raise ConfigError(f'{options.deployment}: {exc.args[0]}') from exc
+    return deployment
 
 
 def _wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> None:

@@ -1,0 +1,150 @@
+"""Multi-host deployment on three network namespaces (issue: deployment beyond one machine).
+
+plant host (plant_node, recorder) and controller host (mpc, arm controller, Zenoh bridge and router)
+exchange ROS 2 traffic over the robot network only; the monitoring host sees telemetry through Zenoh
+only. Cutting the monitoring link must not disturb control, and telemetry resumes when it returns.
+Needs root; where namespaces cannot be made the test is reported as not run, with the reason.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from netns import MONITOR_NET, ROBOT_NET, Topology, unavailable_reason
+from piperack import resources
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+ROOT = Path(__file__).resolve().parents[2]
+PY = [sys.executable, '-m', 'piperack.cli.main']
+ROUTER = f'tcp/{MONITOR_NET["control"]}:7447'
+
+
+class Lines:
+    """Collects a process's stdout lines with their arrival times (monotonic)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc, self.lines = proc, []
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic(), line))
+
+    def count_since(self, t: float) -> int:
+        return sum(1 for when, _ in self.lines if when >= t)
+
+
+@pytest.fixture
+def topology():
+    reason = unavailable_reason()
+    if reason:
+        pytest.skip(f'not run: {reason}')
+    topo = Topology.create(f'{os.getpid() % 10000}')
+    yield topo
+    topo.destroy()
+
+
+def scenario_file(tmp_path: Path) -> Path:
+    """Case 1 with the Zenoh bridge: a client of the router on the controller host."""
+    data = yaml.safe_load(resources.config_path('case1_stabilization.yaml').read_text())
+    data['/**']['ros__parameters']['run']['duration'] = 8.0
+    data['/**']['ros__parameters']['scenario']['description_file'] = str(resources.config_path('robot.yaml'))
+    data['zenoh_bridge_node'] = {'ros__parameters': {'use_sim_time': True, 'bridge': {
+        'mode': 'client', 'connect': ['tcp/127.0.0.1:7447'], 'allow': ['/clock', '/plant/truth', '/joint_states']}}}
+    path = tmp_path / 'case1_multihost.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_three_hosts_dds_on_robot_network_telemetry_over_zenoh(topology, tmp_path):
+    scen, deployment = scenario_file(tmp_path), resources.config_path('deployment_netns.yaml')
+    procs: list[subprocess.Popen] = []
+
+    def start(host, args, **kw):
+        proc = subprocess.Popen([*topology.prefix(host), *args], cwd=ROOT, text=True, **kw)
+        procs.append(proc)
+        return proc
+
+    try:
+        start('control', [*PY, 'zenoh-router', '--listen', 'tcp/127.0.0.1:7447', '--listen', ROUTER],
+              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        control = start('control', [*PY, 'run', str(scen), '--deployment', str(deployment), '--host', 'control_host',
+                                    '--run-dir', str(tmp_path / 'control'), '--quiet'],
+                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        plant = start('plant', [*PY, 'run', str(scen), '--deployment', str(deployment), '--host', 'plant_host',
+                                '--run-dir', str(tmp_path / 'plant'), '--quiet'],
+                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        telemetry = Lines(start('monitor', [*PY, 'telemetry', '--connect', ROUTER, '--topic', '/clock', '--json',
+                                            '--timeout', '240'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL))
+        dds_probe = start('monitor', [sys.executable, '-c', DDS_PROBE], stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, env={**os.environ, 'ROS_DOMAIN_ID': '91',
+                                                         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
+        deadline = time.monotonic() + 180
+        while not telemetry.lines and time.monotonic() < deadline and plant.poll() is None:
+            time.sleep(0.2)
+        assert telemetry.lines, 'no telemetry reached the monitoring host'
+        topology.set_link('monitor', 'm', up=False)
+        cut = time.monotonic()
+        time.sleep(3.0)
+        topology.set_link('monitor', 'm', up=True)
+        restored = time.monotonic()
+        while telemetry.count_since(restored + 0.5) == 0 and time.monotonic() - restored < 30:
+            time.sleep(0.2)
+        resumed_after = next((when - restored for when, _ in telemetry.lines if when > restored + 0.5), None)
+        plant_out, _ = plant.communicate(timeout=240)
+        control_out, _ = control.communicate(timeout=60)
+        probe_out, _ = dds_probe.communicate(timeout=60)
+        robot_counters = topology.link_counters('plant', 'r')
+        monitor_counters = topology.link_counters('control', 'm')
+        addresses = {h: topology.addresses(h) for h in ('plant', 'control', 'monitor')}
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.terminate()
+        for proc in procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    print(f'hosts: {addresses}')
+    print(f'robot network, plant host {ROBOT_NET["plant"]} <-> controller host {ROBOT_NET["control"]}: '
+          f'{robot_counters}')
+    print(f'monitoring network, controller host {MONITOR_NET["control"]} <-> monitoring host '
+          f'{MONITOR_NET["monitor"]}: {monitor_counters}')
+    print(f'telemetry: {len(telemetry.lines)} /clock samples on the monitoring host; '
+          f'{telemetry.count_since(cut) - telemetry.count_since(restored)} during the 3 s cut; '
+          f'resumed {resumed_after:.2f} s after the link returned' if resumed_after is not None else 'not resumed')
+    assert plant.returncode == 0, plant_out
+    assert control.returncode == 0, control_out
+    summary = json.loads((tmp_path / 'plant' / 'summary.json').read_text())
+    assert summary['fell'] is False and summary['lockstep_timeouts'] == 0 and summary['steps'] == 801
+    assert abs(summary['theta_final_rad']) < 1e-3
+    assert robot_counters['rx_bytes'] > 100_000 and robot_counters['tx_bytes'] > 100_000
+    assert ROBOT_NET['plant'] in addresses['plant'] and MONITOR_NET['monitor'] in addresses['monitor']
+    assert monitor_counters['tx_bytes'] > 10_000  # Zenoh telemetry to the monitoring host
+    assert 'received 0' in probe_out, f'the monitoring host heard DDS: {probe_out}'
+    assert resumed_after is not None and resumed_after < 10.0
+    assert telemetry.count_since(cut + 0.5) - telemetry.count_since(restored) == 0
+
+
+DDS_PROBE = '''
+import time, rclpy
+from rosgraph_msgs.msg import Clock
+rclpy.init()
+node = rclpy.create_node('monitor_dds_probe')
+got = []
+node.create_subscription(Clock, '/clock', got.append, 10)
+end = time.time() + 20
+while time.time() < end:
+    rclpy.spin_once(node, timeout_sec=0.1)
+print('received', len(got), flush=True)
+'''
