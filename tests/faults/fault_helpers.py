@@ -1,0 +1,113 @@
+"""Helpers of the fault-injection suite: runs of `piperack run` in the suite's ROS domains, a fault
+injected while a run is going, and the measurements the RELIABILITY table reports.
+
+Runs reuse tests/system/system_helpers (Run, scenario, ROOT); only the domain differs: this suite owns
+ROS_DOMAIN_ID 30..39 (the system tests 1..29, the bridge tests 40..60, the bag tests 61..90) and
+rotates its slots by the session's process id like the system tests do.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from system_helpers import ROOT, Run
+
+FIRST_DOMAIN, DOMAINS = 30, 10
+CONTROL_PERIOD_S = 0.01
+
+
+def domain(slot: int) -> int:
+    """The ROS domain of fault slot 0..9 in this session (30..39)."""
+    return FIRST_DOMAIN + (slot + os.getpid()) % DOMAINS
+
+
+def command(scenario_path: Path, run_dir: Path, slot: int, *args: str) -> list[str]:
+    return [sys.executable, '-m', 'piperack.cli.main', 'run', str(scenario_path), '--run-dir', str(run_dir),
+            '--domain-id', str(domain(slot)), *args]
+
+
+def run(scenario_path: Path, run_dir: Path, slot: int, *args: str, timeout: float = 200.0) -> Run:
+    proc = subprocess.run(command(scenario_path, run_dir, slot, *args), capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+    return Run(proc.returncode, proc.stdout, proc.stderr, run_dir)
+
+
+@dataclass
+class LiveRun:
+    """A `piperack run` in progress, its plain progress lines read as they come."""
+
+    proc: subprocess.Popen
+    run_dir: Path
+    seen: list[str]
+
+    @classmethod
+    def start(cls, scenario_path: Path, run_dir: Path, slot: int, *args: str) -> 'LiveRun':
+        proc = subprocess.Popen(command(scenario_path, run_dir, slot, *args), cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        return cls(proc, run_dir, [])
+
+    def wait_sim_time(self, t: float) -> float:
+        """Block until a progress line shows sim time >= t [s]; returns that sim time."""
+        for line in self.proc.stdout:
+            self.seen.append(line)
+            if line.startswith('sim time '):
+                now = float(line.split()[2])
+                if now >= t:
+                    return now
+        raise AssertionError(f'the run ended before sim time {t} s:\n{"".join(self.seen)}{self.proc.stderr.read()}')
+
+    def pids(self) -> dict[str, int]:
+        return {name: n['pid'] for name, n in json.loads((self.run_dir / 'nodes.json').read_text()).items()}
+
+    def kill(self, node: str) -> None:
+        os.kill(self.pids()[node], signal.SIGKILL)
+
+    def finish(self, timeout: float = 90.0) -> Run:
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+        return Run(self.proc.returncode, ''.join(self.seen) + out, err, self.run_dir)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def steps(t: np.ndarray) -> np.ndarray:
+    """Control-step indices k of sim times t = k Ts."""
+    return np.rint(np.asarray(t) / CONTROL_PERIOD_S).astype(int)
+
+
+def hold_steps(truth: dict[str, np.ndarray]) -> np.ndarray:
+    """Indices k of the steps the plant took under its safe default (watchdog hold): the truth row of
+    t_(k+1) carries the counters after step k."""
+    k = steps(truth['t'])
+    held = np.diff(truth['watchdog_holds']) > 0
+    return k[1:][held] - 1
+
+
+def periods_to_safe_state(truth: dict[str, np.ndarray], last_answer_k: int) -> int | None:
+    """Control periods from the victim's last answered step to the first step from which every step the
+    plant took was a safe-default hold (None if the run ended before any)."""
+    k_all = steps(truth['t'])[:-1]            # steps the plant took
+    after = k_all[k_all > last_answer_k]
+    held = set(hold_steps(truth).tolist())
+    first = None
+    for k in reversed(after.tolist()):
+        if k not in held:
+            break
+        first = k
+    return None if first is None else first - last_answer_k
