@@ -165,3 +165,57 @@ def test_params_load_from_ros_parameter_file(tmp_path):
     f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      model_form: rigid\n')
     with pytest.raises(ConfigError, match='model_form'):
         mpc.load_mpc_params(f)
+
+
+@pytest.mark.parametrize('mass_scale', [1.0, 1.5])
+def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1, mass_scale):
+    # -3 N m about the pipe axis (the 9 N probe contact's order), unknown to the controller.  Without the
+    # observer the regulator settles where its cheap-state cost balances the wheels: theta ~ -0.04..-0.07.
+    true, geo_at = case1
+    runs = {}
+    for c in (0.0, 0.05):
+        params = mpc.MpcParams(mass_scale=mass_scale, disturbance_filter=c)
+        ctrl = mpc.MpcController(params, true)
+        runs[c] = mpc.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
+                                  moment=-3.0)
+        assert all(s == 'ok' for s in runs[c].statuses)
+        assert np.all(runs[c].F_n[:, 1:] < TOL)      # (7), (8) held in the plant's truth throughout
+    assert abs(runs[0.0].x[-1, 0]) > 0.03
+    assert np.all(np.abs(runs[0.05].x[-100:, 0]) < 1e-5)
+    assert ctrl.disturbance == pytest.approx(-3.0, abs=1e-3)
+    # the wheels carry the moment: 2 (R_p / R_w) tau = 3 N m at theta = 0
+    ratio = true.pipe_radius / true.wheel_radius
+    assert ratio * (runs[0.05].u[-1, 1] + runs[0.05].u[-1, 2]) + geo_at(0.0).L * runs[0.05].u[-1, 0] \
+        == pytest.approx(3.0, rel=1e-3)
+
+
+def test_disturbance_observer_off_by_default_and_validated(case1):
+    true, geo_at = case1
+    ctrl = mpc.MpcController(mpc.MpcParams(), true)
+    for _ in range(3):
+        cmd = ctrl.step(np.array([0.01, 0.0]), geo_at(0.01))
+    assert cmd.disturbance == 0.0
+    with pytest.raises(ValueError, match='disturbance_filter'):
+        mpc.MpcParams(disturbance_filter=1.5).validate()
+
+
+def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
+    # sigma = 0.01 rad on the measured theta (theta_dot clean), as in the Case-2 scenario: the filtered
+    # MPC's wheel torques jitter far less (measured 0.11x) and the plant's theta a little less (0.75x: the
+    # estimate's error is slow, and that part the plant follows), and it still rejects the moment.
+    true, geo_at = case1
+    spread = {}
+    for c in (1.0, 0.05):
+        params = mpc.MpcParams(disturbance_filter=0.05, theta_filter=c)
+        ctrl = mpc.MpcController(params, true)
+        rng = np.random.default_rng(5)
+        noisy = lambda x, geo: ctrl.step(x + np.array([0.01 * rng.standard_normal(), 0.0]), geo)
+        run = mpc.closed_loop(noisy, true, geo_at, np.zeros(2), 800, params.sample_time, params.mu, moment=-3.0)
+        spread[c] = (np.std(run.u[-400:, 1]), np.std(run.x[-400:, 0]), abs(np.mean(run.x[-400:, 0])))
+    print('wheel torque / theta std, filtered over raw:', spread[0.05][0] / spread[1.0][0],
+          spread[0.05][1] / spread[1.0][1])
+    assert spread[0.05][0] < 0.3 * spread[1.0][0]
+    assert spread[0.05][1] < 0.85 * spread[1.0][1]
+    assert spread[0.05][2] < 2e-3
+    with pytest.raises(ValueError, match='theta_filter'):
+        mpc.MpcParams(theta_filter=0.0).validate()

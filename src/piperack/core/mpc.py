@@ -72,6 +72,8 @@ class MpcParams:
     eps_rel: float = 1.0e-4
     max_iter: int = 4000
     active_tol: float = 1.0e-5
+    disturbance_filter: float = 0.0
+    theta_filter: float = 1.0
 
     def validate(self) -> None:
         if self.horizon < 1:
@@ -84,6 +86,10 @@ class MpcParams:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
         if min(self.q_diag) < 0.0 or min(self.r_diag) <= 0.0:
             raise ValueError('q_diag must be >= 0 and r_diag > 0')
+        if not 0.0 <= self.disturbance_filter <= 1.0:
+            raise ValueError(f'disturbance_filter: must be in [0, 1], got {self.disturbance_filter}')
+        if not 0.0 < self.theta_filter <= 1.0:
+            raise ValueError(f'theta_filter: must be in (0, 1], got {self.theta_filter}')
 
 
 def load_mpc_params(path: str | Path, node: str = 'mpc_node') -> MpcParams:
@@ -97,6 +103,8 @@ class MpcCommand:
 
     status: 'ok', 'softened' (some slack > 0; see ``softened``), or 'error: ...' (u is then the last
     safe command).  F_n1..F_n4 and the tau bounds are (7), (8) evaluated exactly at (x, u).
+    disturbance: the observer's estimate d of the unmodelled moment about the pipe axis [N m] used in
+    this step's prediction (0 with the observer off).
     """
 
     u: tuple[float, float, float]
@@ -108,6 +116,7 @@ class MpcCommand:
     iterations: int
     F_n: tuple[float, float, float, float]
     tau_bound: tuple[float, float]
+    disturbance: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -260,6 +269,11 @@ class MpcController:
         self._z_prev: np.ndarray | None = None
         self._y_prev: np.ndarray | None = None
         self.last_safe = (0.0, 0.0, 0.0)
+        self._r = np.asarray(params.r_diag, dtype=float)
+        self._q_u = self._q[lay.iu(0):lay.iu(K)].reshape(K, NU)   # view: the -2 R u_s of the shifted cost
+        self._d = 0.0
+        # (theta, theta_dot, alpha, beta, u, L) of the previous step: the observer's prediction from it
+        self._prev: tuple[float, float, float, tuple[float, ...], tuple[float, ...], float] | None = None
         self._statuses_ok = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
     @staticmethod
@@ -340,15 +354,58 @@ class MpcController:
 
     def _fail(self, status: str, t0: float) -> MpcCommand:
         nan = math.nan
+        self._prev = None   # the applied command is not this step's optimum: skip one observer update
         return MpcCommand(u=self.last_safe, status=status, active=(), softened=(), slack_max=nan,
                           solve_time_s=time.perf_counter() - t0, iterations=0,
-                          F_n=(nan, nan, nan, nan), tau_bound=(nan, nan))
+                          F_n=(nan, nan, nan, nan), tau_bound=(nan, nan), disturbance=self._d)
+
+    @property
+    def disturbance(self) -> float:
+        """The current estimate d of the unmodelled moment about the pipe axis [N m]."""
+        return self._d
+
+    def _observe(self, om: float) -> None:
+        """Disturbance observer of the offset-free MPC (docs/MPC.md): the one-step prediction error of
+        theta_dot under (6) plus the current d, d_raw = I ((om - om_prev) / Ts - alpha sin(th_prev) -
+        beta.u_prev), I = L / beta_0 the model's inertia about the pipe axis, low-passed
+        d <- d + c (d_raw - d).  Only theta_dot enters the innovation: theta's noise reaches d through
+        alpha sin(th_prev) alone, attenuated by the filter."""
+        c = self.params.disturbance_filter
+        if c <= 0.0 or self._prev is None:
+            return
+        th0, om0, alpha, beta, u, L = self._prev
+        acc = (om - om0) / self.params.sample_time - alpha * math.sin(th0) - (
+            beta[0] * u[0] + beta[1] * u[1] + beta[2] * u[2])
+        self._d += c * (acc * L / beta[0] - self._d)
+
+    def _estimate_theta(self, th: float, om: float) -> float:
+        """theta of the observer: the previous estimate advanced by the measured theta_dot (trapezoidal),
+        corrected toward the measured theta with gain c = ``theta_filter`` (1: the measurement itself).
+        theta_dot carries the motion without lag; theta's white noise is attenuated to sqrt(c / (2 - c))
+        of its sigma."""
+        c = self.params.theta_filter
+        if c >= 1.0 or self._prev is None:
+            return th
+        th0, om0 = self._prev[0], self._prev[1]
+        pred = th0 + 0.5 * self.params.sample_time * (om0 + om)
+        return pred + c * (th - pred)
+
+    def _steady_input(self, beta: tuple[float, float, float], d_acc: float) -> np.ndarray:
+        """u_s = argmin u'Ru s.t. beta.u = -d_acc over the inputs the controller may use: the input
+        that holds x = 0 against d (the target of the offset-free MPC)."""
+        b = np.asarray(beta, dtype=float) * (self._u_hi > 0.0)
+        w = b / self._r
+        den = float(b @ w)
+        return -d_acc * w / den if den > 0.0 else np.zeros(NU)
 
     def _solve(self, th: float, om: float, geo: RoverPipeGeometry, t0: float) -> MpcCommand:
         p, model = self.params, self.model
         Ts = p.sample_time
+        th = self._estimate_theta(th, om)
+        self._observe(om)
         alpha, beta = rd.dynamics_coefficients(model, geo)
         self._refresh_terminal(alpha, beta, geo)
+        d_acc = self._d * beta[0] / geo.L   # d / I
         cc = rd.constraint_coefficients(model, geo, p.mu)
         v, s = self._v, self._s
         ct, st = math.cos(th), math.sin(th)
@@ -356,7 +413,7 @@ class MpcController:
         # (10): x_{i+1} = A x_i + B u_i + c, with A, B, c at x_bar.
         v[s['a21']] = -Ts * alpha * ct
         v[s['b0']], v[s['b1']], v[s['b2']] = -Ts * beta[0], -Ts * beta[1], -Ts * beta[2]
-        v[s['c2']] = Ts * alpha * (st - ct * th)
+        v[s['c2']] = Ts * (alpha * (st - ct * th) + d_acc)
         # (7a) F_n = mg cos(th) + n_u.u, linearised:  -mg sin(th_bar) th_i + n_u.u_i + s_n >= -mg (cos + sin th_bar)
         mg, tg = cc.mg, cc.tan_gamma
         v[s['n_th']] = -mg * st
@@ -378,10 +435,15 @@ class MpcController:
         np.take(v, self._l_gather, out=self._l)
         np.take(v, self._u_gather, out=self._uq)
         solver = self._solver
+        if p.disturbance_filter > 0.0:
+            # Cost on u_i - u_s: (u - u_s)'R(u - u_s) = u'Ru - 2 u_s'R u + const.
+            self._q_u[:] = -2.0 * self._r * self._steady_input(beta, d_acc)
         if solver is None:
             solver = self._solver = self._setup()
         else:
             solver.update(Ax=self._Ax, l=self._l, u=self._uq)
+            if p.disturbance_filter > 0.0:
+                solver.update(q=self._q)
         if self._z_prev is not None:
             solver.warm_start(x=self._z_prev[self._x_shift], y=self._y_prev[self._y_shift])
         res = solver.solve(raise_error=False)
@@ -406,9 +468,10 @@ class MpcController:
         active = tuple(f for f, uj, hj in zip(BOX_FAMILIES, u0, self._u_hi) if hj > 0.0 and abs(uj) >= hj - tol)
         active += tuple(f for f, val in zip(SOFT_FAMILIES[:4], (-F[0], F[1], F[2], F[3])) if val >= -tol)
         self.last_safe = u0
+        self._prev = (th, om, alpha, beta, u0, geo.L)
         return MpcCommand(u=u0, status='softened' if softened else 'ok', active=active, softened=softened,
                           slack_max=float(max(slacks.max(), 0.0)), solve_time_s=time.perf_counter() - t0,
-                          iterations=int(info.iter), F_n=F, tau_bound=(b1, b2))
+                          iterations=int(info.iter), F_n=F, tau_bound=(b1, b2), disturbance=self._d)
 
 
 @dataclass(frozen=True)
@@ -427,9 +490,10 @@ class ClosedLoop:
 
 def closed_loop(step: Callable[[np.ndarray, RoverPipeGeometry], MpcCommand], plant: RoverModel,
                 geometry_at: Callable[[float], RoverPipeGeometry], x0: np.ndarray, n_steps: int,
-                sample_time: float, mu: float, substeps: int = 10) -> ClosedLoop:
+                sample_time: float, mu: float, substeps: int = 10, moment: float = 0.0) -> ClosedLoop:
     """Run ``step`` against the continuous-time rover model ``plant`` (RK4, input held over Ts), the
-    geometry recomputed from the plant's theta every step; (7), (8) judged on the plant's mass."""
+    geometry recomputed from the plant's theta every step; (7), (8) judged on the plant's mass.
+    ``moment``: a constant external moment on the plant about the pipe axis [N m] (unknown to ``step``)."""
     x = np.zeros((n_steps + 1, 2))
     u = np.zeros((n_steps, 3))
     F = np.zeros((n_steps, 4))
@@ -447,7 +511,7 @@ def closed_loop(step: Callable[[np.ndarray, RoverPipeGeometry], MpcCommand], pla
         truth = rd.support_constraints(plant, geo, x[k], u[k], mu)
         F[k] = (truth.F_n1, truth.F_n2, truth.F_n3, truth.F_n4)
         tb[k] = (truth.tau_bound_1, truth.tau_bound_2)
-        x[k + 1] = rd.plant_step(plant, geo, x[k], u[k], sample_time, substeps)
+        x[k + 1] = rd.plant_step(plant, geo, x[k], u[k], sample_time, substeps, moment)
     return ClosedLoop(t=np.arange(n_steps + 1) * sample_time, x=x, u=u, F_n=F, tau_bound=tb,
                       statuses=tuple(statuses), step_time_s=times)
 

@@ -127,10 +127,12 @@ def jacobians(model: RoverModel, geo: RoverPipeGeometry, x: np.ndarray, Ts: floa
 
 
 def plant_step(model: RoverModel, geo: RoverPipeGeometry, x: np.ndarray, u: np.ndarray, Ts: float,
-               substeps: int = 10) -> np.ndarray:
-    """The continuous-time model integrated over Ts with u held (RK4, ``substeps`` steps): the plant."""
+               substeps: int = 10, moment: float = 0.0) -> np.ndarray:
+    """The continuous-time model integrated over Ts with u held (RK4, ``substeps`` steps): the plant.
+    ``moment``: an external moment about the pipe axis [N m], positive about +x, held over Ts; it adds
+    moment / I to theta_ddot, I = L / beta_0 the model's inertia about the axis (both forms)."""
     alpha, beta = dynamics_coefficients(model, geo)
-    drive = beta[0] * u[0] + beta[1] * u[1] + beta[2] * u[2]
+    drive = beta[0] * u[0] + beta[1] * u[1] + beta[2] * u[2] + moment * beta[0] / geo.L
     h = Ts / substeps
     th, om = float(x[0]), float(x[1])
     for _ in range(substeps):
