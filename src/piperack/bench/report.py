@@ -359,7 +359,8 @@ def _optimisations(results: Result) -> list[str]:
     out += ['The MPC re-solved its terminal DARE and updated P in OSQP (a KKT refactorisation) whenever '
             'alpha or beta changed by 1e-6 relative, i.e. at every step while the arm moves. Refreshing '
             'only beyond 0.1 % (`piperack.core.mpc.TERMINAL_REFRESH_REL`), Case 2 in one process, '
-            f'{rows[0]["duration_s"]:g} s of sim time:', '']
+            f'{rows[0]["duration_s"]:g} s of sim time (two sequential runs on the shared machine: their ratio '
+            'also carries the load drift between them; the metrics show the behaviour is unchanged):', '']
     keys = ('mpc_median_ms', 'mpc_p99_ms', 'theta_ss_error_rad', 'theta_max_abs_rad', 'ee_final_position_error_m',
             'constraint_violations', 'mpc_status_nonzero_steps')
     out += _md_table(['refresh above'] + list(keys),
