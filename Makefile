@@ -18,7 +18,7 @@ test: setup
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 bench: setup
-	@$(VENV)/bin/piperack bench
+	@$(VENV)/bin/piperack bench --out bench/results/full.json --doc docs/PERFORMANCE.md
 
 clean:
 	rm -rf $(VENV) build install log
