@@ -29,16 +29,29 @@ class Row:
     holds: bool
 
 
-ROWS: dict[str, Row] = {}
+ROWS: dict[str, list[Row]] = {}
 
 
 @pytest.fixture
 def reliability(request):
-    """``record(group, fault, expected, measured, time_to_safe, data_lost, holds)``: this test's row."""
+    """``record(group, fault, expected, measured, time_to_safe, data_lost, holds)``: a row of this test
+    (a test injecting several faults in one run records one row per fault)."""
     def record(group: str, fault: str, expected: str, measured: str, time_to_safe: str = 'n/a',
                data_lost: str = 'n/a', holds: bool = True) -> None:
-        ROWS[request.node.nodeid] = Row(group, fault, expected, measured, time_to_safe, data_lost, holds)
+        ROWS.setdefault(request.node.nodeid, []).append(
+            Row(group, fault, expected, measured, time_to_safe, data_lost, holds))
     return record
+
+
+@pytest.fixture(scope='session')
+def clean_case1(tmp_path_factory):
+    """The undisturbed reference: Case 1, lockstep, 2 s (bit-identical whenever the run is deterministic)."""
+    from fault_helpers import run
+    from system_helpers import scenario
+    result = run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('clean') / 'run', 5,
+                 '--duration', '2')
+    assert result.returncode == 0, result.stdout + result.stderr
+    return result
 
 
 HEADER = """# Reliability: the fault-injection suite's results
@@ -65,8 +78,7 @@ def pytest_sessionfinish(session, exitstatus):
     if exitstatus != 0 or not items or set(items) != set(ROWS):
         return
     lines = [HEADER]
-    for nodeid in items:
-        r = ROWS[nodeid]
+    for r in (r for nodeid in items for r in ROWS[nodeid]):
         lines.append('| ' + ' | '.join(_cell(c) for c in (r.group, r.fault, r.expected, r.measured, r.time_to_safe,
                                                             r.data_lost, 'holds' if r.holds else 'FAILS')) + ' |\n')
     TABLE.write_text(''.join(lines))

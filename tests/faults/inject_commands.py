@@ -1,0 +1,132 @@
+"""A separate rclpy process that injects bad commands into a running graph (run by test_bad_messages).
+
+    python inject_commands.py {malformed|absurd} OUT.json     (ROS_DOMAIN_ID of the run in the environment)
+
+It waits until the run's readers of every command topic are matched and sim time has started, then
+sends each message of the chosen catalogue stamped with the current sim time (the stamp the plant is
+waiting for, so a message that got through would be applied), 50 ms of wall time apart.  The command
+readers keep only the newest sample (QoS depth 1), so a genuine command arriving before the reader
+takes the injected one displaces it: a malformed message is re-sent until the rejection of the node
+that would apply it appears on /diagnostics (at most MAX_TRIES), an absurd one is sent ABSURD_REPEATS times.  It then
+watches /joint_states (the plant's applied efforts) until sim time stops advancing.  OUT.json: per
+topic [label, expected reason, sends, rejection seen] and the largest |applied effort| per joint.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from piperack.core import model as rm
+from piperack.nodes import common
+from piperack.nodes import conversions as cv
+
+WHEELS, ARM, FORCE = '/rover/wheel_torques', '/arm/joint_torques', '/mpc/stabilizing_force'
+READERS = {WHEELS: 2, ARM: 1, FORCE: 1}  # plant + arm controller; plant; arm controller
+APPLIED_BY = {WHEELS: 'plant_node', ARM: 'plant_node', FORCE: 'arm_controller_node'}
+GAP_S = 0.05
+IDLE_S = 2.0  # sim time stopped this long (wall): the run is over
+MAX_TRIES = 20
+ABSURD_REPEATS = 10
+
+
+def catalogue(kind: str, arm_names: tuple[str, ...]):
+    """(topic, label, message factory of the stamp, the reason a reader must reject it with) of every
+    bad message of ``kind`` (the reasons are piperack.nodes.conversions.parse_*'s)."""
+    n, w = len(arm_names), cv.EQUIVALENT_WHEELS
+
+    def joints(names, effort):
+        return lambda ns: cv.joint_state_msg(ns, names, effort=effort)
+
+    def wrench(frame, values):
+        return lambda ns: cv.wrench_msg(ns, frame, values)
+    if kind == 'absurd':
+        return [(WHEELS, '1e9 N m on both wheels', joints(w, (1e9, -1e9)), None),
+                (ARM, '1e9 N m on every arm joint', joints(arm_names, (1e9,) * n), None)]
+    return [
+        (WHEELS, 'NaN', joints(w, (math.nan, 0.0)), 'effort: non-finite value at index 0'),
+        (WHEELS, '+Inf', joints(w, (0.0, math.inf)), 'effort: non-finite value at index 1'),
+        (WHEELS, '1 value for 2 joints', lambda ns: _raw(ns, list(w), [0.1]), 'effort: 1 values for 2 joints'),
+        (WHEELS, '3 values for 2 joints', lambda ns: _raw(ns, list(w), [0.1] * 3), 'effort: 3 values for 2 joints'),
+        (WHEELS, 'unknown joint name', joints(('wheel_1', 'wheel_3'), (0.1, 0.1)),
+         "joint names do not match: missing ['wheel_2'], unknown ['wheel_3']"),
+        (WHEELS, 'duplicate joint name', joints(('wheel_1', 'wheel_1'), (0.1, 0.1)),
+         "duplicate joint names in ['wheel_1', 'wheel_1']"),
+        (ARM, 'NaN', joints(arm_names, (math.nan,) + (0.0,) * (n - 1)), 'effort: non-finite value at index 0'),
+        (ARM, '-Inf', joints(arm_names, (0.0,) * (n - 1) + (-math.inf,)),
+         f'effort: non-finite value at index {n - 1}'),
+        (ARM, f'{n - 1} values for {n} joints', lambda ns: _raw(ns, list(arm_names), [0.0] * (n - 1)),
+         f'effort: {n - 1} values for {n} joints'),
+        (ARM, 'unknown joint name', joints(arm_names[:-1] + ('elbow_x',), (0.0,) * n),
+         f"joint names do not match: missing ['{arm_names[-1]}'], unknown ['elbow_x']"),
+        (FORCE, 'NaN force', wrench(cv.WORLD_FRAME, (math.nan,) + (0.0,) * 5), 'wrench: non-finite value at index 0'),
+        (FORCE, 'Inf moment', wrench(cv.WORLD_FRAME, (0.0,) * 3 + (math.inf, 0.0, 0.0)),
+         'wrench: non-finite value at index 3'),
+        (FORCE, 'wrong frame', wrench('base_link', (0.0,) * 6), "wrench in frame 'base_link', expected 'world'"),
+    ]
+
+
+def _raw(ns: int, names: list[str], effort: list[float]) -> JointState:
+    msg = JointState()
+    msg.header.stamp = cv.stamp_msg(ns)
+    msg.name, msg.effort = names, effort
+    return msg
+
+
+def main(argv: list[str]) -> int:
+    kind, out = argv
+    model = rm.load_robot_model()
+    rclpy.init(args=[])
+    node = rclpy.create_node('fault_injector')
+    state = {'ns': None, 'wall': time.monotonic()}
+    peak: dict[str, float] = {}
+
+    def on_clock(msg: Clock) -> None:
+        state['ns'], state['wall'] = cv.stamp_ns(msg.clock), time.monotonic()
+
+    def on_joints(msg: JointState) -> None:
+        for name, e in zip(msg.name, msg.effort):
+            peak[name] = max(peak.get(name, 0.0), abs(float(e)))
+    rejections: set[tuple[str, str]] = set()  # (node, message) of every status seen
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        rejections.update((st.name, st.message) for st in msg.status)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, common.SERIES)
+    node.create_subscription(Clock, '/clock', on_clock, common.RELIABLE)
+    node.create_subscription(JointState, '/joint_states', on_joints, common.RELIABLE)
+    pubs = {WHEELS: node.create_publisher(JointState, WHEELS, common.RELIABLE),
+            ARM: node.create_publisher(JointState, ARM, common.RELIABLE),
+            FORCE: node.create_publisher(WrenchStamped, FORCE, common.RELIABLE)}
+    sent: dict[str, list[list]] = {t: [] for t in pubs}
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and not (
+            all(pubs[t].get_subscription_count() >= n for t, n in READERS.items()) and (state['ns'] or 0) > 0):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    for topic, label, make, reason in catalogue(kind, tuple(model.joint_names)):
+        wanted = (APPLIED_BY[topic], f'rejected {topic}: {reason}')
+        sends = 0
+        while sends < (MAX_TRIES if reason else ABSURD_REPEATS) and wanted not in rejections:
+            pubs[topic].publish(make(state['ns']))
+            sends += 1
+            end = time.monotonic() + GAP_S
+            while time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.01)
+        sent[topic].append([label, reason, sends, wanted in rejections])
+    while time.monotonic() - state['wall'] < IDLE_S and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    with open(out, 'w') as f:
+        json.dump({'sent': sent, 'peak_effort': peak}, f)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main(sys.argv[1:]))
