@@ -1,0 +1,37 @@
+"""Solver trouble: the MPC forced infeasible by an impossible initial angle (beyond the 20 deg the
+wheels can hold): soft constraints and a status on /mpc/status, never an exception; the plant reports
+the fall and the run ends normally."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fault_helpers import run
+from system_helpers import scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+THETA0 = 0.45  # rad, 25.8 deg
+SOFTENED = 1.0  # mpc_node.STATUS_CODE['softened']
+
+
+def test_infeasible_mpc_softens_and_reports(tmp_path, reliability):
+    result = run(scenario('case1_stabilization.yaml'), tmp_path / 'run', 9, '--duration', '2',
+                 '--set', f'plant.initial_theta={THETA0}', '--set', f'scenario.initial_theta={THETA0}')
+    s, series = result.summary, result.series
+    mpc, truth = series['mpc'], series['truth']
+    softened = int(np.sum(mpc['status'] == SOFTENED))
+    other = sorted({float(v) for v in mpc['status']} - {0.0, SOFTENED})
+    answered = len(mpc['t']) >= len(truth['t']) - 1
+    exception = 'Traceback' in result.stdout + result.stderr or '[mpc_node] ERROR' in result.stdout
+    finished = 'scenario finished: finished: ' in result.stdout
+    ok = (result.returncode == 0 and softened > 0 and not other and answered and not exception and finished
+          and s['fell'])
+    reliability('solver trouble', f'MPC infeasible: initial theta {THETA0} rad ({math.degrees(THETA0):.1f} deg)',
+                'soft constraints, status "softened" on /mpc/status, never an exception; the plant reports the fall',
+                f'exit {result.returncode}; {softened} of {len(mpc["t"])} MPC steps softened (slack up to '
+                f'{float(np.max(mpc["slack_max"])):.2f}), other statuses {other or "none"}; an answer every step: '
+                f'{answered}; exception: {exception}; plant: fell at t = {truth["t"][-1]:.2f} s, run ended normally',
+                'n/a (the state is unrecoverable: the wheels saturate from the first step)', 'none', ok)
+    assert ok, result.stdout + result.stderr
