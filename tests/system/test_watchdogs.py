@@ -19,7 +19,7 @@ SLOT = 26
 
 
 def _publish_malformed_wheel_command(monkeypatch) -> None:
-    """One /rover/wheel_torques with a NaN effort, from a node of this test process."""
+    """/rover/wheel_torques with a NaN and with an absurd effort, from a node of this test process."""
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain(SLOT)))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
@@ -34,8 +34,8 @@ def _publish_malformed_wheel_command(monkeypatch) -> None:
         deadline = time.monotonic() + 10.0
         while pub.get_subscription_count() < 2 and time.monotonic() < deadline:  # plant and arm
             time.sleep(0.05)
-        for _ in range(3):
-            pub.publish(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=(math.nan, 0.0)))
+        for effort in ((math.nan, 0.0), (1.0e9, 0.0), (math.nan, 0.0)):
+            pub.publish(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=effort))
             time.sleep(0.1)
         node.destroy_node()
     finally:
@@ -63,9 +63,10 @@ def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     assert run.returncode == 0, out + err
     s = run.summary
     assert s['lockstep_timeouts'] >= 1 and s['watchdog_holds'] >= 1
-    assert s['commands_rejected'] >= 1
+    assert s['commands_rejected'] >= 3
     assert '[plant_node] WARN: lockstep timeout: no wheel' in out   # and arm: it waits for the MPC
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort: non-finite value at index 0' in out
+    assert '[plant_node] WARN: rejected /rover/wheel_torques: effort of wheel_1 = 1e+09 N m exceeds the limit' in out
     assert '[plant_node] WARN: no fresh command: safe default for wheel' in out
     assert s['steps'] == 501 and s['fell'] is False
     truth = run.series['truth']

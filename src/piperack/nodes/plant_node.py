@@ -15,8 +15,9 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
   default: wheel hold (a PD brake on the wheel angles where the hold began) and zero-acceleration arm
   hold (tau = h(q, q_dot) of the arm model at the measured roll: gravity compensation), reported as
   WARN; back to OK when commands are fresh again.
-- malformed commands (wrong names or lengths, NaN) are rejected with a diagnostic and never applied;
-  torques beyond the limits are clipped by the plant (actuator saturation).
+- malformed commands (wrong names or lengths, NaN, torques beyond the limits: the controllers never
+  exceed them) are rejected with a diagnostic and never applied; a valid command of the same stamp
+  still serves the step.
 
 Start: the plant waits until every subscription of the contract (piperack.launch.graph) for the
 run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
@@ -56,6 +57,7 @@ SECTIONS = {'run': RunParams, 'plant': PlantParams}
 HOLD_KP = 20.0
 HOLD_KD = 0.5
 HANDSHAKE_PERIOD_S = 0.25
+LIMIT_TOLERANCE = 1e-6  # relative: commands at their limit to rounding are not over it
 DRAIN_CALLBACKS = 8  # callbacks taken without waiting when behind the realtime schedule
 WHEEL, ARM = 'wheel', 'arm'
 
@@ -105,16 +107,22 @@ class PlantNode(common.PiperackNode):
         self.started = True
 
     def _on_wheels(self, msg: JointState) -> None:
-        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS)
+        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS, self.wheel_limit)
 
     def _on_arm(self, msg: JointState) -> None:
-        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names)
+        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names, self.arm_limit)
 
-    def _accept(self, key: str, topic: str, msg: JointState, names) -> None:
-        # Malformed (names, lengths, NaN) is rejected; beyond the torque limits is physics: the plant
-        # clips it (saturation, reported in /joint_states' effort and /plant/truth).
+    def _accept(self, key: str, topic: str, msg: JointState, names, limit) -> None:
+        # Malformed (names, lengths, NaN) or beyond the torque limits (the controllers never exceed them:
+        # such a command comes from a faulty or foreign publisher) is rejected, and the step keeps the
+        # valid command of its stamp if there is one.
         try:
             cmd = cv.parse_joint_state(msg, names, require=('effort',))
+            over = np.abs(cmd.effort) > np.asarray(limit) * (1.0 + LIMIT_TOLERANCE)
+            if np.any(over):
+                i = int(np.flatnonzero(over)[0])
+                raise cv.Rejected(f'effort of {cmd.names[i]} = {cmd.effort[i]:.4g} N m exceeds the limit '
+                                  f'{np.broadcast_to(limit, over.shape)[i]:.4g} N m')
         except cv.Rejected as exc:
             self.counters['commands_rejected'] += 1
             self.reject(topic, str(exc))
