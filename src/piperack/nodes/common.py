@@ -31,7 +31,7 @@ RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durabil
                       history=HistoryPolicy.KEEP_LAST, depth=10)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)
-# Subscriptions of the control loop (state in the controllers, commands in the plant): only the newest
+# Subscriptions of the state in the controllers: only the newest
 # sample matters, so a late reader never works through a backlog of stale steps (realtime mode).  In
 # lockstep at most one sample per topic is ever outstanding, so nothing is lost.
 LATEST = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,

@@ -85,8 +85,9 @@ class PlantNode(common.PiperackNode):
         self.pub_odom = self.create_publisher(Odometry, '/rover/odom', common.RELIABLE)
         self.pub_wrench = self.create_publisher(WrenchStamped, '/probe/wrench', common.RELIABLE)
         self.pub_truth = self.create_publisher(Float64MultiArray, '/plant/truth', common.SERIES)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.LATEST)
-        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.LATEST)
+        # Depth 10: a valid command must not be pushed out by a burst from a faulty publisher.
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
+        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.RELIABLE)
         self.started = graph.LAUNCHER not in self.run_params.nodes
         self.create_subscription(Empty, '/launcher/start', self._on_start, common.LATCHED)
 
