@@ -167,6 +167,54 @@ def test_anti_windup_freezes_the_integral_on_saturation_and_resets_it_off_contac
     assert lost.diagnostics.lam == 0.0 and lost.state.force_integral == 0.0
 
 
+
+def test_force_latch_holds_lambda_at_one_with_hysteresis(robot):
+    # The tip is far from the inspected pipe (the distance alone gives lambda = 0): the measured pressing
+    # force latches contact at contact_force_on and releases it only at contact_force_off.
+    m = robot
+    q, dq, ref = _step_inputs(m)
+    ctl = HybridController(m, RoverParams(), RackParams(), HybridParams(contact_force_on=0.5, contact_force_off=0.1))
+
+    def step(state, f):
+        wrench = np.zeros(6)
+        wrench[2] = -f                           # the pipe pushes on the probe along -z of B
+        return ctl.step(state, q, dq, 0.0, 0.0, ref, 3.0, StabilizationRequest(), wrench)
+
+    state = HybridState()
+    lams, contacts = [], []
+    for f in (0.0, 0.4, 0.6, 0.3, 0.15, 0.05, 0.3):
+        out = step(state, f)
+        state = out.state
+        lams.append(out.diagnostics.lam)
+        contacts.append(state.contact)
+    assert contacts == [False, False, True, True, True, False, False]
+    assert lams == [0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0]
+    assert step(HybridState(), 0.6).diagnostics.surface_distance > 0.02
+    unlatched = HybridController(m, RoverParams(), RackParams()).step(HybridState(), q, dq, 0.0, 0.0, ref, 3.0,
+                                                                       StabilizationRequest(), -np.eye(6)[2])
+    assert unlatched.diagnostics.lam == 0.0 and not unlatched.state.contact
+    with pytest.raises(ValueError, match='contact_force'):
+        HybridParams(contact_force_on=0.5, contact_force_off=0.5).validate()
+
+
+def test_roll_filter_attenuates_roll_noise_and_follows_the_rate_without_lag(robot):
+    ctl = HybridController(robot, RoverParams(), RackParams(), HybridParams(roll_filter=0.05))
+    rng = np.random.default_rng(3)
+    n, dt, rate = 2000, CONTROL_DT, 0.05
+    true_roll = 0.1 + rate * dt * np.arange(n)           # a steady roll at 0.05 rad/s
+    state, est = HybridState(), np.empty(n)
+    for k in range(n):
+        est[k] = ctl.filtered_roll(state, true_roll[k] + 0.01 * rng.standard_normal(), rate)
+        state = replace(state, roll=est[k], roll_rate=rate)
+    err = est[200:] - true_roll[200:]
+    assert abs(err.mean()) < 1e-3                           # no lag behind the ramp
+    assert err.std() < 0.01 * 0.2                           # sqrt(c / (2 - c)) = 0.16 of the noise
+    assert HybridController(robot, RoverParams(), RackParams()).filtered_roll(state, 0.3, rate) == 0.3
+    out = ctl.step(HybridState(), *_step_inputs(robot)[:2], 0.2, 0.0, _step_inputs(robot)[2], 0.0,
+                   StabilizationRequest(), np.zeros(6))
+    assert out.state.roll == 0.2 and out.diagnostics.roll == 0.2  # the first step takes the measured roll
+
+
 # ---------------------------------------------------------------- closed loop on a perfect-model plant
 
 def case2_like_path(m):

@@ -63,6 +63,9 @@ class HybridParams:
     lambda_d_contact: float = 0.0        # lambda = 1 at or below this tip-surface distance [m]
     lambda_d_free: float = 0.02          # lambda = 0 at or beyond this distance [m]
     lambda_filter: float = 1.0           # lambda <- lambda + c (lambda_step - lambda); 1 = no filter
+    contact_force_on: float = 0.0        # > 0: pressing force that latches contact (lambda = 1) [N]
+    contact_force_off: float = 0.0       # the latch releases at or below this pressing force [N]
+    roll_filter: float = 1.0             # gain c of the complementary roll filter per step; 1 = raw roll
     singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
     max_damping: float = 1.0e-3          # mu_max^2
     null_damping: float = 20.0           # K_Dq: joint damping of the self-motion at priority 3 [1/s]
@@ -91,8 +94,13 @@ class HybridParams:
                              f'({self.lambda_d_contact})')
         if self.friction_velocity <= 0.0:
             raise ValueError(f'friction_velocity: must be > 0, got {self.friction_velocity}')
-        if not 0.0 < self.lambda_filter <= 1.0:
-            raise ValueError(f'lambda_filter: must be in (0, 1], got {self.lambda_filter}')
+        for name in ('lambda_filter', 'roll_filter'):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f'{name}: must be in (0, 1], got {getattr(self, name)}')
+        if min(self.contact_force_on, self.contact_force_off) < 0.0 or (
+                self.contact_force_on > 0.0 and self.contact_force_off >= self.contact_force_on):
+            raise ValueError(f'need contact_force_on >= 0 and 0 <= contact_force_off < contact_force_on, got '
+                             f'{self.contact_force_on}, {self.contact_force_off}')
 
 
 def load_hybrid_params(path: str | Path, node: str = CONFIG_NODE) -> HybridParams:
@@ -124,12 +132,16 @@ class HybridState:
     force_integral: float = 0.0          # int e_F dt along the probing axis [N s]
     lam: float = 0.0
     moment_offset: float = 0.0           # int k_r M* dt: the rover task's shift of sigma off sigma(q_ref) [N m]
+    contact: bool = False                # the force latch: contact established by the measured force
+    roll: float = math.nan               # filtered rover roll [rad] (nan: none yet)
+    roll_rate: float = 0.0               # the roll rate of the previous step [rad/s]
 
 
 @dataclass(frozen=True)
 class Diagnostics:
     lam: float
     surface_distance: float              # probe tip to inspected pipe surface [m]
+    roll: float                          # the filtered roll the step used [rad]
     f_des: float                         # pressing force wanted [N]
     f_meas: float                        # pressing force measured [N]
     ee_pos_err: float                    # ||p_d - p|| [m]
@@ -239,6 +251,7 @@ class HybridController:
         ``wrench``: (6,) wrench the pipe exerts on the probe, in B, [f; m] (the /probe/wrench topic)."""
         p, arm, data, n = self.params, self.arm, self.data, self.robot.n
         ee = self.robot.ee_frame
+        roll = self.filtered_roll(state, roll, roll_rate)
         arm.gravity.linear = gravity_in_rover_frame(roll)
         pipes = self.pipes_in_rover_frame(roll)
 
@@ -257,10 +270,14 @@ class HybridController:
         B_inv = cho_solve(cho_factor(B), self.eye)
         h = pin.nonLinearEffects(arm, data, q, dq)
 
-        # (11): lambda from the tip's distance to the inspected pipe surface.
+        # (11): lambda from the tip's distance to the inspected pipe surface, or 1 while the measured
+        # pressing force holds the contact latch.
         rel = tip[1:] - pipes[1, 1:]
         surface = float(math.hypot(rel[0], rel[1]) - self.pipe_radius[1])
-        lam_step = cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
+        f_meas = -float(wrench[FORCE_AXIS])
+        contact = p.contact_force_on > 0.0 and (
+            f_meas >= p.contact_force_on or (state.contact and f_meas > p.contact_force_off))
+        lam_step = 1.0 if contact else cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
         lam = state.lam + p.lambda_filter * (lam_step - state.lam)
         P = selection_matrix(lam)
 
@@ -320,7 +337,6 @@ class HybridController:
             moment_pred = am.sigma + am.reaction(ddq)
 
         # (14) with (12): tau = tau_fm + tau_fc.
-        f_meas = -float(wrench[FORCE_AXIS])
         e_f = f_des - f_meas
         # The integral runs only in full contact mode (lambda = 1): during the approach the force error is
         # the whole reference and would wind up before the probe touches.
@@ -344,9 +360,23 @@ class HybridController:
 
         rot_err = float(np.linalg.norm(pin.log3(T_b.rotation.T @ R_d)))
         diag = Diagnostics(
-            lam=lam, surface_distance=surface, f_des=f_des, f_meas=f_meas,
+            lam=lam, surface_distance=surface, roll=roll, f_des=f_des, f_meas=f_meas,
             ee_pos_err=float(np.linalg.norm(ref.pose.translation - tip)), ee_rot_err=rot_err,
             cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
             min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
             arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale)
-        return HybridOutput(tau, HybridState(integral, lam, offset), diag, ddq)
+        return HybridOutput(tau, HybridState(integral, lam, offset, contact, roll, roll_rate), diag, ddq)
+
+    def filtered_roll(self, state: HybridState, roll: float, roll_rate: float) -> float:
+        """Complementary filter of the roll: the prediction from the previous estimate and the measured
+        rate (trapezoidal), corrected toward the measured roll with gain c = ``roll_filter``:
+
+            roll_pred = roll_f,k-1 + Ts (rate_k-1 + rate_k) / 2,  roll_f,k = roll_pred + c (roll_k - roll_pred).
+
+        The rate carries the motion without lag; the roll's white noise is attenuated to
+        sqrt(c / (2 - c)) of its sigma (0.16 at c = 0.05).  c = 1 (or no estimate yet) is the raw roll."""
+        c = self.params.roll_filter
+        if c >= 1.0 or not math.isfinite(state.roll):
+            return roll
+        pred = state.roll + 0.5 * self.params.period * (state.roll_rate + roll_rate)
+        return pred + c * (roll - pred)
