@@ -22,6 +22,8 @@
       use_arm_force: true
       wheel_torque_limit: 1.0            # eq. (9) [N m]; keep equal to plant.wheel_torque_limit
       mass_scale: 1.0                    # exact model
+      disturbance_filter: 0.2            # offset-free MPC: observer gain of the contact's moment (docs/MPC.md)
+      theta_filter: 0.02                 # complementary theta filter: theta noise x0.1 (docs/MPC.md)
 
 planner_node:
   ros__parameters:
@@ -68,6 +70,9 @@ arm_controller_node:
       k_pf: 1.0
       k_if: 3.0
       friction_compensation: 0.05        # = plant.joint_friction: fed forward along the arm reference's motion
+      roll_filter: 0.02                  # complementary roll filter: pipe 2 placed without the roll noise
+      contact_force_on: 0.5              # contact latch on the measured probe force [N] (docs/HYBRID_CONTROL.md)
+      contact_force_off: 0.1
 
 plant_node:
   ros__parameters:
