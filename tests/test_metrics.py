@@ -73,6 +73,13 @@ def test_ee_metrics_and_timings():
            'lambda': np.array([0.0, 0.0, 1.0]), 'ee_pos_err_m': np.array([0.003, 0.004, 9.0])}
     m = metrics.ee_metrics(truth, arm)
     assert m['ee_final_position_error_m'] == pytest.approx(0.005)
+    assert m['ee_pose_reached_error_m'] == pytest.approx(0.005)  # no force phase: the final sample
+    # A force phase from t[2] on: the pose is judged at t[1], before the probe presses.
+    arm['f_des_N'] = np.array([0.0, 0.0, 3.0])
+    truth['ee_z'] = np.array([0.0, 0.002, 0.009])
+    m = metrics.ee_metrics(truth, arm)
+    assert m['ee_pose_reached_error_m'] == pytest.approx(0.002)
+    assert m['ee_final_position_error_m'] == pytest.approx(math.hypot(0.003, 0.009))
     assert m['ee_tracking_rmse_m'] == pytest.approx(math.sqrt((0.003 ** 2 + 0.004 ** 2) / 2))
     p = metrics.percentiles_ms(np.arange(101.0))
     assert p == {'median': 50.0, 'p99': 99.0}

@@ -131,13 +131,30 @@ def force_metrics(arm: Columns, settings: MetricSettings = MetricSettings()) -> 
 
 
 def ee_metrics(truth: Columns, arm: Columns) -> dict[str, float | None]:
-    """E-E final position error (truth E-E vs the final desired position) and tracking RMSE of the
-    motion-controlled samples (lambda < 0.5, i.e. before the force-control switch) [m]."""
-    final = np.array([truth['ee_x'][-1], truth['ee_y'][-1], truth['ee_z'][-1]])
-    goal = np.array([arm['ee_x_des'][-1], arm['ee_y_des'][-1], arm['ee_z_des'][-1]])
+    """E-E position metrics [m]:
+
+    - ``ee_final_position_error_m``: truth E-E at the end of the run vs the final desired position;
+      in a pressing phase it includes the motion along the force-controlled axis (the probe closes its
+      planned stand-off to touch the surface), so it measures where the probe ends, not tracking;
+    - ``ee_pose_reached_error_m``: the same at the last sample before the force reference first becomes
+      positive (the probe has reached and held its planned pose; the run's final sample if it never does);
+    - ``ee_tracking_rmse_m``: RMSE of the controller's pose error over the motion-controlled samples
+      (lambda < 0.5, i.e. before the force-control switch).
+    """
+    def error_at(t_truth: float, k_arm: int) -> float:
+        k = int(np.searchsorted(truth['t'], t_truth, side='right')) - 1
+        position = np.array([truth['ee_x'][k], truth['ee_y'][k], truth['ee_z'][k]])
+        goal = np.array([arm['ee_x_des'][k_arm], arm['ee_y_des'][k_arm], arm['ee_z_des'][k_arm]])
+        return float(np.linalg.norm(position - goal))
+
+    last = len(arm['ee_x_des']) - 1
+    pressing = np.flatnonzero(np.asarray(arm.get('f_des_N', np.zeros(last + 1))) > 0.0)
+    before = int(pressing[0]) - 1 if pressing.size and pressing[0] > 0 else last
+    arm_t = arm.get('t', truth['t'])
     free = arm['lambda'] < 0.5
     err = arm['ee_pos_err_m'][free]
-    return {'ee_final_position_error_m': float(np.linalg.norm(final - goal)),
+    return {'ee_final_position_error_m': error_at(float(truth['t'][-1]), last),
+            'ee_pose_reached_error_m': error_at(float(arm_t[before]), before),
             'ee_tracking_rmse_m': float(np.sqrt(np.mean(err ** 2))) if err.size else None}
 
 
