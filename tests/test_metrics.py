@@ -36,6 +36,9 @@ def test_constraint_violations_count_steps_of_7_8_9():
     truth['theta'][40] = math.radians(25.0)      # (9) state bound
     truth['tau_w2_applied'][50] = 1.0            # on the bound: allowed
     assert np.flatnonzero(metrics.constraint_violation_steps(truth)).tolist() == [10, 20, 30, 40]
+    # The initial sample (before any physics step: no contact forces yet) is not a control step.
+    truth['wheel_1_contact'][0] = truth['wheel_1_normal_N'][0] = 0.0
+    assert np.flatnonzero(metrics.constraint_violation_steps(truth)).tolist() == [10, 20, 30, 40]
 
 
 def test_fall_reason_names_the_state_at_the_first_fallen_step():

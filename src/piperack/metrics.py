@@ -92,7 +92,8 @@ def constraint_violation_steps(truth: Columns, settings: MetricSettings = Metric
 
     (7) the resultant leaves the support cone: a wheel with no contact or a non-positive normal force;
     (8) a wheel slips: |slip speed| > slip tolerance;  (9) |tau_w applied| above the box, or
-    |theta| beyond the state bound.
+    |theta| beyond the state bound.  The first sample is the initial condition, published before any
+    physics step: no contact force exists yet, so it is not a control step and is never counted.
     """
     bad = np.zeros(truth['t'].shape, dtype=bool)
     for w in (1, 2):
@@ -100,6 +101,7 @@ def constraint_violation_steps(truth: Columns, settings: MetricSettings = Metric
         bad |= np.abs(truth[f'wheel_{w}_slip_mps']) > settings.slip_tolerance_mps
         bad |= np.abs(truth[f'tau_w{w}_applied']) > settings.tau_limit_Nm + settings.tau_tolerance_Nm
     bad |= np.abs(truth['theta']) > settings.theta_limit_rad
+    bad[:1] = False
     return bad
 
 
