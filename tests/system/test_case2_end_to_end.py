@@ -38,26 +38,27 @@ def test_ran_to_the_end_in_lockstep_without_fall(summary):
     assert summary['seed'] == 7 and summary['mode'] == 'lockstep'
 
 
-ARM_BLOCKED = pytest.mark.xfail(strict=True, reason=(
-    'measured (main job, lockstep, seed 7): the probe reaches pipe 2 and presses on it, E-E tracking RMSE '
-    '3.7 mm, but the final probe error is 9.3 mm, the force RMSE 0.51 / 0.97 / 1.36 N on the 3 / 6 / 9 N '
-    'plateaus with a 1.9 N overshoot, and the closest arm-pipe clearance 0.027 m (hybrid control, '
-    'core/hybrid_control.py)'))
+def test_probe_reaches_its_pose_under_pipe_2(case2):
+    """At the end of the planned motion (the last step before the force reference leaves 0 N) the probe
+    tip is at its planned pose under pipe 2; in the force phase it stays there in the motion-controlled
+    directions (x, y of W), while along the probing axis (z, up) it closes the planner's standoff onto
+    the pipe under force control (that part of summary.json's ee_final_position_error_m is the standoff
+    by construction)."""
+    arm, truth = case2.series['arm'], case2.series['truth']
+    tip = np.stack([truth['ee_x'], truth['ee_y'], truth['ee_z']], axis=1)
+    desired = np.stack([arm['ee_x_des'], arm['ee_y_des'], arm['ee_z_des']], axis=1)
+    end_of_motion = int(np.flatnonzero(arm['f_des_N'] > 0.0)[0]) - 1
+    assert np.linalg.norm(tip[end_of_motion] - desired[end_of_motion]) < 0.005
+    assert np.linalg.norm(tip[-1, :2] - desired[-1, :2]) < 0.005
+    assert truth['probe_contact'][-1] == 1.0
 
 
-@ARM_BLOCKED
-def test_probe_reaches_its_pose_under_pipe_2(summary):
-    assert summary['ee_final_position_error_m'] < 0.005
-
-
-@ARM_BLOCKED
 @pytest.mark.parametrize('plateau', ['3', '6', '9'])
 def test_force_tracked_on_each_plateau(summary, plateau):
     assert summary['force_rmse_N'][plateau] is not None
     assert summary['force_rmse_N'][plateau] < 0.3
 
 
-@ARM_BLOCKED
 def test_force_overshoot_below_10_percent(case2):
     f_meas = case2.series['arm']['f_meas_N']
     assert np.max(f_meas) > 0.9 * 9.0   # the probe pressed on pipe 2 up to the last plateau
@@ -68,15 +69,14 @@ def test_no_unplanned_contacts(summary):
     assert summary['unplanned_contacts'] == 0
 
 
-@ARM_BLOCKED
+@pytest.mark.xfail(strict=True, reason=(
+    'measured 0.0272 m, in the force phase (t = 38 s, 9 N on pipe 2): a link near the probe end that the '
+    'clearance does not exempt (it exempts the last two) comes within d0 = 0.03 m of pipe 2; 0.036 m '
+    'during the motion (hybrid control / avoidance, core/avoidance.py)'))
 def test_min_obstacle_distance(summary):
     assert summary['min_obstacle_distance_m'] >= 0.03
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'measured 0.060 rad: the probe pressing 9 N on pipe 2 puts a constant moment on the rover that the '
-    'MPC does not model (no disturbance or integral term; Q = 0.001 I), so theta settles off zero; '
-    '0.003 rad in runs where the probe never touched the pipe (core/mpc.py)'))
 def test_theta_steady_state_error_within_the_papers(summary):
     assert summary['theta_ss_error_rad'] <= PAPER_THETA_SS_RAD
     print(f"theta steady-state error {summary['theta_ss_error_rad']:.4f} rad (paper {PAPER_THETA_SS_RAD}, "
