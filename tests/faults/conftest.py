@@ -13,6 +13,7 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / 'system'))  # system_helpers: the runs of the system tests
+sys.path.insert(0, str(HERE.parent / 'bridge'))  # bridge_helpers: Zenoh sessions, routers, ports
 
 ROOT = HERE.parents[1]
 TABLE = ROOT / 'docs' / 'RELIABILITY.md'
@@ -75,10 +76,17 @@ def _cell(text: str) -> str:
 
 def pytest_sessionfinish(session, exitstatus):
     items = [i.nodeid for i in getattr(session, 'items', []) if Path(str(i.path)).parent == HERE]
-    if exitstatus != 0 or not items or set(items) != set(ROWS):
+    files = {Path(str(i.path)).name for i in getattr(session, 'items', []) if Path(str(i.path)).parent == HERE}
+    whole = (files == {p.name for p in HERE.glob('test_*.py')} and len(items) == session.testscollected
+             and not session.config.option.keyword and not session.config.option.markexpr)
+    missing = sorted(set(items) - set(ROWS))
+    if missing and whole:
+        print(f'\n{TABLE.name} not written: no row from {", ".join(missing)}')
+    if exitstatus != 0 or not whole or missing:
         return
     lines = [HEADER]
     for r in (r for nodeid in items for r in ROWS[nodeid]):
         lines.append('| ' + ' | '.join(_cell(c) for c in (r.group, r.fault, r.expected, r.measured, r.time_to_safe,
                                                             r.data_lost, 'holds' if r.holds else 'FAILS')) + ' |\n')
     TABLE.write_text(''.join(lines))
+    print(f'\n{TABLE.relative_to(ROOT)} written: {len(lines) - 1} rows')

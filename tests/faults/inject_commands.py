@@ -4,12 +4,11 @@
 
 It waits until the run's readers of every command topic are matched and sim time has started, then
 sends each message of the chosen catalogue stamped with the current sim time (the stamp the plant is
-waiting for, so a message that got through would be applied), 50 ms of wall time apart.  The command
-readers keep only the newest sample (QoS depth 1), so a genuine command arriving before the reader
-takes the injected one displaces it: a malformed message is re-sent until the rejection of the node
-that would apply it appears on /diagnostics (at most MAX_TRIES), an absurd one is sent ABSURD_REPEATS times.  It then
+waiting for, so a message that got through would be applied), 50 ms of wall time apart.  A message is
+re-sent until the rejection of the node that would apply it appears on /diagnostics (at most
+MAX_TRIES; a reader that keeps only its newest sample can lose one to the next genuine command).  It then
 watches /joint_states (the plant's applied efforts) until sim time stops advancing.  OUT.json: per
-topic [label, expected reason, sends, rejection seen] and the largest |applied effort| per joint.
+topic [label, expected reason, sends, rejection seen], the sim time when the last was sent and the largest |applied effort| per joint.
 """
 from __future__ import annotations
 
@@ -18,6 +17,7 @@ import math
 import sys
 import time
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 from piperack.core import model as rm
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
+from piperack.sim.params import PlantParams
 
 WHEELS, ARM, FORCE = '/rover/wheel_torques', '/arm/joint_torques', '/mpc/stabilizing_force'
 READERS = {WHEELS: 2, ARM: 1, FORCE: 1}  # plant + arm controller; plant; arm controller
@@ -34,10 +35,9 @@ APPLIED_BY = {WHEELS: 'plant_node', ARM: 'plant_node', FORCE: 'arm_controller_no
 GAP_S = 0.05
 IDLE_S = 2.0  # sim time stopped this long (wall): the run is over
 MAX_TRIES = 20
-ABSURD_REPEATS = 10
 
 
-def catalogue(kind: str, arm_names: tuple[str, ...]):
+def catalogue(kind: str, arm_names: tuple[str, ...], arm_limit: np.ndarray):
     """(topic, label, message factory of the stamp, the reason a reader must reject it with) of every
     bad message of ``kind`` (the reasons are piperack.nodes.conversions.parse_*'s)."""
     n, w = len(arm_names), cv.EQUIVALENT_WHEELS
@@ -47,9 +47,11 @@ def catalogue(kind: str, arm_names: tuple[str, ...]):
 
     def wrench(frame, values):
         return lambda ns: cv.wrench_msg(ns, frame, values)
-    if kind == 'absurd':
-        return [(WHEELS, '1e9 N m on both wheels', joints(w, (1e9, -1e9)), None),
-                (ARM, '1e9 N m on every arm joint', joints(arm_names, (1e9,) * n), None)]
+    if kind == 'absurd':  # the plant rejects torques beyond its limits (plant_node._accept)
+        return [(WHEELS, '1e9 N m on both wheels', joints(w, (1e9, -1e9)),
+                 f'effort of {w[0]} = 1e+09 N m exceeds the limit {PlantParams().wheel_torque_limit:.4g} N m'),
+                (ARM, '1e9 N m on every arm joint', joints(arm_names, (1e9,) * n),
+                 f'effort of {arm_names[0]} = 1e+09 N m exceeds the limit {arm_limit[0]:.4g} N m')]
     return [
         (WHEELS, 'NaN', joints(w, (math.nan, 0.0)), 'effort: non-finite value at index 0'),
         (WHEELS, '+Inf', joints(w, (0.0, math.inf)), 'effort: non-finite value at index 1'),
@@ -109,20 +111,22 @@ def main(argv: list[str]) -> int:
     while time.monotonic() < deadline and not (
             all(pubs[t].get_subscription_count() >= n for t, n in READERS.items()) and (state['ns'] or 0) > 0):
         rclpy.spin_once(node, timeout_sec=0.05)
-    for topic, label, make, reason in catalogue(kind, tuple(model.joint_names)):
+    for topic, label, make, reason in catalogue(kind, tuple(model.joint_names),
+                                                   np.minimum(PlantParams().arm_torque_limit, model.effort_limit)):
         wanted = (APPLIED_BY[topic], f'rejected {topic}: {reason}')
         sends = 0
-        while sends < (MAX_TRIES if reason else ABSURD_REPEATS) and wanted not in rejections:
+        while sends < MAX_TRIES and wanted not in rejections:
             pubs[topic].publish(make(state['ns']))
             sends += 1
             end = time.monotonic() + GAP_S
             while time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.01)
         sent[topic].append([label, reason, sends, wanted in rejections])
+    sent_until_ns = state['ns']
     while time.monotonic() - state['wall'] < IDLE_S and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
     with open(out, 'w') as f:
-        json.dump({'sent': sent, 'peak_effort': peak}, f)
+        json.dump({'sent': sent, 'sent_until_ns': sent_until_ns, 'peak_effort': peak}, f)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -1,0 +1,84 @@
+"""Bridge and network: a Zenoh client sending garbage to the bridge's keys (the ROS topics' names,
+through the router) and the Zenoh router killed and restarted, both during one lockstep Case-1 run
+whose bridge is a client of that router.  The ROS side never stalls and nothing gets into the ROS
+graph (zenoh_to_ros is empty by default): the run's series equal an undisturbed run's bit for bit
+(over the undisturbed run's 2 s)."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bridge_helpers import Processes, client_session, free_port, wait_for
+from fault_helpers import LiveRun
+from system_helpers import scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+GARBAGE_KEYS = ('rover/wheel_torques', 'arm/joint_torques', 'mpc/stabilizing_force', 'clock', 'plant/truth',
+                'launcher/start', 'diagnostics', 'joint_states')
+GARBAGE = (b'', b'\xff\x00garbage', bytes(range(256)) * 4, b'{"effort": [1e9, 1e9]}')
+PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
+
+
+def _router(processes: Processes, endpoint: str, name: str):
+    router = processes.start(name, [sys.executable, '-m', 'piperack.cli.main', 'zenoh-router', '--listen',
+                                    endpoint], dict(os.environ))
+    wait_for(lambda: 'listening' in processes.output(router)[0], 20, f'{name} ready')
+    return router
+
+
+def _spray(endpoint: str, seconds: float) -> int:
+    """Garbage on every key for ``seconds`` (wall); the number of puts."""
+    session = client_session(endpoint)
+    n, end = 0, time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            for key in GARBAGE_KEYS:
+                session.put(key, GARBAGE[n % len(GARBAGE)])
+                n += 1
+            time.sleep(0.02)
+    finally:
+        session.close()
+    return n
+
+
+def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliability, clean_case1):
+    processes = Processes(tmp_path)
+    endpoint = f'tcp/127.0.0.1:{free_port()}'
+    try:
+        router = _router(processes, endpoint, 'router1')
+        live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', '3', '--bridge',
+                             '--set', 'zenoh_bridge_node.bridge.mode=client',
+                             '--set', f'zenoh_bridge_node.bridge.connect=[{endpoint}]',
+                             '--set', 'zenoh_bridge_node.bridge.listen=[]')
+        live.wait_sim_time(0.2)
+        puts = _spray(endpoint, 1.0)
+        os.kill(router.pid, signal.SIGKILL)
+        router.wait()
+        down_at = live.wait_sim_time(0.8)
+        time.sleep(0.5)
+        _router(processes, endpoint, 'router2')
+        puts += _spray(endpoint, 1.0)
+        during = live.proc.poll() is None  # the whole fault happened while the run was going
+        run = live.finish()
+    finally:
+        processes.close()
+    s = run.summary
+    truth, clean = run.series['truth'], clean_case1.series['truth']
+    n = len(clean['t'])  # the undisturbed run is 2 s: compare its steps
+    identical = all(np.array_equal(truth[k][:n], clean[k]) for k in PHYSICAL) and \
+        np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'])
+    stalls = s['lockstep_timeouts'] + s['watchdog_holds']
+    ok = during and run.returncode == 0 and identical and stalls == 0 and s['commands_rejected'] == 0
+    reliability('bridge / network', f'{puts} garbage puts on the ROS topics\' Zenoh keys, and the Zenoh router '
+                f'killed (sim ~{down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
+                'of the router)',
+                'the ROS side never stalls; nothing injected into the ROS graph',
+                f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); series bit-identical to the undisturbed run: '
+                f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
+                f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
+    assert ok, run.stdout + run.stderr
