@@ -65,9 +65,17 @@ rewritten only when every test of the suite ran and recorded its row).  Times to
 control periods (Ts = 10 ms of sim time), never wall time.  A row whose verdict is "FAILS" is a
 strict xfail: the measured behaviour does not meet the expectation and is reported, not hidden.
 
+Not covered yet: restart of a dead node (the launcher has no `--restart`), stale / dropped /
+reordered state messages and the loss the loop tolerates, the arm controller near a singularity,
+unauthorised Zenoh clients; absurd magnitudes on /mpc/stabilizing_force (finite, in frame).
+
+{summary}
+
 | group | fault | expected | measured | time to safe state | data lost | verdict |
 |---|---|---|---|---|---|---|
 """
+# Rows in the issue's order of fault groups.
+GROUPS = ('node loss', 'bad messages', 'bad configuration', 'solver trouble', 'load', 'bridge / network')
 
 
 def _cell(text: str) -> str:
@@ -84,8 +92,11 @@ def pytest_sessionfinish(session, exitstatus):
         print(f'\n{TABLE.name} not written: no row from {", ".join(missing)}')
     if exitstatus != 0 or not whole or missing:
         return
-    lines = [HEADER]
-    for r in (r for nodeid in items for r in ROWS[nodeid]):
+    rows = sorted((r for nodeid in items for r in ROWS[nodeid]), key=lambda r: GROUPS.index(r.group))
+    fails = sum(not r.holds for r in rows)
+    lines = [HEADER.format(summary=f'{len(rows)} faults from {len(items)} tests: {len(rows) - fails} hold, '
+                                   f'{fails} fail.')]
+    for r in rows:
         lines.append('| ' + ' | '.join(_cell(c) for c in (r.group, r.fault, r.expected, r.measured, r.time_to_safe,
                                                             r.data_lost, 'holds' if r.holds else 'FAILS')) + ' |\n')
     TABLE.write_text(''.join(lines))

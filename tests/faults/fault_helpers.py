@@ -3,7 +3,9 @@ injected while a run is going, and the measurements the RELIABILITY table report
 
 Runs reuse tests/system/system_helpers (Run, scenario, ROOT); only the domain differs: this suite owns
 ROS_DOMAIN_ID 30..39 (the system tests 1..29, the bridge tests 40..60, the bag tests 61..90) and
-rotates its slots by the session's process id like the system tests do.
+rotates its slots by the session's process id like the system tests do.  Other sessions on the
+machine may hold a domain (the bridge tests draw theirs from 30..60): when the launcher refuses a
+domain in use, the run is retried on the next slots (ATTEMPTS).
 """
 from __future__ import annotations
 
@@ -20,22 +22,27 @@ import numpy as np
 from system_helpers import ROOT, Run
 
 FIRST_DOMAIN, DOMAINS = 30, 10
+ATTEMPTS = 3
 CONTROL_PERIOD_S = 0.01
+IN_USE = 'is in use by another run'
 
 
-def domain(slot: int) -> int:
-    """The ROS domain of fault slot 0..9 in this session (30..39)."""
-    return FIRST_DOMAIN + (slot + os.getpid()) % DOMAINS
+def domain(slot: int, attempt: int = 0) -> int:
+    """The ROS domain of fault slot 0..9 in this session (30..39), at the given retry."""
+    return FIRST_DOMAIN + (slot + 3 * attempt + os.getpid()) % DOMAINS
 
 
-def command(scenario_path: Path, run_dir: Path, slot: int, *args: str) -> list[str]:
+def command(scenario_path: Path, run_dir: Path, domain_id: int, *args: str) -> list[str]:
     return [sys.executable, '-m', 'piperack.cli.main', 'run', str(scenario_path), '--run-dir', str(run_dir),
-            '--domain-id', str(domain(slot)), *args]
+            '--domain-id', str(domain_id), *args]
 
 
 def run(scenario_path: Path, run_dir: Path, slot: int, *args: str, timeout: float = 200.0) -> Run:
-    proc = subprocess.run(command(scenario_path, run_dir, slot, *args), capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)
+    for attempt in range(ATTEMPTS):
+        proc = subprocess.run(command(scenario_path, run_dir, domain(slot, attempt), *args), capture_output=True,
+                              text=True, timeout=timeout, cwd=ROOT)
+        if IN_USE not in proc.stderr:
+            break
     return Run(proc.returncode, proc.stdout, proc.stderr, run_dir)
 
 
@@ -45,13 +52,25 @@ class LiveRun:
 
     proc: subprocess.Popen
     run_dir: Path
+    domain: int
     seen: list[str]
 
     @classmethod
     def start(cls, scenario_path: Path, run_dir: Path, slot: int, *args: str) -> 'LiveRun':
-        proc = subprocess.Popen(command(scenario_path, run_dir, slot, *args), cwd=ROOT, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
-        return cls(proc, run_dir, [])
+        """Started once the launcher has taken its domain (its "run dir" line)."""
+        for attempt in range(ATTEMPTS):
+            domain_id = domain(slot, attempt)
+            proc = subprocess.Popen(command(scenario_path, run_dir, domain_id, *args), cwd=ROOT,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            live = cls(proc, run_dir, domain_id, [])
+            for line in proc.stdout:
+                live.seen.append(line)
+                if line.startswith('run dir '):
+                    return live
+            _, err = proc.communicate(timeout=60)
+            if IN_USE not in err:
+                raise AssertionError(f'the run did not start:\n{"".join(live.seen)}{err}')
+        raise AssertionError(f'no free ROS domain after {ATTEMPTS} attempts:\n{err}')
 
     def wait_sim_time(self, t: float) -> float:
         """Block until a progress line shows sim time >= t [s]; returns that sim time."""

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fault_helpers import LiveRun, domain, steps
+from fault_helpers import LiveRun, steps
 from system_helpers import ROOT, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -27,7 +27,7 @@ PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied
 def _inject(tmp_path, slot: int, kind: str):
     live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', slot, '--duration', str(DURATION_S))
     live.wait_sim_time(0.2)
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain(slot)), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(live.domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env.pop('ROS_LOCALHOST_ONLY', None)
     out = tmp_path / 'injected.json'
     injector = subprocess.Popen([sys.executable, str(INJECTOR), kind, str(out)], cwd=ROOT, env=env,
