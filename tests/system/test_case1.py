@@ -44,8 +44,5 @@ def test_no_fall_and_a_clean_lockstep_run(case1):
     assert s['lockstep_timeouts'] == 0 and s['watchdog_holds'] == 0 and s['commands_rejected'] == 0
 
 
-@pytest.mark.xfail(strict=True, reason='measured: 1 violation, at the reset sample t = 0 only: the plant '
-                   'truth reports no wheel contact before the first physics step (PyBullet computes contacts '
-                   'in stepSimulation); needs contact detection at Plant.reset (sim/plant.py)')
 def test_zero_constraint_violations(case1):
     assert case1.summary['constraint_violations'] == 0

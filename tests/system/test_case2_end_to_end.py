@@ -39,17 +39,15 @@ def test_ran_to_the_end_in_lockstep_without_fall(summary):
 
 
 def test_probe_reaches_its_pose_under_pipe_2(case2):
-    """At the end of the planned motion (the last step before the force reference leaves 0 N) the probe
-    tip is at its planned pose under pipe 2; in the force phase it stays there in the motion-controlled
-    directions (x, y of W), while along the probing axis (z, up) it closes the planner's standoff onto
-    the pipe under force control (that part of summary.json's ee_final_position_error_m is the standoff
-    by construction)."""
+    """At the end of the planned motion (the last step before the force reference leaves 0 N:
+    summary.json's ee_pose_reached_error_m) the probe tip is at its planned pose under pipe 2; in the
+    force phase it stays there in the motion-controlled directions (x, y of W), while along the probing
+    axis (z, up) it closes the planner's standoff onto the pipe under force control (that part of
+    ee_final_position_error_m is the standoff by construction)."""
     arm, truth = case2.series['arm'], case2.series['truth']
-    tip = np.stack([truth['ee_x'], truth['ee_y'], truth['ee_z']], axis=1)
-    desired = np.stack([arm['ee_x_des'], arm['ee_y_des'], arm['ee_z_des']], axis=1)
-    end_of_motion = int(np.flatnonzero(arm['f_des_N'] > 0.0)[0]) - 1
-    assert np.linalg.norm(tip[end_of_motion] - desired[end_of_motion]) < 0.005
-    assert np.linalg.norm(tip[-1, :2] - desired[-1, :2]) < 0.005
+    assert case2.summary['ee_pose_reached_error_m'] < 0.005
+    tip = np.array([truth['ee_x'][-1], truth['ee_y'][-1]])
+    assert np.linalg.norm(tip - np.array([arm['ee_x_des'][-1], arm['ee_y_des'][-1]])) < 0.005
     assert truth['probe_contact'][-1] == 1.0
 
 

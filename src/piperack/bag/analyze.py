@@ -25,7 +25,7 @@ FIGURES = ('fig7_8_mpc.png', 'fig9_force.png', 'ee_path.png', 'arm_snapshots.png
 # The paper's reported numbers (REFERENCE.md) and issue 7's acceptance targets, for the report table.
 PAPER = {'theta_ss_error_rad': '0.0269 (Case 2)', 'theta_final_rad': '≈ 0 (Case 1, from −0.1745)',
          'theta_initial_rad': '−0.1745 (Case 1)'}
-TARGETS = {'theta_ss_error_rad': '≤ 0.0269', 'ee_final_position_error_m': '< 0.005',
+TARGETS = {'theta_ss_error_rad': '≤ 0.0269', 'ee_pose_reached_error_m': '< 0.005',
            'force_rmse_N': '< 0.3 per plateau', 'force_overshoot_N': '< 10 % of the plateau',
            'min_obstacle_distance_m': '≥ 0.03', 'unplanned_contacts': '0', 'constraint_violations': '0',
            'fell': 'false'}
