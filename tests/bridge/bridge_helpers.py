@@ -26,8 +26,8 @@ def free_port() -> int:
 
 
 def ros_env() -> dict[str, str]:
-    """A ROS domain in 30..60 of its own (other engineers' tests use other ranges), loopback only."""
-    domain = 30 + (os.getpid() * 7 + next(_domains)) % 31
+    """A ROS domain in 40..60 of its own (other engineers' tests use other ranges), loopback only."""
+    domain = 40 + (os.getpid() * 7 + next(_domains)) % 21
     return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                 PYTHONUNBUFFERED='1')
 

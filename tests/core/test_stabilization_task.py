@@ -6,7 +6,8 @@ import pinocchio as pin
 import pytest
 
 from piperack.core import model as rm
-from piperack.core.hybrid_control import HybridController, rover_pose, selection_matrix
+from piperack.core.arm_reference import rover_pose
+from piperack.core.hybrid_control import HybridController, selection_matrix
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,

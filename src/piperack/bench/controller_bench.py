@@ -7,16 +7,13 @@ needs) without anything of ours, so the ratio says what the control law costs on
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from piperack.bench.timing import machine, stats_us, time_calls
+from piperack.bench.timing import bench_main, machine, stats_us, time_calls
 from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core.hybrid_control import HybridController, HybridState
@@ -75,17 +72,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench controller', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    result = run(args.quick)
-    text = json.dumps(result, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench controller', __doc__, argv)
 
 
 if __name__ == '__main__':

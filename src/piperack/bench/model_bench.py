@@ -5,15 +5,12 @@ crba, nonLinearEffects, centerOfMass) without piperack's wrappers, so the ratio 
 """
 from __future__ import annotations
 
-import argparse
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from piperack.bench.timing import machine, stats_us, time_calls
+from piperack.bench.timing import bench_main, machine, stats_us, time_calls
 from piperack.core import model as rm
 
 
@@ -47,17 +44,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench model', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    result = run(args.quick)
-    text = json.dumps(result, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench model', __doc__, argv)
 
 
 if __name__ == '__main__':

@@ -7,16 +7,14 @@ Usage: ``python -m piperack.bench.mpc_bench [--quick] [--out FILE]``; prints JSO
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from piperack.bench.timing import bench_main
 from piperack import resources
 from piperack.cli.model_cmd import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core import model as rm
@@ -109,16 +107,7 @@ def run(quick: bool) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='mpc_bench', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    result = run(args.quick)
-    text = json.dumps(result, indent=2)
-    if args.out:
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench mpc', __doc__, argv)
 
 
 if __name__ == '__main__':

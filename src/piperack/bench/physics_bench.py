@@ -13,18 +13,15 @@ The row at the plant's default iterations is also the "RTF vs physics rate" scal
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from piperack import resources
 from piperack.bench.plant_bench import HoldPolicy
-from piperack.bench.timing import machine
+from piperack.bench.timing import bench_main, machine
 from piperack.launch.inprocess import run_inprocess
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Plant
@@ -141,16 +138,7 @@ def run(quick: bool = False, rates=RATES_HZ, iterations=ITERATIONS, duration: fl
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench physics', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench physics', __doc__, argv)
 
 
 if __name__ == '__main__':

@@ -14,16 +14,13 @@ period / median plant period.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
-from piperack.bench.timing import machine, stats_us
+from piperack.bench.timing import bench_main, machine, stats_us
 from piperack.core import model as rm
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
@@ -115,16 +112,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench plant', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench plant', __doc__, argv)
 
 
 if __name__ == '__main__':

@@ -9,15 +9,13 @@ profiled total [%].  cProfile's overhead inflates Python-heavy code: read the sh
 """
 from __future__ import annotations
 
-import argparse
 import cProfile
-import json
 import pstats
 import sys
 from pathlib import Path
 
 from piperack import resources
-from piperack.bench.timing import machine
+from piperack.bench.timing import bench_main, machine
 
 TOP = 12
 
@@ -91,16 +89,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench profile', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench profile', __doc__, argv)
 
 
 if __name__ == '__main__':

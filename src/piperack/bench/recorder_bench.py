@@ -11,7 +11,6 @@ recorded / publishing wall time when nothing was lost.  ROS domain 90, localhost
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -24,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from piperack.bench.timing import machine
+from piperack.bench.timing import bench_main, machine
 
 DOMAIN_ID = 90
 
@@ -118,16 +117,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench recorder', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench recorder', __doc__, argv)
 
 
 if __name__ == '__main__':

@@ -10,8 +10,6 @@ The lockstep real-time factor vs physics rate is physics_bench's (the same in-pr
 """
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -21,7 +19,7 @@ import yaml
 
 from piperack import resources
 from piperack.bench.controller_bench import time_step
-from piperack.bench.timing import machine
+from piperack.bench.timing import bench_main, machine
 from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
@@ -86,16 +84,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench scaling', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench scaling', __doc__, argv)
 
 
 if __name__ == '__main__':

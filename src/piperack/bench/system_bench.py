@@ -14,7 +14,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -27,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from piperack import resources
-from piperack.bench.timing import machine
+from piperack.bench.timing import bench_main, machine
 from piperack.launch.inprocess import run_inprocess
 
 SCENARIO = 'case2_inspection.yaml'
@@ -159,16 +158,7 @@ def run(quick: bool = False) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack bench system', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return bench_main(run, 'piperack bench system', __doc__, argv)
 
 
 if __name__ == '__main__':

@@ -4,6 +4,9 @@ from __future__ import annotations
 import os
 import platform
 import time
+import argparse
+import json
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -49,3 +52,17 @@ def machine() -> dict[str, object]:
             'cpus': os.cpu_count(), 'memory_gb': round(int(memory.split()[0]) / 2 ** 20, 1) if memory else None,
             'system': f'{platform.system()} {platform.release()}',
             'load_average_1min': os.getloadavg()[0] if hasattr(os, 'getloadavg') else None}
+
+
+def bench_main(run: Callable[[bool], dict], prog: str, doc: str, argv: list[str] | None = None) -> int:
+    """The command line every benchmark module shares: ``[--quick] [--out FILE.json]``, JSON printed."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='fewer repeats')
+    parser.add_argument('--out', type=Path, help='also write the JSON here')
+    args = parser.parse_args(argv)
+    text = json.dumps(run(args.quick), indent=2)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + '\n')
+    print(text)
+    return 0

@@ -38,7 +38,7 @@ from scipy import sparse
 
 from piperack.core import geometry
 from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
-from piperack.core.model import RobotModel, create_data, robot_com, rover_rotation
+from piperack.core.model import ModelData, RobotModel, create_data, ee_pose, robot_com, rover_rotation
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.time_law import quintic
 from piperack.core.trajectory import TrajectorySample
@@ -402,3 +402,32 @@ def build_for_balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackPa
     placement = balanced_rover(robot, rover, rack, initial_theta, params.rover_settle_s, start_time)
     return build_arm_reference(robot, rack, placement, plan, start_time, end_time, q0, params, avoidance,
                                world_after=params.rover_settle_s)
+
+
+def rover_pose(rover: RoverParams, rack: RackParams, roll: float) -> pin.SE3:
+    """T_W_S: pose of S in W for the rover standing on the support pipe rolled by ``roll``."""
+    y, z = geometry.standing_pose(rover, rack.support, roll)
+    return pin.SE3(rover_rotation(roll), np.array([0.0, y, z]))
+
+
+def plan_posture(model: RobotModel, rover: RoverParams, rack: RackParams, plan,
+                 initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
+                 avoidance: AvoidanceParams) -> ArmReference:
+    """The whole-arm reference q_ref(t) of the plan from the configuration q0, with the rover where the
+    MPC holds it (piperack.core.arm_reference.build_for_balanced_rover: from ``initial_theta`` to 0)."""
+    return build_for_balanced_rover(model, rover, rack, plan, float(plan.t[0]), plan.duration, q0, initial_theta,
+                                    params, avoidance)
+
+
+def hold_reference(model: RobotModel, data: ModelData, q0: np.ndarray, t: float) -> TrajectorySample:
+    """Without a plan: the E-E pose of q0 held in the rover frame S, so the folded arm keeps its
+    configuration and the robot's CoM stays fixed in S (Sec. 8.1) while the rover rolls."""
+    return TrajectorySample(t, ee_pose(model, data, q0), np.zeros(6), np.zeros(6), 'rover')
+
+
+def desired_position_in_world(ref: TrajectorySample, rover: RoverParams, rack: RackParams, roll: float) -> np.ndarray:
+    """The desired E-E position in W (/arm/status ee_*_des), a rover-frame reference placed with the
+    rover standing at the measured roll."""
+    if ref.frame == 'world':
+        return ref.pose.translation.copy()
+    return rover_pose(rover, rack, roll).act(ref.pose.translation)

@@ -36,10 +36,9 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
 from piperack.core import config
-from piperack.core.arm_reference import ArmReference
+from piperack.core.arm_reference import ArmReference, rover_pose
 from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_torques, build_skeleton
-from piperack.core.geometry import standing_pose
-from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame, rover_rotation
+from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (ArmMoment, StabilizationParams, StabilizationRequest, arm_moment,
@@ -163,12 +162,6 @@ class HybridOutput:
     state: HybridState
     diagnostics: Diagnostics
     ddq: np.ndarray                      # (n,) commanded acceleration q'' of eq. (17)
-
-
-def rover_pose(rover: RoverParams, rack: RackParams, roll: float) -> pin.SE3:
-    """T_W_S: pose of S in W for the rover standing on the support pipe rolled by ``roll``."""
-    y, z = standing_pose(rover, rack.support, roll)
-    return pin.SE3(rover_rotation(roll), np.array([0.0, y, z]))
 
 
 class HybridController:

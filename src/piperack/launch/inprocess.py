@@ -13,7 +13,7 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
   (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan decoded
   through the same ``conversions.SampledTrajectory`` as the node, its whole-arm reference
-  (``arm_controller_node.plan_posture``, built at the first step) as E-E and posture reference,
+  (``arm_reference.plan_posture``, built at the first step) as E-E and posture reference,
   f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
   held in S);
 - plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
@@ -33,24 +33,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from piperack import metrics, resources
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
-from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques, build_skeleton
+from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
+from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.core.case2 import plan_case2
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc import MpcController
-from piperack.core.params import RackParams, load_description
+from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 from piperack.launch import graph
 from piperack.launch import run as launch_run
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
-from piperack.nodes.arm_controller_node import desired_position_in_world, hold_reference, plan_posture
 from piperack.sim.plant import Measurement, Plant, PlantCommand
+from piperack.sim.sensors import skeleton_clearances
 
 # The parts whose wall time :func:`run_inprocess` splits out [s per control period].
 PARTS = ('plant_step', 'truth', 'mpc', 'arm_controller')
@@ -69,26 +69,6 @@ class InProcessResult:
     @property
     def real_time_factor(self) -> float:
         return self.sim_s / self.wall_s
-
-
-def truth_clearances(model: rm.RobotModel, data: rm.ModelData, skeleton: Skeleton, rack: RackParams,
-                     params: AvoidanceParams, m: Measurement) -> tuple[float, float]:
-    """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton at the plant's arm
-    configuration and TRUE rover pose: the truth fields ``min_obstacle_distance_m`` and
-    ``min_self_distance_m`` as plant_node computes them (pipe centres expressed in S)."""
-    arm, d = model.arm, data.arm
-    q = m.arm_position
-    pin.computeJointJacobians(arm, d, q)
-    pin.updateFramePlacements(arm, d)
-    tip = d.oMf[model.ee_frame].translation
-    y, z, roll = m.truth.rover_pose
-    R = rm.rover_rotation(float(roll))
-    pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
-                      for p in (rack.support, rack.inspected)])
-    radius = np.array([rack.support.radius, rack.inspected.radius])
-    # The clearances do not depend on the effective masses that scale the repulsions: identity.
-    av = avoidance_torques(d, tip, skeleton, pipes, radius, np.eye(model.n), params)
-    return av.min_pipe_distance, av.min_self_distance
 
 
 def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
@@ -146,8 +126,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
 
         def record_truth(m: Measurement) -> None:
             fields = m.truth_fields()
-            fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = truth_clearances(
-                model, truth_data, skeleton, rack, avoidance, m)
+            fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = skeleton_clearances(
+                model, truth_data, skeleton, rack, avoidance, m.arm_position, m.truth.rover_pose)
             fields.update(counters)
             rows['truth'].append(fields)
 

@@ -42,12 +42,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import resources
 from piperack.core import model as rm
-from piperack.core.arm_reference import ArmReference, ArmReferenceParams, build_for_balanced_rover
-from piperack.core.avoidance import AvoidanceParams
+from piperack.core.arm_reference import (ArmReference, ArmReferenceParams, desired_position_in_world,
+                                         hold_reference, plan_posture)
 from piperack.core.case2 import ScenarioConfig
-from piperack.core.hybrid_control import HybridController, HybridParams, HybridState, rover_pose
+from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
 from piperack.core.mpc import MpcParams
-from piperack.core.params import RackParams, RoverParams, load_description
+from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 from piperack.launch import graph
@@ -58,29 +58,6 @@ from piperack.nodes import conversions as cv
 SECTIONS = {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
             'mpc': MpcParams, 'run': RunParams}
 WATCHDOG_PERIODS = 5
-
-
-def plan_posture(model: rm.RobotModel, rover: RoverParams, rack: RackParams, plan: cv.SampledTrajectory,
-                 initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
-                 avoidance: AvoidanceParams) -> ArmReference:
-    """The whole-arm reference q_ref(t) of the plan from the configuration q0, with the rover where the
-    MPC holds it (piperack.core.arm_reference.build_for_balanced_rover: from ``initial_theta`` to 0)."""
-    return build_for_balanced_rover(model, rover, rack, plan, float(plan.t[0]), plan.duration, q0, initial_theta,
-                                    params, avoidance)
-
-
-def hold_reference(model: rm.RobotModel, data: rm.ModelData, q0: np.ndarray, t: float) -> TrajectorySample:
-    """Without a plan: the E-E pose of q0 held in the rover frame S, so the folded arm keeps its
-    configuration and the robot's CoM stays fixed in S (Sec. 8.1) while the rover rolls."""
-    return TrajectorySample(t, rm.ee_pose(model, data, q0), np.zeros(6), np.zeros(6), 'rover')
-
-
-def desired_position_in_world(ref: TrajectorySample, rover: RoverParams, rack: RackParams, roll: float) -> np.ndarray:
-    """The desired E-E position in W (/arm/status ee_*_des), a rover-frame reference placed with the
-    rover standing at the measured roll."""
-    if ref.frame == 'world':
-        return ref.pose.translation.copy()
-    return rover_pose(rover, rack, roll).act(ref.pose.translation)
 
 
 class ArmControllerNode(common.PiperackNode):

@@ -33,7 +33,6 @@ import sys
 import time
 
 import numpy as np
-import pinocchio as pin
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
@@ -43,13 +42,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64MultiArray
 
 from piperack.core import model as rm
-from piperack.core.avoidance import AvoidanceParams, avoidance_torques, build_skeleton
+from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.launch import graph
 from piperack.launch.scenario import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
+from piperack.sim.sensors import skeleton_clearances
 
 SECTIONS = {'run': RunParams, 'plant': PlantParams}
 
@@ -72,7 +72,6 @@ class PlantNode(common.PiperackNode):
         self.model_data = rm.create_data(self.model)
         self.avoidance = AvoidanceParams()
         self.skeleton = build_skeleton(self.model.arm, self.avoidance)
-        self.unit_inertia = np.eye(self.model.n)
         self.arm_names = self.model.joint_names
         self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
         self.period_ns = cv.seconds_to_ns(self.params.control_period)
@@ -153,28 +152,11 @@ class PlantNode(common.PiperackNode):
         self.pub_odom.publish(cv.odometry_msg(cv.RoverState(ns, y, z, roll, vy, vz, vroll)))
         self.pub_wrench.publish(cv.wrench_msg(ns, cv.PROBE_FRAME, m.probe_wrench))
 
-    def _clearances(self, m: Measurement) -> tuple[float, float]:
-        """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton (piperack.core.avoidance)
-        at the plant's arm configuration and TRUE rover pose: the same capsules the controller avoids
-        with, without its measurement noise on the rover."""
-        arm, data = self.model.arm, self.model_data.arm
-        q = m.arm_position
-        pin.computeJointJacobians(arm, data, q)
-        pin.updateFramePlacements(arm, data)
-        tip = data.oMf[self.model.ee_frame].translation
-        y, z, roll = m.truth.rover_pose
-        R = rm.rover_rotation(float(roll))
-        rack = self.plant.description.rack
-        pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
-                          for p in (rack.support, rack.inspected)])
-        radius = np.array([rack.support.radius, rack.inspected.radius])
-        # The clearances do not depend on the effective masses that scale the repulsions: identity.
-        av = avoidance_torques(data, tip, self.skeleton, pipes, radius, self.unit_inertia, self.avoidance)
-        return av.min_pipe_distance, av.min_self_distance
-
     def _publish_truth(self, m: Measurement) -> None:
         fields = m.truth_fields()
-        fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = self._clearances(m)
+        fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = skeleton_clearances(
+            self.model, self.model_data, self.skeleton, self.plant.description.rack, self.avoidance,
+            m.arm_position, m.truth.rover_pose)
         fields.update({k: float(v) for k, v in self.counters.items()})
         fields.update(self.timing)
         self.pub_truth.publish(cv.labelled_msg(fields))

@@ -24,8 +24,11 @@ import numpy as np
 import pinocchio as pin
 import pybullet as p
 
+from piperack.core import model as rm
+from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques
 from piperack.core.geometry import com_angle
 from piperack.core.model import RobotModel
+from piperack.core.params import RackParams
 from piperack.sim.world import World
 
 X_AXIS = np.array([1.0, 0.0, 0.0])
@@ -184,3 +187,24 @@ def theta_from_com(com: np.ndarray, vcom: np.ndarray, center: np.ndarray) -> tup
     """theta = atan2(-(c_y - O_y), c_z - O_z) (core.geometry.com_angle) and its rate [rad, rad/s]."""
     dy, dz = com[1] - center[0], com[2] - center[1]
     return com_angle(com[1:], center), float((dy * vcom[2] - dz * vcom[1]) / (dy * dy + dz * dz))
+
+
+def skeleton_clearances(model: RobotModel, data: rm.ModelData, skeleton: Skeleton, rack: RackParams,
+                        params: AvoidanceParams, arm_position: np.ndarray, rover_pose: np.ndarray
+                        ) -> tuple[float, float]:
+    """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton (piperack.core.avoidance) at
+    the plant's arm configuration and TRUE rover pose (y, z, roll): the truth fields
+    ``min_obstacle_distance_m`` and ``min_self_distance_m``, from the same capsules the controller
+    avoids with, without its measurement noise on the rover."""
+    arm, d = model.arm, data.arm
+    pin.computeJointJacobians(arm, d, arm_position)
+    pin.updateFramePlacements(arm, d)
+    tip = d.oMf[model.ee_frame].translation
+    y, z, roll = rover_pose
+    R = rm.rover_rotation(float(roll))
+    pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
+                      for p in (rack.support, rack.inspected)])
+    radius = np.array([rack.support.radius, rack.inspected.radius])
+    # The clearances do not depend on the effective masses that scale the repulsions: identity.
+    av = avoidance_torques(d, tip, skeleton, pipes, radius, np.eye(model.n), params)
+    return av.min_pipe_distance, av.min_self_distance
