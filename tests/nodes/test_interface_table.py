@@ -19,7 +19,7 @@ def test_every_topic_has_a_known_publisher_and_subscribers():
     for t in graph.TOPICS:
         assert t.publisher in nodes, t
         assert set(t.subscribers) <= nodes, t
-        assert t.qos in ('reliable', 'latched', 'series'), t
+        assert t.qos in ('reliable', 'requests', 'latched', 'series'), t
 
 
 def test_expected_edges_follow_the_running_nodes():

@@ -53,11 +53,11 @@ TOPICS: tuple[Topic, ...] = (
           'wrench the pipe exerts on the probe, in `probe_tip`'),
     Topic('/plant/truth', 'std_msgs/Float64MultiArray (labelled)', PLANT, _SERIES, '100 Hz', 'series',
           'ground truth for metrics, fields below'),
-    Topic('/rover/wheel_torques', 'sensor_msgs/JointState', MPC, (PLANT, ARM, RECORDER), '100 Hz', 'reliable',
+    Topic('/rover/wheel_torques', 'sensor_msgs/JointState', MPC, (PLANT, ARM, RECORDER), '100 Hz', 'requests',
           'names `wheel_1`, `wheel_2` (equivalent wheels, +y and -y side of S); effort = tau_w1, tau_w2 '
           '[N m]; stamp = the state it answers'),
     Topic('/mpc/stabilizing_force', 'geometry_msgs/WrenchStamped', MPC, (ARM, RECORDER), '100 Hz',
-          'reliable', 'F_p in `world`: force (0, F_y, F_z) [N] at the CoM, torque.x = moment about the '
+          'requests', 'F_p in `world`: force (0, F_y, F_z) [N] at the CoM, torque.x = moment about the '
           'pipe axis [N m]'),
     Topic('/mpc/status', 'std_msgs/Float64MultiArray (labelled)', MPC, _SERIES, '100 Hz', 'series',
           'fields below'),

@@ -109,8 +109,8 @@ class ArmControllerNode(common.PiperackNode):
         self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
         self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.LATEST)
         # The MPC's answers keep their history: the one of t_(k-1) must survive the arrival of t_k's.
-        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.RELIABLE)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
+        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.REQUESTS)
+        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.REQUESTS)
         self.create_subscription(MultiDOFJointTrajectory, '/planner/ee_trajectory', self._on_trajectory,
                                  common.LATCHED)
         self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)

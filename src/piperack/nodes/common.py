@@ -26,11 +26,16 @@ from piperack.nodes import conversions as cv
 
 T = TypeVar('T')
 
-# docs/INTERFACES.md: "reliable" and "latched".
+# docs/INTERFACES.md: "reliable", "requests" and "latched".
 RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                       history=HistoryPolicy.KEEP_LAST, depth=10)
 LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST, depth=1)
+# The MPC's answers, which the arm controller needs exactly (lockstep: the previous period's): kept by the
+# publisher for late-matching readers, so an answer published before DDS has matched the arm controller's
+# reader (the start-up race of step 0) still reaches it.
+REQUESTS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                      history=HistoryPolicy.KEEP_LAST, depth=10)
 # Subscriptions of the state in the controllers: only the newest
 # sample matters, so a late reader never works through a backlog of stale steps (realtime mode).  In
 # lockstep at most one sample per topic is ever outstanding, so nothing is lost.

@@ -58,8 +58,8 @@ class MpcNode(common.PiperackNode):
         self.last_state: cv.RobotState | None = None
         self.holding = False
 
-        self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
-        self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.RELIABLE)
+        self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.REQUESTS)
+        self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.REQUESTS)
         self.pub_status = self.create_publisher(Float64MultiArray, '/mpc/status', common.SERIES)
         self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
         self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
