@@ -13,7 +13,7 @@ from system_helpers import scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 THETA0 = 0.45  # rad, 25.8 deg
-SOFTENED = 1.0  # mpc_node.STATUS_CODE['softened']
+SOFTENED = 1.0  # MpcCommand.status_code of a softened solve
 
 
 def test_infeasible_mpc_softens_and_reports(tmp_path, reliability):

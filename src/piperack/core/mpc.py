@@ -122,6 +122,11 @@ class MpcCommand:
     def ok(self) -> bool:
         return not self.status.startswith('error')
 
+    @property
+    def status_code(self) -> float:
+        """The status as /mpc/status carries it: 0 ok, 1 softened, 2 fallback (docs/INTERFACES.md)."""
+        return {'ok': 0.0, 'softened': 1.0}.get(self.status, 2.0)
+
 
 def terminal_weight(model: RoverModel, geo: RoverPipeGeometry, params: MpcParams) -> np.ndarray:
     """P of the terminal cost sigma x'Px and set x'Px <= delta: the DARE solution of (6) linearised at

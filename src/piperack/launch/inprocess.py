@@ -156,7 +156,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             t1 = clock()
             rows['mpc'].append({'t': t, 'theta': rs.theta, 'solve_ms': 1e3 * cmd.solve_time_s,
                                 'iterations': float(cmd.iterations),
-                                'status': {'ok': 0.0, 'softened': 1.0}.get(cmd.status, 2.0)})
+                                'status': cmd.status_code})
 
             if trajectory is not None:
                 if posture is None:   # as arm_controller_node: built at the first step
