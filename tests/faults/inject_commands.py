@@ -103,9 +103,11 @@ def main(argv: list[str]) -> int:
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, common.SERIES)
     node.create_subscription(Clock, '/clock', on_clock, common.RELIABLE)
     node.create_subscription(JointState, '/joint_states', on_joints, common.RELIABLE)
-    pubs = {WHEELS: node.create_publisher(JointState, WHEELS, common.RELIABLE),
+    # The QoS each topic's contract offers (docs/INTERFACES.md): the arm controller's readers of the MPC's
+    # answers request transient local, so only a publisher offering it can reach them.
+    pubs = {WHEELS: node.create_publisher(JointState, WHEELS, common.REQUESTS),
             ARM: node.create_publisher(JointState, ARM, common.RELIABLE),
-            FORCE: node.create_publisher(WrenchStamped, FORCE, common.RELIABLE)}
+            FORCE: node.create_publisher(WrenchStamped, FORCE, common.REQUESTS)}
     sent: dict[str, list[list]] = {t: [] for t in pubs}
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline and not (
