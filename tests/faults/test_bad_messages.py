@@ -20,7 +20,7 @@ from system_helpers import ROOT, scenario
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GROUP = 'bad messages'
 INJECTOR = Path(__file__).with_name('inject_commands.py')
-DURATION_S = 4.0  # long enough for every injection to land inside the run
+DURATION_S = 8.0  # long enough for every injection to land inside the run (4 s was not, on a fast run)
 PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 
 
