@@ -11,9 +11,8 @@ import sys
 from pathlib import Path
 
 from piperack import resources
-from piperack.core.config import ConfigError
-from piperack.launch import report
-from piperack.launch.run import EXIT_CONFIG, RunOptions, progress_printer, run
+from piperack.cli.run_cmd import execute
+from piperack.launch.run import RunOptions, progress_printer
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,16 +21,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     scenario = resources.config_path('case2_inspection.yaml')
     print(f'piperack main: Case 2 (inspection with robustness test), lockstep, {scenario.name}', flush=True)
-    try:
-        result = run(RunOptions(scenario=scenario, mode='lockstep', run_dir=args.run_dir,
-                                progress=progress_printer(sys.stdout, tty=False),
-                                say=lambda s: print(s, flush=True)))
-    except ConfigError as exc:
-        print(f'piperack main: {exc}', file=sys.stderr)
-        return EXIT_CONFIG
-    print(report.table(result.summary))
-    print(f'summary: {result.run_dir / "summary.json"}')
-    if result.exit_code:
-        print(f'piperack main: {result.message}', file=sys.stderr)
-    return result.exit_code
-
+    return execute(RunOptions(scenario=scenario, mode='lockstep', run_dir=args.run_dir,
+                              progress=progress_printer(sys.stdout, tty=False),
+                              say=lambda s: print(s, flush=True)), 'piperack main')

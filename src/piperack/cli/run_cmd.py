@@ -40,13 +40,19 @@ def main(argv: list[str] | None = None) -> int:
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
+    return execute(options, 'piperack run')
+
+
+def execute(options: RunOptions, prog: str) -> int:
+    """Run, print the results table and the summary's path; the exit status of the run (2 for a bad
+    scenario or override, reported on stderr under ``prog``)."""
     try:
         result = run(options)
     except ConfigError as exc:
-        print(f'piperack run: {exc}', file=sys.stderr)
+        print(f'{prog}: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     print(report.table(result.summary))
     print(f'summary: {result.run_dir / "summary.json"}')
     if result.exit_code:
-        print(f'piperack run: {result.message}', file=sys.stderr)
+        print(f'{prog}: {result.message}', file=sys.stderr)
     return result.exit_code
