@@ -13,6 +13,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
     'main': ('piperack.cli.main_job', 'the main job of `make run`'),
     'run': ('piperack.cli.run_cmd', 'run a scenario: every node its own process, summary.json'),
+    'assist': ('piperack.cli.assist_cmd', 'wheel torque needed to hold the rover, with and without the arm\'s help'),
     'analyze': ('piperack.cli.analyze_cmd', 'metrics, the paper\'s figures and a report from a bag'),
     'replay': ('piperack.cli.replay_cmd', 'republish a bag onto ROS topics with /clock'),
     'deploy': ('piperack.deploy.cli', 'run a node with the DDS settings of its host (multi-host)'),

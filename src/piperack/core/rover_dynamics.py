@@ -185,18 +185,12 @@ def standing_geometry(rover: RoverParams, pipe: PipeParams, com_in_s: np.ndarray
     return geometry.rover_pipe_geometry(rover, pipe, geometry.standing_pose(rover, pipe, roll), roll, com_in_s)
 
 
-def pipe_axis_inertia(robot: RobotModel, rover: RoverParams, pipe: PipeParams, q_arm: np.ndarray,
-                      theta: float = 0.0) -> float:
-    """I_pipe [kg m^2]: kinetic-energy inertia of the whole robot rolling on ``pipe`` (no slip).
-
-    With the arm held at ``q_arm`` and the rover standing, one coordinate phi (the roll) moves everything:
-    S's origin turns about the pipe centre, the roll joint turns by phi, and each wheel turns relative to
-    the rover by (R_p/R_w) phi (rolling on the pipe).  With G = dq/dphi, I_pipe = G' M(q) G, M the joint-
-    space inertia of ``robot.full``: rigid-body inertia about the pipe axis plus the wheels' spin.
-    """
+def rolling_configuration(robot: RobotModel, rover: RoverParams, pipe: PipeParams, q_arm: np.ndarray,
+                          roll: float) -> tuple[np.ndarray, np.ndarray]:
+    """The full model's configuration with the rover standing on ``pipe`` rolled by ``roll`` and the arm
+    at ``q_arm``, and G = dq/dphi of rolling (no slip): S's origin turns about the pipe centre, the roll
+    joint turns by phi, each wheel turns relative to the rover by (R_p/R_w) phi."""
     full = robot.full
-    data = full.createData()
-    roll = geometry.roll_for_theta(rover, pipe, _robot_com(robot, q_arm), theta)
     origin = geometry.standing_pose(rover, pipe, roll)
     q = pin.neutral(full)
     G = np.zeros(full.nv)
@@ -210,9 +204,21 @@ def pipe_axis_inertia(robot: RobotModel, rover: RoverParams, pipe: PipeParams, q
     for name in WHEEL_JOINTS:
         G[full.joints[full.getJointId(name)].idx_v] = pipe.radius / rover.wheel_radius
     for i, name in enumerate(robot.joint_names):
-        j = full.joints[full.getJointId(name)]
-        q[j.idx_q] = q_arm[i]
-    M = pin.crba(full, data, q)
+        q[full.joints[full.getJointId(name)].idx_q] = q_arm[i]
+    return q, G
+
+
+def pipe_axis_inertia(robot: RobotModel, rover: RoverParams, pipe: PipeParams, q_arm: np.ndarray,
+                      theta: float = 0.0) -> float:
+    """I_pipe [kg m^2]: kinetic-energy inertia of the whole robot rolling on ``pipe`` (no slip).
+
+    With the arm held at ``q_arm`` and the rover standing, one coordinate phi (the roll) moves everything
+    (:func:`rolling_configuration`): with G = dq/dphi, I_pipe = G' M(q) G, M the joint-space inertia of
+    ``robot.full``: rigid-body inertia about the pipe axis plus the wheels' spin.
+    """
+    roll = geometry.roll_for_theta(rover, pipe, _robot_com(robot, q_arm), theta)
+    q, G = rolling_configuration(robot, rover, pipe, q_arm, roll)
+    M = pin.crba(robot.full, robot.full.createData(), q)
     M = np.triu(M) + np.triu(M, 1).T
     return float(G @ M @ G)
 
