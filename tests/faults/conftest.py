@@ -65,9 +65,9 @@ rewritten only when every test of the suite ran and recorded its row).  Times to
 control periods (Ts = 10 ms of sim time), never wall time.  A row whose verdict is "FAILS" is a
 strict xfail: the measured behaviour does not meet the expectation and is reported, not hidden.
 
-Not covered yet: restart of a dead node (the launcher has no `--restart`), stale / dropped /
-reordered state messages and the loss the loop tolerates, the arm controller near a singularity,
-unauthorised Zenoh clients; absurd magnitudes on /mpc/stabilizing_force (finite, in frame).
+Not covered yet: absurd magnitudes on /mpc/stabilizing_force (finite, in frame); a foreign command
+reaching the arm controller (it reads /rover/wheel_torques and /mpc/stabilizing_force without the
+plant's origin rule); unauthorised Zenoh clients (the bridge has no access control configured).
 
 {summary}
 
@@ -75,7 +75,7 @@ unauthorised Zenoh clients; absurd magnitudes on /mpc/stabilizing_force (finite,
 |---|---|---|---|---|---|---|
 """
 # Rows in the issue's order of fault groups.
-GROUPS = ('node loss', 'bad messages', 'bad configuration', 'solver trouble', 'load', 'bridge / network')
+GROUPS = ('node loss', 'stale data', 'bad messages', 'bad configuration', 'solver trouble', 'load', 'bridge / network')
 
 
 def _cell(text: str) -> str:

@@ -1,8 +1,10 @@
 """Bad messages on every command topic, injected by a separate rclpy process into a running lockstep
 Case-1 graph: NaN/Inf, wrong lengths, wrong or duplicate joint names, a wrong frame, and absurd
-magnitudes (1e9 N m, well-formed).  The policy (plant_node, docs/SYSTEM.md): every one rejected with
-a WARN naming topic and reason, counted, never applied; the step keeps the valid command of its
-stamp, so the run's truth is bit-identical to an undisturbed run."""
+magnitudes (1e9 N m, well-formed), and foreign commands (well-formed, within the limits, stamped with
+the current step, from another publisher).  The policy (plant_node, docs/SYSTEM.md, docs/INTERFACES.md):
+every one rejected with a WARN naming topic and reason, counted, never applied; the step keeps the
+valid command of its stamp, so the run's truth is bit-identical to an undisturbed run.  The injector
+paces itself by sim time, so every injection lands inside the run however fast the run goes."""
 from __future__ import annotations
 
 import json
@@ -20,7 +22,7 @@ from system_helpers import ROOT, scenario
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GROUP = 'bad messages'
 INJECTOR = Path(__file__).with_name('inject_commands.py')
-DURATION_S = 8.0  # long enough for every injection to land inside the run (4 s was not, on a fast run)
+DURATION_S = 3.0  # sim time: the injector sends until 0.5 s before the end, paced by /clock
 PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 
 
@@ -30,7 +32,7 @@ def _inject(tmp_path, slot: int, kind: str):
     env = {**os.environ, 'ROS_DOMAIN_ID': str(live.domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env.pop('ROS_LOCALHOST_ONLY', None)
     out = tmp_path / 'injected.json'
-    injector = subprocess.Popen([sys.executable, str(INJECTOR), kind, str(out)], cwd=ROOT, env=env,
+    injector = subprocess.Popen([sys.executable, str(INJECTOR), kind, str(out), str(DURATION_S)], cwd=ROOT, env=env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     run = live.finish()
     log, _ = injector.communicate(timeout=90)
@@ -48,7 +50,12 @@ def _only_genuine_wheel_commands(run) -> bool:
     return True
 
 
-@pytest.mark.parametrize('kind, slot', [('malformed', 6), ('absurd', 7)])
+def _said(stdout: str, reader: str, topic: str, reason: str) -> bool:
+    return any(line.startswith(f'[{reader}] WARN: rejected {topic}: ') and reason in line
+               for line in stdout.splitlines())
+
+
+@pytest.mark.parametrize('kind, slot', [('malformed', 6), ('absurd', 7), ('foreign', 5)])
 def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_case1, kind, slot):
     run, injected = _inject(tmp_path, slot, kind)
     sent, s = injected['sent'], run.summary
@@ -56,7 +63,7 @@ def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_ca
     n = len(clean['t'])  # the undisturbed run's 2 s
     identical = all(np.array_equal(truth[k][:n], clean[k]) for k in PHYSICAL)
     genuine = _only_genuine_wheel_commands(run) and all(np.all(np.isfinite(truth[k])) for k in PHYSICAL)
-    in_run = injected['sent_until_ns'] is not None and injected['sent_until_ns'] < 1e9 * (DURATION_S - 0.5)
+    in_run = injected['sent_until_ns'] is not None and injected['sent_until_ns'] <= 1e9 * (DURATION_S - 0.5)
     to_plant = sum(n for t in ('/rover/wheel_torques', '/arm/joint_torques') for _, _, n, _ in sent[t])
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
     base = (run.returncode == 0 and in_run and identical and genuine and degraded == 0 and not s['fell']
@@ -65,13 +72,17 @@ def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_ca
     for topic, messages in sent.items():
         reader = 'arm_controller_node' if topic == '/mpc/stabilizing_force' else 'plant_node'
         for label, reason, sends, seen in messages:
-            diag = seen and f'[{reader}] WARN: rejected {topic}: {reason}' in run.stdout
+            diag = seen and _said(run.stdout, reader, topic, reason)
             all_ok = all_ok and diag
-            reliability(GROUP, f'{topic}: {label} (stamped with the current step)',
-                        'rejected with a WARN naming topic and reason, never applied (no jump in the truth)',
-                        f'{reader} WARN "rejected {topic}: {reason}": {diag} (sent {sends}x until seen); every '
-                        f'applied wheel torque the MPC\'s own: {genuine}; truth bit-identical to the undisturbed '
-                        f'run: {identical}',
+            foreign = kind == 'foreign'
+            reliability(GROUP, f'{topic}: {label} (stamped with the current step' +
+                        (', in the limits, from a foreign publisher)' if foreign else ')'),
+                        ('does not replace the genuine command: rejected (publication sequence not the expected '
+                         'node\'s stream) with a WARN, never applied' if foreign else
+                         'rejected with a WARN naming topic and reason, never applied (no jump in the truth)'),
+                        f'{reader} WARN "rejected {topic}: ... {reason} ...": {diag} (sent {sends}x' +
+                        (')' if foreign else ' until seen)') + f'; every applied wheel torque the MPC\'s own: '
+                        f'{genuine}; truth bit-identical to the undisturbed run: {identical}',
                         f'0 periods (never applied; {degraded} watchdog holds / lockstep timeouts)', 'none',
                         base and diag)
     print(f'{kind}: plant rejected {s["commands_rejected"]} of the {to_plant} commands sent to it')

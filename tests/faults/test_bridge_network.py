@@ -1,6 +1,8 @@
 """Bridge and network: a Zenoh client sending garbage to the bridge's keys (the ROS topics' names,
-through the router) and the Zenoh router killed and restarted, both during one lockstep Case-1 run
-whose bridge is a client of that router.  The ROS side never stalls and nothing gets into the ROS
+through the router), clients without (or with wrong) credentials, and the Zenoh router killed and
+restarted, all during one lockstep Case-1 run whose bridge is a client of that router.  The router
+requires user/password (config/zenoh/router_usrpwd.json5, docs/ZENOH.md); the bridge and the garbage
+client present the example's credentials, the unauthorised clients are refused.  The ROS side never stalls and nothing gets into the ROS
 graph (zenoh_to_ros is empty by default): the run's series equal an undisturbed run's bit for bit
 (over the undisturbed run's 2 s)."""
 from __future__ import annotations
@@ -14,26 +16,29 @@ import numpy as np
 import pytest
 
 from bridge_helpers import Processes, client_session, free_port, wait_for
+from piperack.bridge.session import open_session, session_config
 from fault_helpers import LiveRun
-from system_helpers import scenario
+from system_helpers import ROOT, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GARBAGE_KEYS = ('rover/wheel_torques', 'arm/joint_torques', 'mpc/stabilizing_force', 'clock', 'plant/truth',
                 'launcher/start', 'diagnostics', 'joint_states')
 GARBAGE = (b'', b'\xff\x00garbage', bytes(range(256)) * 4, b'{"effort": [1e9, 1e9]}')
 PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
+ROUTER_CONFIG = 'config/zenoh/router_usrpwd.json5'   # its dictionary file is relative to the repository
+CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
 
 
 def _router(processes: Processes, endpoint: str, name: str):
     router = processes.start(name, [sys.executable, '-m', 'piperack.cli.main', 'zenoh-router', '--listen',
-                                    endpoint], dict(os.environ))
+                                    endpoint, '--config', ROUTER_CONFIG], dict(os.environ))
     wait_for(lambda: 'listening' in processes.output(router)[0], 20, f'{name} ready')
     return router
 
 
 def _spray(endpoint: str, seconds: float) -> int:
     """Garbage on every key for ``seconds`` (wall); the number of puts."""
-    session = client_session(endpoint)
+    session = client_session(endpoint, config_file=CLIENT_CONFIG)
     n, end = 0, time.monotonic() + seconds
     try:
         while time.monotonic() < end:
@@ -46,6 +51,21 @@ def _spray(endpoint: str, seconds: float) -> int:
     return n
 
 
+def _refused(endpoint: str, tmp_path) -> list[bool]:
+    """Sessions with no credentials and with a wrong password: True for each one the router refused."""
+    wrong = tmp_path / 'wrong.json5'
+    wrong.write_text('{transport: {auth: {usrpwd: {user: "monitor", password: "guess"}}}}')
+    refused = []
+    for config_file in ('', str(wrong)):
+        try:
+            open_session(session_config('client', (), (endpoint,), config_file=config_file,
+                                        connect_timeout=1.0)).close()
+            refused.append(False)
+        except ValueError:
+            refused.append(True)
+    return refused
+
+
 def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliability, clean_case1):
     processes = Processes(tmp_path)
     endpoint = f'tcp/127.0.0.1:{free_port()}'
@@ -54,9 +74,11 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', '3', '--bridge',
                              '--set', 'zenoh_bridge_node.bridge.mode=client',
                              '--set', f'zenoh_bridge_node.bridge.connect=[{endpoint}]',
-                             '--set', 'zenoh_bridge_node.bridge.listen=[]')
+                             '--set', 'zenoh_bridge_node.bridge.listen=[]',
+                             '--set', f'zenoh_bridge_node.bridge.zenoh_config={CLIENT_CONFIG}')
         live.wait_sim_time(0.2)
         puts = _spray(endpoint, 1.0)
+        refused = _refused(endpoint, tmp_path)
         os.kill(router.pid, signal.SIGKILL)
         router.wait()
         down_at = live.wait_sim_time(0.8)
@@ -74,6 +96,12 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'])
     stalls = s['lockstep_timeouts'] + s['watchdog_holds']
     ok = during and run.returncode == 0 and identical and stalls == 0 and s['commands_rejected'] == 0
+    reliability('bridge / network', 'Zenoh clients without credentials and with a wrong password, during the '
+                '--bridge run (router with user/password access control)',
+                'unauthorised access refused; the ROS side never stalls',
+                f'refused: no credentials {refused[0]}, wrong password {refused[1]}; the bridge (authorised) ran to '
+                f'the end: {run.returncode == 0}; series bit-identical to the undisturbed run: {identical}',
+                '0 periods (no degradation)', 'none on the ROS side', ok and all(refused))
     reliability('bridge / network', f'{puts} garbage puts on the ROS topics\' Zenoh keys, and the Zenoh router '
                 f'killed (sim ~{down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
                 'of the router)',
@@ -81,4 +109,4 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
                 f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); series bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
-    assert ok, run.stdout + run.stderr
+    assert ok and all(refused), run.stdout + run.stderr

@@ -35,3 +35,28 @@ def test_infeasible_mpc_softens_and_reports(tmp_path, reliability):
                 f'{answered}; exception: {exception}; plant: fell at t = {truth["t"][-1]:.2f} s, run ended normally',
                 'n/a (the state is unrecoverable: the wheels saturate from the first step)', 'none', ok)
     assert ok, result.stdout + result.stderr
+
+
+def test_arm_controller_at_a_singularity_is_damped(tmp_path, reliability):
+    """The arm stretched straight (every joint at 0: the E-E Jacobian loses rank) and held there, the rover
+    locked (plant.hold_rover): the damped task inverse keeps the torques bounded."""
+    straight = '[' + ', '.join(['0.0'] * 21) + ']'
+    result = run(scenario('case1_stabilization.yaml'), tmp_path / 'run', 9, '--duration', '1',
+                 '--set', f'plant.initial_arm_configuration={straight}', '--set', 'plant.hold_rover=true')
+    s, arm = result.summary, result.series['arm']
+    damped = int(np.sum(arm['damping'] > 0.0))
+    cond = arm['cond_J']
+    exception = 'Traceback' in result.stdout + result.stderr or '[arm_controller_node] ERROR' in result.stdout
+    answered = len(arm['t']) >= len(result.series['truth']['t']) - 1
+    err = float(np.max(arm['ee_pos_err_m']))
+    ok = (result.returncode == 0 and damped == len(arm['t']) and answered and not exception and err < 1e-3
+          and float(np.max(arm['saturated'])) == 0.0)
+    reliability('solver trouble', 'arm controller at a singularity: arm stretched straight (q = 0) and held, '
+                'rover locked (Case 1, 1 s)',
+                'damped (mu^2 > 0 on the E-E task), reported, no crash, no saturation',
+                f'exit {result.returncode}; damping mu^2 = {float(np.max(arm["damping"])):.1e} in {damped} of '
+                f'{len(arm["t"])} steps; cond(J B^-1/2) {np.min(cond):.3g} .. {np.max(cond):.3g} on /arm/status '
+                f'(not on /diagnostics: the arm controller reports no damping there); max E-E position error '
+                f'{1e3 * err:.3f} mm; saturated steps {int(np.sum(arm["saturated"] > 0))}; exception: {exception}',
+                'n/a (no degradation needed)', 'none', ok)
+    assert ok, result.stdout + result.stderr

@@ -29,6 +29,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument('--deployment', type=Path, help='multi-host run: the deployment file placing nodes on hosts '
                     '(docs/DEPLOYMENT.md); with --host, start only that host\'s nodes with its DDS settings')
     ap.add_argument('--host', help='this computer\'s host name in the deployment')
+    ap.add_argument('--restart', action='append', default=[], metavar='NODE',
+                    help='start NODE again when it dies mid-run (mpc_node, arm_controller_node, planner_node, '
+                    'zenoh_bridge_node; repeatable)')
     ap.add_argument('--quiet', action='store_true', help='no progress output')
     return ap
 
@@ -38,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
+                         restart=tuple(args.restart),
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     return execute(options, 'piperack run')

@@ -8,6 +8,10 @@ the topic contract is connected -> follow the sim clock until the plant reports 
 
 The run fails (RunFailed, the message names the node and quotes its last log lines) when a node exits
 before the end, the graph does not connect within ``startup_timeout_s``, or sim time stops advancing.
+A node named with ``--restart`` (RunOptions.restart: the MPC, the arm controller, the planner, the
+bridge) that dies once sim time has started is started again instead (same parameter file, same ROS
+domain; its log so far rotated to ``logs/<node>.<n>.log``), at most RESTART_LIMIT times per node; each
+restart is said and listed in summary.json ``restarts``.
 """
 from __future__ import annotations
 
@@ -39,6 +43,11 @@ EXIT_INTERRUPTED = 130
 SERIES_FILE = 'series.npz'
 NODES_FILE = 'nodes.json'
 DISCOVERY_S = 1.0  # wall time to discover a foreign run in the domain before starting
+# Nodes whose restart mid-run continues the run: the controllers rebuild their state from the next
+# measurement, the planner re-publishes the same (deterministic) plan, the bridge holds no state.  The
+# plant owns sim time and the physics, the recorder its bag: their restart would not continue the run.
+RESTARTABLE = (graph.MPC, graph.ARM, graph.PLANNER, graph.BRIDGE)
+RESTART_LIMIT = 3  # restarts of one node per run: a node dying again and again is a failure
 
 
 class RunFailed(RuntimeError):
@@ -59,6 +68,7 @@ class RunOptions:
     host: str | None = None
     progress: Callable[..., None] | None = None   # (sim t, duration, real-time factor, final)
     say: Callable[[str], None] = print
+    restart: tuple[str, ...] = ()                 # nodes restarted when they die mid-run (--restart)
 
 
 @dataclass
@@ -137,16 +147,71 @@ def default_run_dir(scenario: Path) -> Path:
     return Path('runs') / run_name(scenario)
 
 
-def _failure(proc, sim_t: float | None) -> str:
+def _failure(proc, sim_t: float | None, again: str = '') -> str:
     at = f' at sim time {sim_t:.2f} s' if sim_t is not None else ' before the simulation started'
     tail = '\n'.join(f'    {line}' for line in proc.tail()) or '    (empty log)'
-    return (f'node "{proc.name}" died ({describe_exit(proc.returncode)}){at}; last lines of '
+    return (f'node "{proc.name}" died ({describe_exit(proc.returncode)}){again}{at}; last lines of '
             f'{proc.log_path}:\n{tail}')
+
+
+@dataclass
+class Restarter:
+    """The nodes of ``--restart``: start a dead one again with the same module, parameter file and
+    environment (so the same ROS domain), in its place in the start order."""
+
+    supervisor: Supervisor
+    params_file: Path
+    nodes: frozenset[str]
+    say: Callable[[str], None]
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+    def count(self, name: str) -> int:
+        return sum(e['node'] == name for e in self.events)
+
+    def restart(self, proc, sim_t: float | None) -> bool:
+        """Start ``proc``'s node again; False when it is not restartable (or its limit is reached)."""
+        if proc.name not in self.nodes or self.count(proc.name) >= RESTART_LIMIT:
+            return False
+        n = self.count(proc.name) + 1
+        proc.log.close()
+        rotated = proc.log_path.with_name(f'{proc.name}.{n}.log')
+        proc.log_path.rename(rotated)
+        processes = self.supervisor.processes
+        index = processes.index(proc)
+        new = self.supervisor.start(proc.name, graph.NODE_MODULES[proc.name], self.params_file)
+        processes.remove(new)
+        processes[index] = new
+        self.events.append({'node': proc.name, 'exit': describe_exit(proc.returncode),
+                            'sim_time_s': sim_t, 'old_log': str(rotated), 'pid': new.popen.pid})
+        at = f'{sim_t:.2f} s' if sim_t is not None else '-'
+        self.say(f'node "{proc.name}" died ({describe_exit(proc.returncode)}) at sim time {at}: restarted '
+                 f'(restart {n} of at most {RESTART_LIMIT}, pid {new.popen.pid}; its log so far: {rotated.name})')
+        write_nodes(self.supervisor, self.supervisor.run_dir, self.events)
+        return True
+
+
+def write_nodes(supervisor: Supervisor, run_dir: Path, restarts: list[dict[str, Any]] = ()) -> None:
+    """RUN_DIR/nodes.json: pid and log of every node process now running, and its restarts so far."""
+    (run_dir / NODES_FILE).write_text(json.dumps(
+        {p.name: {'pid': p.popen.pid, 'log': str(p.log_path), 'restarts': sum(e['node'] == p.name for e in restarts)}
+         for p in supervisor.processes}, indent=2))
+
+
+def check_restart(names: tuple[str, ...], nodes: list[str]) -> frozenset[str]:
+    """The nodes of ``--restart``: each a node of the run and restartable (ConfigError otherwise)."""
+    for name in names:
+        if name not in RESTARTABLE:
+            raise ConfigError(f'--restart {name}: only {", ".join(RESTARTABLE)} can be restarted mid-run '
+                              f'(the plant owns sim time, the recorder its bag)')
+        if name not in nodes:
+            raise ConfigError(f'--restart {name}: not a node of this run (nodes: {", ".join(nodes)})')
+    return frozenset(names)
 
 
 def run(options: RunOptions) -> RunResult:
     """Run the scenario; raises ConfigError for a bad scenario/override, otherwise returns a result."""
     scenario = prepare(options)
+    restartable = check_restart(tuple(options.restart), scenario.nodes)
     params = scenario.run_params()
     run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -176,6 +241,7 @@ def run(options: RunOptions) -> RunResult:
     monitor.start()
     supervisor = Supervisor(run_dir, env)
     say = options.say
+    restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
     wall0 = time.monotonic()
     try:
@@ -183,14 +249,13 @@ def run(options: RunOptions) -> RunResult:
             _check_domain_free(monitor, domain)
         for node in local_nodes:
             supervisor.start(node, graph.NODE_MODULES[node], params_file)
-        (run_dir / NODES_FILE).write_text(json.dumps(
-            {p.name: {'pid': p.popen.pid, 'log': str(p.log_path)} for p in supervisor.processes}, indent=2))
+        write_nodes(supervisor, run_dir)
         where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
         say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
         if graph.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
             monitor.start_run()
-        _follow(monitor, supervisor, params, options, interrupted, say)
+        _follow(monitor, supervisor, params, options, interrupted, say, restarter)
     except RunFailed as exc:
         message, code = str(exc), EXIT_FAILED
     except KeyboardInterrupt:
@@ -206,7 +271,7 @@ def run(options: RunOptions) -> RunResult:
         monitor.stop()
         rclpy.try_shutdown()
         signal.signal(signal.SIGINT, previous)
-    summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0)
+    summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     save_series(rows, run_dir / SERIES_FILE)
     report.write(summary, run_dir / 'summary.json')
     return RunResult(run_dir, summary, code, message)
@@ -263,14 +328,16 @@ def _check_domain_free(monitor, domain: int) -> None:
                         f'choose another with --domain-id')
 
 
-def _check_alive(supervisor, monitor) -> None:
+def _check_alive(supervisor, monitor, restarter: Restarter | None = None) -> None:
+    """RunFailed when a node has died, unless ``restarter`` (sim time running) starts it again."""
     if monitor.count_publishers('/clock') > 1:
         raise RunFailed('another plant publishes /clock in this ROS domain: two runs share it; choose another '
                         'with --domain-id')
-    dead = supervisor.dead()
-    if dead:
-        sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
-        raise RunFailed(_failure(dead[0], sim))
+    sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
+    for proc in supervisor.dead():
+        if restarter is None or not restarter.restart(proc, sim):
+            again = restarter is not None and proc.name in restarter.nodes
+            raise RunFailed(_failure(proc, sim, f' again after {RESTART_LIMIT} restarts' if again else ''))
 
 
 def _print_events(monitor, say) -> None:
@@ -279,11 +346,11 @@ def _print_events(monitor, say) -> None:
             say(f'[{ev.node}] {ev.level}: {ev.message}')
 
 
-def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, say) -> None:
+def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, say, restarter) -> None:
     stall_limit = 3.0 * params.lockstep_timeout_s + 10.0
     last_ns, last_change = None, time.monotonic()
     while monitor.finished is None:
-        _check_alive(supervisor, monitor)
+        _check_alive(supervisor, monitor, restarter)
         if interrupted['flag']:
             raise KeyboardInterrupt
         _print_events(monitor, say)
@@ -330,12 +397,13 @@ def load_series(path: Path) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
-def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, elapsed: float) -> dict[str, Any]:
+def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, elapsed: float,
+             restarts: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     cols = {k: metrics.columns(v) for k, v in rows.items()}
     if all(cols.get(k) for k in ('truth', 'mpc', 'arm')):
         out.update(metrics.summarize(cols['truth'], cols['mpc'], cols['arm'], wall_duration_s=wall))
-        for key in ('lockstep_timeouts', 'commands_rejected', 'watchdog_holds'):
+        for key in ('lockstep_timeouts', 'commands_rejected', 'watchdog_holds', 'state_faults_injected'):
             if key in cols['truth']:
                 out[key] = int(np.max(cols['truth'][key]))
         for key in ('command_wait_ms', 'plant_step_ms'):  # wall time per step, the plant's view
@@ -354,6 +422,7 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
         'samples': {k: len(v) for k, v in rows.items()},
         'wall_time_s': elapsed,
         'run_dir': str(run_dir),
+        'restarts': restarts,
         'error': message or None,
     })
     return out

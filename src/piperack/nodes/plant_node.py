@@ -18,6 +18,13 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
 - malformed commands (wrong names or lengths, NaN, torques beyond the limits: the controllers never
   exceed them) are rejected with a diagnostic and never applied; a valid command of the same stamp
   still serves the step.
+- origin: the commands of one input are one stream, the DDS writer's publication sequence numbers
+  (rclpy's MessageInfo carries no writer id) counting up by one; while another node publishes on the
+  topic, a well-formed command that does not continue the stream it is bound to comes from that
+  publisher and is rejected (docs/INTERFACES.md, :meth:`PlantNode._origin`).  The stream is bound at
+  the first command and follows the expected node's publisher when it is a new one (a restart).
+- ``state_faults`` (piperack.sim.state_faults, off by default): the fault suite's dropped, delayed or
+  reordered state messages to the controllers, counted in ``state_faults_injected``.
 
 Start: the plant waits until every subscription of the contract (piperack.launch.graph) for the
 run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
@@ -31,6 +38,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -50,8 +58,9 @@ from piperack.nodes import conversions as cv
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
+from piperack.sim.state_faults import StateFaults, outgoing
 
-SECTIONS = {'run': RunParams, 'plant': PlantParams}
+SECTIONS = {'run': RunParams, 'plant': PlantParams, 'state_faults': StateFaults}
 
 # Wheel hold of the safe default: PD on each equivalent wheel's angle [N m/rad, N m s/rad].
 HOLD_KP = 20.0
@@ -60,6 +69,19 @@ HANDSHAKE_PERIOD_S = 0.25
 LIMIT_TOLERANCE = 1e-6  # relative: commands at their limit to rounding are not over it
 DRAIN_CALLBACKS = 8  # callbacks taken without waiting when behind the realtime schedule
 WHEEL, ARM = 'wheel', 'arm'
+# Sequence numbers a command stream may skip while another publisher is on its topic (samples lost
+# on the way): a foreign writer's count is unlikely to fall within them.
+SEQUENCE_GAP = 20
+COMMANDS = {WHEEL: ('/rover/wheel_torques', graph.MPC), ARM: ('/arm/joint_torques', graph.ARM)}
+
+
+@dataclass
+class Stream:
+    """The command stream an input is bound to: the publication sequence number its writer's next
+    message carries, and the expected node's publishers on the topic (endpoint gids) when bound."""
+
+    next_seq: int | None = None
+    writers: frozenset[tuple[int, ...]] = frozenset()
 
 
 class PlantNode(common.PiperackNode):
@@ -67,6 +89,7 @@ class PlantNode(common.PiperackNode):
         super().__init__(graph.PLANT)
         self.run_params = common.load_section(self, RunParams, 'run')
         self.params = common.load_section(self, PlantParams, 'plant', required=False)
+        self.state_faults = common.load_section(self, StateFaults, 'state_faults', required=False)
         self.plant = Plant(self.params)
         self.model = self.plant.model
         self.model_data = rm.create_data(self.model)
@@ -87,6 +110,7 @@ class PlantNode(common.PiperackNode):
         # Depth 10: a valid command must not be pushed out by a burst from a faulty publisher.
         self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
         self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.RELIABLE)
+        self.streams = {WHEEL: Stream(), ARM: Stream()}
         self.started = graph.LAUNCHER not in self.run_params.nodes
         self.create_subscription(Empty, '/launcher/start', self._on_start, common.LATCHED)
 
@@ -97,22 +121,26 @@ class PlantNode(common.PiperackNode):
         self.hold_wheel_angle: np.ndarray | None = None
         self.counters = {'deadline_misses': 0, 'lockstep_timeouts': 0, 'commands_rejected': 0,
                          'watchdog_holds': 0}
+        if self.state_faults.active:
+            self.counters['state_faults_injected'] = 0
         self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan}  # of the step just taken
         self.published_at = time.monotonic()
         self.k = 0
         self.measurement = self.plant.measure()
+        self.sent: dict[int, Measurement] = {0: self.measurement}  # the measurements a delayed state needs
 
     # -- inputs ------------------------------------------------------------------------------------
     def _on_start(self, msg: Empty) -> None:
         self.started = True
 
-    def _on_wheels(self, msg: JointState) -> None:
-        self._accept(WHEEL, '/rover/wheel_torques', msg, cv.EQUIVALENT_WHEELS, self.wheel_limit)
+    def _on_wheels(self, msg: JointState, info: dict) -> None:
+        self._accept(WHEEL, msg, info, cv.EQUIVALENT_WHEELS, self.wheel_limit)
 
-    def _on_arm(self, msg: JointState) -> None:
-        self._accept(ARM, '/arm/joint_torques', msg, self.arm_names, self.arm_limit)
+    def _on_arm(self, msg: JointState, info: dict) -> None:
+        self._accept(ARM, msg, info, self.arm_names, self.arm_limit)
 
-    def _accept(self, key: str, topic: str, msg: JointState, names, limit) -> None:
+    def _accept(self, key: str, msg: JointState, info: dict, names, limit) -> None:
+        topic = COMMANDS[key][0]
         # Malformed (names, lengths, NaN) or beyond the torque limits (the controllers never exceed them:
         # such a command comes from a faulty or foreign publisher) is rejected, and the step keeps the
         # valid command of its stamp if there is one.
@@ -131,9 +159,43 @@ class PlantNode(common.PiperackNode):
             self.counters['commands_rejected'] += 1
             self.reject(topic, f'stamp {cmd.stamp_ns} ns is ahead of the plant (step {self.k})')
             return
+        foreign = self._origin(key, int(info['publication_sequence_number']))
+        if foreign:
+            self.counters['commands_rejected'] += 1
+            self.reject(topic, foreign)
+            return
         previous = self.latest[key]
         if previous is None or cmd.stamp_ns >= previous.stamp_ns:
             self.latest[key] = cmd
+
+    def _writers(self, key: str) -> tuple[frozenset[tuple[int, ...]], int]:
+        """The expected node's publishers on the input's topic (endpoint gids) and how many others."""
+        topic, node = COMMANDS[key]
+        infos = self.get_publishers_info_by_topic(topic)
+        expected = frozenset(tuple(i.endpoint_gid) for i in infos if i.node_name == node)
+        return expected, len(infos) - len(expected)
+
+    def _origin(self, key: str, seq: int) -> str | None:
+        """None if the command may come from the expected node; else the reason to reject it.
+
+        It does if it continues the input's stream (the writer's publication sequence + 1), and, on a
+        mismatch (the graph is read only then): if no other node publishes on the topic (samples of the
+        stream were lost, or the node was restarted), if the expected node's publisher is a new one (a
+        restart), or if it skips at most SEQUENCE_GAP numbers ahead (samples lost while another
+        publisher is present).  The stream then follows it."""
+        stream = self.streams[key]
+        if stream.next_seq is None or seq == stream.next_seq:
+            if stream.next_seq is None:
+                stream.writers = self._writers(key)[0]
+            stream.next_seq = seq + 1
+            return None
+        writers, others = self._writers(key)
+        restarted = len(writers) == 1 and writers != stream.writers
+        if others == 0 or restarted or stream.next_seq < seq <= stream.next_seq + SEQUENCE_GAP:
+            stream.writers, stream.next_seq = writers, seq + 1
+            return None
+        return (f'publication sequence {seq} does not continue the stream of {COMMANDS[key][1]} '
+                f'(next {stream.next_seq}) while {others} other publisher(s) are on the topic')
 
     def _fresh(self, key: str) -> bool:
         cmd = self.latest[key]
@@ -141,9 +203,20 @@ class PlantNode(common.PiperackNode):
 
     # -- outputs -----------------------------------------------------------------------------------
     def _publish_state(self, m: Measurement) -> None:
-        ns = self.k * self.period_ns
+        """/clock of step k and the controllers' state: the measurement of step k, unless the state
+        faults send other steps' instead (``sent`` keeps the ones a delay needs)."""
         self.published_at = time.monotonic()
-        self.pub_clock.publish(cv.clock_msg(ns))
+        self.pub_clock.publish(cv.clock_msg(self.k * self.period_ns))
+        self.sent[self.k] = m
+        steps = outgoing(self.state_faults, self.params.control_period, self.k)
+        if steps != (self.k,):
+            self.counters['state_faults_injected'] += 1
+        for j in steps:
+            self._publish_measurement(j * self.period_ns, self.sent[j])
+        for old in [j for j in self.sent if j < self.k - self.state_faults.delay_steps - 1]:
+            del self.sent[old]
+
+    def _publish_measurement(self, ns: int, m: Measurement) -> None:
         self.pub_joints.publish(cv.joint_state_msg(
             ns, self.joint_names, np.concatenate([m.arm_position, m.wheel_position]),
             np.concatenate([m.arm_velocity, m.wheel_velocity]), np.concatenate([m.arm_effort, m.wheel_effort])))
