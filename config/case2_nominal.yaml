@@ -11,10 +11,10 @@
       seed: 7                            # every random draw of a run (measurement noise)
       force_reference:                   # f_des(t) along the probe z axis (Fig. 9): quintic ramps
         levels_N: [3.0, 6.0, 9.0]
-        ramp_start_s: [12.5, 24.5, 38.5]  # first ramp after the 12.415 s trajectory (docs/ARM_REFERENCE.md)
+        ramp_start_s: [13.0, 24.5, 38.5]  # first ramp after the 12.752 s trajectory (docs/ARM_REFERENCE.md)
         ramp_duration_s: 2.0
     run:                                 # piperack.launch.scenario.RunParams (docs/SYSTEM.md)
-      duration: 43.5                     # simulated seconds: 12.415 s of motion, the 3/6/9 N plateaus
+      duration: 43.5                     # simulated seconds: 12.752 s of motion, the 3/6/9 N plateaus
       mode: lockstep                     # lockstep | realtime
     mpc:                                 # read by mpc_node (and use_arm_force by arm_controller_node)
       horizon: 10
@@ -56,6 +56,7 @@ planner_node:
     final_pose:
       standoff: 0.01                     # probe tip below the inspected pipe's surface
       approach_length: 0.10              # vertical last segment, from below
+      probe_roll: -0.6                   # probe turned about its axis on the approach: the wrist clears pipe 2 in contact
 
 mpc_node:
   ros__parameters:
@@ -73,6 +74,8 @@ arm_controller_node:
       roll_filter: 0.02                  # complementary roll filter: pipe 2 placed without the roll noise
       contact_force_on: 0.5              # contact latch on the measured probe force [N] (docs/HYBRID_CONTROL.md)
       contact_force_off: 0.1
+    arm_reference:                       # piperack.core.arm_reference.ArmReferenceParams (docs/ARM_REFERENCE.md)
+      contact_s: 1.0                     # the posture follows the probe onto pipe 2 after the plan
 
 plant_node:
   ros__parameters:

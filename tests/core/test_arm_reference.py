@@ -1,19 +1,24 @@
 """Whole-arm reference (piperack.core.arm_reference): the reference itself on the Case-2 plan, the
 paper's infeasible gap timing, and the whole Case-2 plan in closed loop on a perfect-model plant
 (Pinocchio forward dynamics at 1 kHz, controller at 100 Hz, rover fixed at its standing pose)."""
+import math
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from piperack import resources
 from piperack.core import model as rm
-from piperack.core.arm_reference import (ArmReferenceError, ArmReferenceParams, build_arm_reference,
-                                         constraint_names)
+from piperack.core import config
+from piperack.core.arm_reference import (ArmReferenceError, ArmReferenceParams, balanced_rover, build_arm_reference,
+                                         build_for_balanced_rover, constraint_names, contact_travel)
 from piperack.core.avoidance import AvoidanceParams, build_skeleton, clearances
 from piperack.core.case2 import plan_case2
+from piperack.core.params import PipeParams
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
 from piperack.core.stabilization_task import StabilizationRequest
 
+SCENARIO = resources.config_path('case2_inspection.yaml')
 CONTROL_DT = 0.01
 PLANT_SUBSTEPS = 10
 D0 = AvoidanceParams().d0
@@ -26,7 +31,16 @@ def robot():
 
 @pytest.fixture(scope='module')
 def plan(robot):
-    return plan_case2(resources.config_path('case2_inspection.yaml'), model=robot)
+    """The scenario's plan with the probe's final roll about its axis undone: these tests hold the rover
+    at the plan's start placement (theta_0, roll -0.2214 rad) throughout, not where the MPC holds it,
+    and there the rolled inspection pose puts arm_joint_3, 19 and 20 on their limits (final error
+    1.9 mm).  The scenario's own reference (balanced rover, contact stage) is tested further down."""
+    return plan_case2(SCENARIO, {'final_pose.probe_roll': 0.0}, model=robot)
+
+
+def plan_ticks(plan):
+    """Control ticks up to the end of the plan (its end rounded up to the tick grid)."""
+    return int(math.ceil(plan.duration / CONTROL_DT - 1e-9))
 
 
 def build(robot, plan, **overrides):
@@ -56,7 +70,7 @@ def true_clearances(robot, plan, q):
 
 def test_reference_respects_limits_and_clearances_and_reaches_the_pose(robot, plan, reference):
     ref = reference
-    assert ref.q.shape == (int(round(plan.duration / CONTROL_DT)) + 1, robot.n)
+    assert ref.q.shape == (plan_ticks(plan) + 1, robot.n)
     assert np.all(np.abs(ref.dq) <= 1.57 + 1e-4)
     assert np.all(np.abs(np.diff(ref.dq, axis=0)) <= 10.0 * CONTROL_DT + 1e-9)   # no tick needed the fallback
     assert np.all(ref.q >= robot.lower - 1e-9) and np.all(ref.q <= robot.upper + 1e-9)
@@ -97,6 +111,125 @@ def _unfolded(robot, plan):
     q[1] = np.pi / 2
     assert (plan.rover_pose * rm.ee_pose(robot, rm.create_data(robot), q)).isApprox(plan.sample(6.0).pose, 1e-9)
     return q
+
+
+# ---------------------------------------------------------------- the scenario's reference, contact stage
+
+def scenario_reference(robot, probe_roll=None):
+    """What the arm controller node builds for the scenario: its ``arm_reference`` section, the balanced
+    rover, from the rest configuration (``probe_roll`` overrides the plan's final roll)."""
+    overrides = None if probe_roll is None else {'final_pose.probe_roll': probe_roll}
+    p = plan_case2(SCENARIO, overrides, model=robot)
+    params = config.load(ArmReferenceParams, SCENARIO, 'arm_controller_node', 'arm_reference')
+    d = p.config.description
+    ref = build_for_balanced_rover(robot, d.robot.rover, d.rack, p, 0.0, p.duration, np.array(rm.REST_CONFIGURATION),
+                                   p.config.scenario.initial_theta, params)
+    return p, params, ref
+
+
+def inspected_pipe_clearances(robot, p, ref, k):
+    """(clearance of every segment to the inspected pipe (m,), tip-surface distance) at tick k, by forward
+    kinematics with the balanced placement the reference assumed."""
+    d = p.config.description
+    place = balanced_rover(robot, d.robot.rover, d.rack, p.config.scenario.initial_theta,
+                           ArmReferenceParams().rover_settle_s)
+    T_ws = place(k * CONTROL_DT, ref.q[k])
+    data = robot.arm.createData()
+    pin.computeJointJacobians(robot.arm, data, ref.q[k])
+    pin.updateFramePlacements(robot.arm, data)
+    tip = data.oMf[robot.ee_frame].translation
+    T_sw = T_ws.inverse()
+    rack = d.rack
+    pipes = np.array([T_sw.act(np.array([0.0, *pp.center]))[1:] for pp in (rack.support, rack.inspected)])
+    c = clearances(data, tip, build_skeleton(robot.arm, AvoidanceParams()), pipes,
+                   np.array([rack.support.radius, rack.inspected.radius]))
+    gap = np.linalg.norm(T_ws.act(tip)[1:] - np.array(rack.inspected.center)) - rack.inspected.radius
+    return c.pipe_distance[:, 1], float(gap)
+
+
+@pytest.fixture(scope='module')
+def scenario(robot):
+    return scenario_reference(robot)
+
+
+def test_contact_travel_is_the_distance_along_the_probe_axis_to_the_pipe_surface():
+    pipe = PipeParams(center=(-1.71, 2.0276), radius=0.1368)
+    below = pin.SE3(pin.exp3(np.array([0.0, 0.0, -0.6])), np.array([0.05, -1.71, 2.0276 - 0.1368 - 0.01]))
+    assert contact_travel(below, pipe) == pytest.approx(0.01, abs=1e-12)   # the roll about the axis: no effect
+    R = pin.exp3(np.array([0.3, 0.0, 0.0]))                                # tilted, aimed at the axis
+    assert contact_travel(pin.SE3(R, np.array([0.0, *pipe.center]) - 0.1568 * R[:, 2]), pipe) == pytest.approx(0.02)
+    with pytest.raises(ArmReferenceError, match='does not point at the inspected pipe'):
+        contact_travel(pin.SE3(pin.exp3(np.array([np.pi, 0.0, 0.0])), below.translation), pipe)
+
+
+def test_the_scenarios_reference_takes_the_probe_onto_pipe_2_with_the_wrist_clear(robot, scenario):
+    """The node's reference: the plan, then the contact stage (the probe the standoff up onto pipe 2),
+    within every limit, every clearance >= the contact stage's safe distance, the wrist included."""
+    p, params, ref = scenario
+    n_plan = plan_ticks(p)
+    assert params.contact_s == 1.0 and len(ref.q) == int(math.ceil((p.duration + 1.0) / CONTROL_DT - 1e-9)) + 1
+    assert np.all(np.abs(ref.dq) <= 1.57 + 1e-4)
+    assert np.all(np.abs(np.diff(ref.dq, axis=0)) <= 10.0 * CONTROL_DT + 1e-9)
+    assert np.all(ref.q >= robot.lower - 1e-9) and np.all(ref.q <= robot.upper + 1e-9)
+    assert ref.contact_travel == pytest.approx(0.01, abs=1e-9)           # the planner's standoff
+    assert ref.final_position_error < 1e-4 and ref.final_orientation_error < 1e-4   # at the end of the plan
+    standoff, gap_0 = inspected_pipe_clearances(robot, p, ref, n_plan)
+    contact, gap_1 = inspected_pipe_clearances(robot, p, ref, len(ref.q) - 1)
+    wrist = int(np.flatnonzero(np.isfinite(contact))[-1])                 # arm_link_19, next to the exempt links
+    print(f'\nscenario reference: arm_link_19 - pipe 2 {standoff[wrist]:.4f} m at the standoff ({gap_0:.4f} m), '
+          f'{contact[wrist]:.4f} m in contact ({gap_1:.4f} m); min link-pipe {ref.min_pipe_distance:.4f} m, '
+          f'link-link {ref.min_self_distance:.4f} m')
+    assert gap_0 == pytest.approx(0.01, abs=1e-4) and abs(gap_1) < 1e-3
+    assert contact[wrist] >= params.contact_safe_distance - 2e-4 and ref.min_pipe_distance >= D0
+    assert ref.min_self_distance >= params.safe_distance - 2e-4
+    # the E-E task holds the pose of the end of the plan: along the probe z the force controller moves it
+    held, later = ref.ee_sample(ref.contact_from), ref.ee_sample(ref.contact_from + 0.5)
+    assert ref.contact_from == pytest.approx(n_plan * CONTROL_DT)
+    assert later.pose.isApprox(held.pose, 1e-12) and not later.twist.any() and not held.twist.any()
+    assert np.linalg.norm(held.pose.translation - p.sample(p.duration).pose.translation) < 1e-4
+
+
+def test_the_wrist_clearance_is_set_by_the_probe_pose_alone(robot, scenario):
+    """Joints 3-20 are parallel (a planar coil) and joint 21 pitches out of its plane, so the probe's
+    pose fixes arm_joint_20, the end of arm_link_19: that link's clearance to pipe 2 has no null-space
+    component (only the probe's pose, the planner's, can change it)."""
+    p, _, ref = scenario
+    q = ref.q[-1]
+    data = robot.arm.createData()
+    pin.computeJointJacobians(robot.arm, data, q)
+    pin.updateFramePlacements(robot.arm, data)
+    J = pin.getFrameJacobian(robot.arm, data, robot.ee_frame, pin.LOCAL)
+    d = p.config.description
+    T_sw = balanced_rover(robot, d.robot.rover, d.rack, p.config.scenario.initial_theta, 3.0)(
+        (len(ref.q) - 1) * CONTROL_DT, q).inverse()
+    pipes = np.array([T_sw.act(np.array([0.0, *pp.center]))[1:] for pp in (d.rack.support, d.rack.inspected)])
+    sk = build_skeleton(robot.arm, AvoidanceParams())
+    c = clearances(data, data.oMf[robot.ee_frame].translation, sk, pipes,
+                   np.array([d.rack.support.radius, d.rack.inspected.radius]))
+    g = c.pipe_gradient[list(sk.seg_joint).index(19), 1]
+    null = np.eye(robot.n) - np.linalg.pinv(J) @ J
+    assert np.linalg.norm(g) > 0.5 and np.linalg.norm(null @ g) < 1e-9 * np.linalg.norm(g)
+
+
+def test_without_the_probe_roll_the_wrist_stops_the_probe_short_of_pipe_2(robot):
+    """The decision's counterfactual: with the probe's x axis along the pipe (roll 0) the wrist sits
+    0.0537 m below the tip, so arm_link_19's clearance to pipe 2 falls with the probe's travel; the
+    contact stage's clearance row stops the reference short of the surface."""
+    p, params, ref = scenario_reference(robot, probe_roll=0.0)
+    standoff, _ = inspected_pipe_clearances(robot, p, ref, plan_ticks(p))
+    contact, gap = inspected_pipe_clearances(robot, p, ref, len(ref.q) - 1)
+    wrist = int(np.flatnonzero(np.isfinite(contact))[-1])
+    print(f'\nwithout the roll: arm_link_19 - pipe 2 {standoff[wrist]:.4f} m at the standoff, the probe stops '
+          f'{gap:.4f} m short with it at {contact[wrist]:.4f} m')
+    assert standoff[wrist] - 0.01 < D0                 # followed rigidly onto the pipe, it would pass d0
+    assert gap > 0.004 and contact[wrist] == pytest.approx(params.contact_safe_distance, abs=2e-4)
+
+
+def test_contact_stage_parameters_are_checked():
+    with pytest.raises(ValueError, match='contact_safe_distance'):
+        ArmReferenceParams(contact_safe_distance=0.04).validate()
+    with pytest.raises(ValueError, match='contact_s'):
+        ArmReferenceParams(contact_s=-1.0).validate()
 
 
 def test_a_start_inside_a_clearance_is_rejected(robot, plan):

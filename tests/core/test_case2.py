@@ -41,6 +41,13 @@ def test_scenario_file_values():
     assert t.mode == 'limits'   # the paper's 1 s + 1 s through the gap exceeds the joint speed limit
     assert t.unfold_s == 6.0 and t.path_s + t.approach_s + t.hold_s == pytest.approx(5.0)
     assert cfg.scenario.force_reference.levels_N == (3.0, 6.0, 9.0)
+    assert cfg.node.final_pose.probe_roll == -0.6   # the wrist clears pipe 2 in contact (docs/ARM_REFERENCE.md)
+
+
+def test_the_scenarios_force_ramps_start_after_its_motion(model):
+    scenario = plan_case2(SCENARIO, model=model)
+    assert scenario.duration == pytest.approx(12.752, abs=1e-3)
+    assert scenario.duration < scenario.force.ramp_start_s[0]
 
 
 def test_timing_is_six_plus_five_seconds(plan):
@@ -71,7 +78,20 @@ def test_final_pose_under_the_inspected_pipe_pointing_up(plan):
     np.testing.assert_allclose(end.translation[1:], (yc, zc - 0.1368 - 0.01), atol=1e-12)
     np.testing.assert_allclose(end.rotation[:, 2], (0.0, 0.0, 1.0), atol=1e-12)
     hold = plan.sample(plan.duration - 0.7)
-    assert hold.pose.isApprox(end, 1e-12) and np.all(hold.twist == 0.0)
+    assert hold.pose.isApprox(end, 1e-12) and np.allclose(hold.twist, 0.0, atol=1e-15)   # log3(R^T R) ~ 1e-17
+
+
+def test_probe_roll_turns_the_inspection_pose_about_the_probe_axis_on_the_approach_only(model):
+    base = plan_case2(SCENARIO, {'final_pose.probe_roll': 0.0}, model=model)
+    rolled = plan_case2(SCENARIO, {'final_pose.probe_roll': -0.6}, model=model)
+    end0, end = base.sample(base.duration).pose, rolled.sample(rolled.duration).pose
+    np.testing.assert_allclose(end.translation, end0.translation, atol=1e-12)
+    np.testing.assert_allclose(end.rotation, end0.rotation @ pin.exp3(np.array([0.0, 0.0, -0.6])), atol=1e-12)
+    np.testing.assert_allclose(end.rotation[:, 2], (0.0, 0.0, 1.0), atol=1e-12)   # still probing straight up
+    # every knot up to the approach point (the last two are the inspection pose and its hold) is unchanged
+    assert len(base.trajectory.poses) == len(rolled.trajectory.poses)
+    assert all(a.isApprox(b, 1e-12) for a, b in zip(base.trajectory.poses[:-2], rolled.trajectory.poses[:-2]))
+    assert not base.trajectory.poses[-2].isApprox(rolled.trajectory.poses[-2], 1e-6)
 
 
 def test_last_segment_approaches_from_below(plan):

@@ -67,12 +67,13 @@ def test_no_unplanned_contacts(summary):
     assert summary['unplanned_contacts'] == 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'measured 0.0272 m, in the force phase (t = 38 s, 9 N on pipe 2): a link near the probe end that the '
-    'clearance does not exempt (it exempts the last two) comes within d0 = 0.03 m of pipe 2; 0.036 m '
-    'during the motion (hybrid control / avoidance, core/avoidance.py)'))
-def test_min_obstacle_distance(summary):
-    assert summary['min_obstacle_distance_m'] >= 0.03
+def test_min_obstacle_distance(case2):
+    """Over the whole run, the motion and the pressing on pipe 2 (the link next to the exempt wrist is
+    the closest one there: the probe's roll on the approach keeps it clear, docs/ARM_REFERENCE.md)."""
+    assert case2.summary['min_obstacle_distance_m'] >= 0.03
+    truth, arm = case2.series['truth'], case2.series['arm']
+    pressing = arm['f_des_N'] > 0.0
+    assert np.any(pressing) and np.min(truth['min_obstacle_distance_m'][pressing]) >= 0.03
 
 
 def test_theta_steady_state_error_within_the_papers(summary):

@@ -39,7 +39,7 @@ from scipy import sparse
 from piperack.core import geometry
 from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
 from piperack.core.model import ModelData, RobotModel, create_data, ee_pose, robot_com, rover_rotation
-from piperack.core.params import RackParams, RoverParams
+from piperack.core.params import PipeParams, RackParams, RoverParams
 from piperack.core.time_law import quintic
 from piperack.core.trajectory import TrajectorySample
 
@@ -75,6 +75,44 @@ def balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackParams, init
     return placement
 
 
+def contact_travel(pose: pin.SE3, pipe: PipeParams) -> float:
+    """Distance [m] along the probe's z axis (the probing direction) from the tip at ``pose`` (in W) to
+    the surface of ``pipe`` (a cylinder along x): the first s >= 0 with |(p + s z)_yz - c| = R."""
+    p = pose.translation[1:] - np.asarray(pipe.center, dtype=float)
+    u = pose.rotation[1:, 2]
+    a, b, c = float(u @ u), float(p @ u), float(p @ p) - pipe.radius ** 2
+    disc = b * b - a * c
+    if a < 1e-12 or disc < 0.0 or -b - math.sqrt(max(disc, 0.0)) < 0.0:
+        raise ArmReferenceError(f'contact stage: the probe axis at the end of the plan (tip y={pose.translation[1]:.4f}, '
+                                f'z={pose.translation[2]:.4f} m) does not point at the inspected pipe from outside')
+    return (-b - math.sqrt(disc)) / a
+
+
+@dataclass(frozen=True)
+class ContactApproach:
+    """The plan, followed by its contact stage: after the plan's end t_e the final pose moves along its
+    own z axis (the probing direction) by ``travel`` s((t - t_e) / ``duration``), s the quintic
+    rest-to-rest profile, so that the tip ends on the inspected pipe's surface (``contact_travel``).
+    This is where the force controller takes the probe (eq. (12)), so the whole-arm reference plans the
+    body for it.  In the plan's frame (W); units m, s."""
+
+    plan: PoseSampler
+    end_time: float
+    travel: float
+    duration: float
+
+    def sample(self, t: float) -> TrajectorySample:
+        if t <= self.end_time:
+            return self.plan.sample(t)
+        end = self.plan.sample(self.end_time)
+        s, ds, dds = quintic((t - self.end_time) / self.duration)
+        z = end.pose.rotation[:, 2] * self.travel
+        zero = np.zeros(3)
+        return TrajectorySample(t, pin.SE3(end.pose.rotation, end.pose.translation + s * z),
+                                np.concatenate([ds / self.duration * z, zero]),
+                                np.concatenate([dds / self.duration ** 2 * z, zero]), end.frame)
+
+
 @dataclass(frozen=True)
 class ArmReferenceParams:
     """Weights, limits and tolerances of the sequential IK (docs/ARM_REFERENCE.md)."""
@@ -93,6 +131,8 @@ class ArmReferenceParams:
     limit_weight: float = 1.0e-2         # w_l [m^2/rad^2]
     limit_speed: float = 0.3             # inward joint speed it asks for at the limit [rad/s]
     rover_settle_s: float = 3.0          # balanced rover: theta_0 -> 0 in this time (build_for_rover) [s]
+    contact_s: float = 0.0               # contact stage after the plan: probe onto the inspected pipe in this time; 0 = none [s]
+    contact_safe_distance: float = 0.032  # d_safe of the link - inspected pipe rows in the contact stage [m]
     tolerance: float = 1.0e-5            # OSQP eps_abs = eps_rel (constraints in m, scaled by Ts)
     position_tolerance: float = 0.01     # largest allowed |p_ref - p_plan| on the way [m]
     orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
@@ -105,12 +145,15 @@ class ArmReferenceParams:
         if self.max_rows < 1 or not 0.0 < self.limit_band <= 1.0:
             raise ValueError(f'need max_rows >= 1 and 0 < limit_band <= 1, got {self.max_rows}, {self.limit_band}')
         for name in ('velocity_weight', 'smoothness_weight', 'velocity_limit', 'limit_margin', 'limit_weight',
-                     'limit_speed', 'tolerance'):
+                     'limit_speed', 'tolerance', 'contact_s'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
         if not 0.0 < self.safe_distance < self.activation_distance:
             raise ValueError(f'need 0 < safe_distance < activation_distance, got {self.safe_distance}, '
                              f'{self.activation_distance}')
+        if not 0.0 < self.contact_safe_distance <= self.safe_distance:
+            raise ValueError(f'need 0 < contact_safe_distance <= safe_distance, got {self.contact_safe_distance}, '
+                             f'{self.safe_distance}')
 
 
 @dataclass(frozen=True)
@@ -132,9 +175,11 @@ class ArmReference:
     world_rotation: np.ndarray    # (N + 1, 3, 3)
     world_twist: np.ndarray       # (N + 1, 6) [v; w] in W from tick k to k + 1 (the placement's roll included)
     world_from: float             # ee_sample is in W from this time on, in S before [s]
+    contact_from: float           # end of the plan: ee_sample holds the E-E of this tick from then on [s]
+    contact_travel: float         # probe motion along its z in the contact stage after it (0: none) [m]
     min_pipe_distance: float      # over all ticks, true (not linearised) clearances [m]
     min_self_distance: float
-    final_position_error: float   # |p(q_N) - p_plan(t_N)| [m]
+    final_position_error: float   # |p(q) - p_plan| at the end of the plan (contact_from) [m]
     final_orientation_error: float  # [rad]
     max_position_error: float     # over all ticks [m]
     max_orientation_error: float  # [rad]
@@ -151,13 +196,16 @@ class ArmReference:
         difference.  Before ``world_from`` in the rover frame S (J q'_ref), so that the arm executes q_ref
         relative to the rover whatever the rover does (the MPC's fast initial roll); from then on in W
         with the assumed rover placement, so that the probe holds the plan (within the tolerances,
-        exactly at the end) against the rover's roll, as the contact with the pipe needs."""
-        k = self._tick(t)
+        exactly at the end) against the rover's roll, as the contact with the pipe needs.  From
+        ``contact_from`` on, the pose of that tick at rest: in the contact stage only the posture
+        follows the probe onto the pipe; along its z the force controller moves it (eq. (11)-(12))."""
+        hold = self._tick(self.contact_from)
+        k = min(self._tick(t), hold)
         world = t >= self.world_from
         p, R, tw = ((self.world_position, self.world_rotation, self.world_twist) if world
                     else (self.ee_position, self.ee_rotation, self.ee_twist))
         frame = 'world' if world else 'rover'
-        if t < self.t0 or k == len(self.q) - 1:
+        if t < self.t0 or k == hold:
             zero = np.zeros(6)
             return TrajectorySample(t, pin.SE3(R[k], p[k]), zero, zero, frame)
         return TrajectorySample(t, pin.SE3(R[k], p[k]), tw[k].copy(), (tw[k + 1] - tw[k]) / self.period, frame)
@@ -270,9 +318,22 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     for tick k: quasi-static, the roll's dependence on q is not in the gradients).  Deterministic.
     Raises ArmReferenceError naming the time, the error and the binding constraints if the plan cannot
     be followed, or if q0 starts inside a clearance.  ``ee_sample`` is in W from ``start_time +
-    world_after`` on (see :meth:`ArmReference.ee_sample`)."""
+    world_after`` on (see :meth:`ArmReference.ee_sample`).  With ``params.contact_s`` > 0 (a plan in W)
+    the ticks continue after ``end_time`` through the contact stage (:class:`ContactApproach`), where
+    the link - inspected pipe rows keep ``params.contact_safe_distance`` instead of ``safe_distance``."""
     params.validate()
     n, dt = robot.n, params.period
+    plan_steps = int(math.ceil((end_time - start_time) / dt - 1e-9))
+    target, travel, steps = plan, 0.0, plan_steps
+    if params.contact_s > 0.0:
+        end = plan.sample(end_time)
+        if end.frame != 'world':
+            raise ValueError(f"the contact stage needs a plan in W, got frame '{end.frame}'")
+        if params.contact_safe_distance < avoidance.d0:
+            raise ValueError(f'contact_safe_distance {params.contact_safe_distance} m is below d0 = {avoidance.d0} m')
+        travel = contact_travel(end.pose, rack.inspected)
+        target = ContactApproach(plan, end_time, travel, params.contact_s)
+        steps = int(math.ceil((end_time + params.contact_s - start_time) / dt - 1e-9))
     skeleton = build_skeleton(robot.arm, avoidance)
     placement = rover_pose if callable(rover_pose) else (lambda t, q: rover_pose)
     kin = _Kinematics(robot, skeleton, np.zeros((2, 2)), np.array([rack.support.radius, rack.inspected.radius]))
@@ -285,7 +346,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     mid, half = 0.5 * (robot.upper + robot.lower), 0.5 * (robot.upper - robot.lower)
 
     def in_s(t: float, T_sw: pin.SE3) -> pin.SE3:
-        s = plan.sample(t)
+        s = target.sample(t)
         return s.pose if s.frame == 'rover' else T_sw * s.pose
 
     def place(t: float, q: np.ndarray) -> tuple[pin.SE3, pin.SE3]:
@@ -294,7 +355,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         kin.pipes_yz = np.array([T_sw.act(np.array([0.0, *p.center]))[1:] for p in (rack.support, rack.inspected)])
         return T_ws, T_sw
 
-    steps = int(math.ceil((end_time - start_time) / dt - 1e-9))
+    inspected_rows = np.arange(1, 2 * len(skeleton.seg_joint), 2)   # in d: pipe rows (segment-major), then self
     q = np.asarray(q0, dtype=float).copy()
     qs, dqs = np.empty((steps + 1, n)), np.zeros((steps + 1, n))
     ee_p, ee_R, ee_v = np.empty((steps + 1, 3)), np.empty((steps + 1, 3, 3)), np.zeros((steps + 1, 6))
@@ -349,7 +410,10 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         rows[:len(order)] = grads[order]
         G = np.vstack([np.eye(n), rows]) * dt
         lo, hi = np.full(len(G), -np.inf), np.full(len(G), np.inf)
-        lo[n:n + len(order)] = params.safe_distance - d[order]
+        safe = np.full(len(d), params.safe_distance)
+        if params.contact_s > 0.0 and t + dt > end_time:
+            safe[inspected_rows] = params.contact_safe_distance
+        lo[n:n + len(order)] = safe[order] - d[order]
         row_names = [names[i] for i in range(n)] + [names[n + i] for i in order]
         if solver is None:
             solver = osqp.OSQP()
@@ -368,7 +432,9 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
             needed = [f'{row_names[i]} ({d[order[i - n]]:.4f} m)' for i in np.flatnonzero(lo > 0.0) if i >= n]
             raise ArmReferenceError(f't = {t:.3f} s: the IK step has no solution (OSQP: {res.info.status}): the '
                                     f'joint speed and position limits cannot restore '
-                                    f'{", ".join(needed) or "the clearances"} to {params.safe_distance} m')
+                                    f'{", ".join(needed) or "the clearances"} to their safe distance '
+                                    f'({params.safe_distance} m, {params.contact_safe_distance} m to the inspected '
+                                    f'pipe in the contact stage)')
         # the box is met exactly (ADMM meets it to its tolerance only, which would creep past a limit)
         x = np.clip(np.asarray(res.x, dtype=float), lo[:n] / dt, hi[:n] / dt)
         ax = G[:n + len(order)] @ x
@@ -381,15 +447,16 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         com_rate[k] = J_c @ x
         dq_prev = x
         q = q + dt * x
-    t_end = start_time + steps * dt
-    _, T_sw = place(t_end, qs[-1])
-    T_end, _, _ = kin.at(qs[-1])
-    e_p, e_r = _pose_error(T_end, in_s(t_end, T_sw))
+    t_end = start_time + plan_steps * dt
+    _, T_sw = place(t_end, qs[plan_steps])
+    T_end, _, _ = kin.at(qs[plan_steps])
+    s_end = plan.sample(t_end)
+    e_p, e_r = _pose_error(T_end, s_end.pose if s_end.frame == 'rover' else T_sw * s_end.pose)
     for k in range(steps):
         V_b = pin.log6(pin.SE3(w_R[k], w_p[k]).actInv(pin.SE3(w_R[k + 1], w_p[k + 1]))).vector / dt
         w_v[k] = np.concatenate([w_R[k] @ V_b[:3], w_R[k] @ V_b[3:]])
     return ArmReference(float(start_time), dt, qs, dqs, T_ws0, ee_p, ee_R, ee_v, com, com_rate, w_p, w_R, w_v,
-                        float(start_time) + world_after,
+                        float(start_time) + world_after, t_end, travel,
                         min_pipe, min_self, e_p, e_r, worst_p, worst_r)
 
 

@@ -90,6 +90,7 @@ class FinalPoseConfig:
 
     standoff: float = 0.01
     approach_length: float = 0.10
+    probe_roll: float = 0.0   # rotation of the inspection pose about the probe axis, on the approach [rad]
 
     def validate(self) -> None:
         if self.standoff < 0.0:
@@ -242,6 +243,7 @@ def plan_case2(scenario_path: str | Path, overrides: Mapping[str, Any] | None = 
     fraction = np.concatenate([[0.0], np.cumsum(lengths)]) / lengths.sum()
     psi = pin.log3(T_first.rotation.T @ T_goal.rotation)
     knots = [T_rest] + [pin.SE3(T_first.rotation @ pin.exp3(f * psi), p) for f, p in zip(fraction, positions)]
+    T_goal = pin.SE3(T_goal.rotation @ pin.exp3(np.array([0.0, 0.0, fp.probe_roll])), T_goal.translation)
     knots[-1] = T_goal
 
     timing = cfg.node.timing
