@@ -6,7 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import cho_factor, cho_solve
 
+from piperack.core.arm_reference import ArmReference, rover_pose
+from piperack.core.avoidance import avoidance_torques
 from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core.config import ConfigError
@@ -14,7 +17,7 @@ from piperack.core.hybrid_control import (HybridController, HybridParams, Hybrid
                                           load_hybrid_params, selection_matrix)
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import StabilizationRequest, arm_moment
+from piperack.core.stabilization_task import StabilizationRequest, arm_moment, stabilization_acceleration
 from piperack.core.trajectory import TrajectorySample
 
 CONTROL_DT = 0.01
@@ -366,3 +369,161 @@ def test_planner_case2_unfold_is_tracked_in_the_world_frame(robot):
     err_p = np.linalg.norm(T.translation - goal.translation)
     print(f'\nplanner Case-2 unfold: final {err_p:.2e} m, max {worst:.2e} m')
     assert worst < 5e-3 and out.diagnostics.min_obstacle_distance >= HybridParams().avoidance.d0
+
+
+# --- The step written plainly (one matrix per quantity, no shared or cached work): the reference the
+# optimised HybridController.step must reproduce to rounding. ---
+
+def reference_step(ctl, state, q, dq, roll, roll_rate, reference, f_des, request, wrench):
+    """Eqs. (11)-(17) as in docs/HYBRID_CONTROL.md, straightforwardly (contact assist off)."""
+    p, arm, n = ctl.params, ctl.arm, ctl.robot.n
+    data, ee = arm.createData(), ctl.robot.ee_frame
+    roll = ctl.filtered_roll(state, roll, roll_rate)
+    arm.gravity.linear = rm.gravity_in_rover_frame(roll)
+    T_sw = rover_pose(ctl.rover, ctl.rack, roll).inverse()
+    pipes = np.array([T_sw.act(np.array([0.0, *c.center])) for c in (ctl.rack.support, ctl.rack.inspected)])
+    pin.forwardKinematics(arm, data, q, dq, np.zeros(n))
+    pin.computeJointJacobians(arm, data, q)
+    pin.updateFramePlacements(arm, data)
+    Jdot_dq = pin.getFrameAcceleration(arm, data, ee, pin.LOCAL).vector
+    J = pin.getFrameJacobian(arm, data, ee, pin.LOCAL)
+    T_b = data.oMf[ee].copy()
+    tip = T_b.translation.copy()
+    B = pin.crba(arm, data, q)
+    B = np.triu(B) + np.triu(B, 1).T
+    B_inv = cho_solve(cho_factor(B), np.eye(n))
+    h = pin.nonLinearEffects(arm, data, q, dq).copy()
+    surface = float(np.linalg.norm(tip[1:] - pipes[1, 1:]) - ctl.pipe_radius[1])
+    f_meas = -float(wrench[2])
+    contact = p.contact_force_on > 0.0 and (f_meas >= p.contact_force_on
+                                            or (state.contact and f_meas > p.contact_force_off))
+    lam_step = 1.0 if contact else cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
+    lam = state.lam + p.lambda_filter * (lam_step - state.lam)
+    task = damped_task_inverse(J, B_inv, p.singular_threshold, p.max_damping)
+    ref = reference
+    if ref.frame == 'world':
+        rel = ref.in_frame(T_sw, 'rover')
+        w_s = np.array([roll_rate, 0.0, 0.0])
+        tw = rel.twist.copy()
+        tw[:3] -= np.cross(w_s, rel.pose.translation - pipes[0])
+        tw[3:] -= w_s
+        ref = TrajectorySample(rel.t, rel.pose, tw, rel.acceleration, 'rover')
+    V_b = J @ dq
+    X = T_b.actInv(ref.pose)
+    R_d, v_d, w_d = ref.pose.rotation, ref.twist[:3], ref.twist[3:]
+    V_d = np.concatenate([R_d.T @ v_d, R_d.T @ w_d])
+    dV_d = np.concatenate([R_d.T @ (ref.acceleration[:3] - np.cross(w_d, v_d)), R_d.T @ ref.acceleration[3:]])
+    V_ref = X.action @ V_d
+    dV_ref = X.action @ dV_d - pin.Motion(V_b).cross(pin.Motion(V_ref)).vector
+    a_task = selection_matrix(lam) @ (dV_ref + p.k_d * (V_ref - V_b) + p.k_p * pin.log6(X).vector)
+    ddq = task.pinv @ (a_task - Jdot_dq)
+    N1 = null_space_projector(J, task.pinv)
+    levels, offset = [J], state.moment_offset
+    if ctl.posture is not None:
+        q_ref, dq_ref = ctl.posture.sample(reference.t)
+    if p.stabilization.enabled:
+        am = arm_moment(arm, data, q, dq, pipes[0])
+        if ctl.posture is not None:
+            offset += p.stabilization.k_r * request.moment * p.period
+            request = ctl._relative_to_posture(request, reference.t, am, pipes[0], state.moment_offset)
+        ddq = ddq + stabilization_acceleration(am, request, p.stabilization, task.pinv @ (a_task - Jdot_dq), N1,
+                                               B_inv).ddq
+        levels.append(am.J_sigma[None, :])
+    av = avoidance_torques(data, tip, ctl.skeleton, pipes[:, 1:], ctl.pipe_radius, B_inv, ctl.avoidance_params)
+    u_av = B_inv @ av.tau
+    if np.abs(u_av).max() > p.max_avoidance_acceleration:
+        u_av *= p.max_avoidance_acceleration / np.abs(u_av).max()
+    if ctl.posture is not None:
+        u_av += p.posture_k_p * (q_ref - q) + p.null_damping * (dq_ref - dq)
+    else:
+        u_av -= p.null_damping * dq
+    J_aug = np.vstack(levels)
+    N_aug = np.eye(n) - damped_task_inverse(J_aug, B_inv, p.singular_threshold, p.max_damping).pinv @ J_aug
+    ddq = ddq + N_aug @ u_av
+    e_f = f_des - f_meas
+    integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
+    tau = B @ ddq + h
+    if lam > 0.0:
+        tau += lam * (J[2] * f_des + (J.T @ task.Lambda[:, 2]) * (p.k_pf * e_f + p.k_if * integral))
+    if ctl.posture is not None and p.friction_compensation > 0.0:
+        tau += p.friction_compensation * np.tanh(dq_ref / p.friction_velocity)
+    saturated = bool(np.any(np.abs(tau) > ctl.limit))
+    if lam <= 0.0:
+        integral = 0.0
+    elif saturated:
+        integral = state.force_integral
+    return (np.clip(tau, -ctl.limit, ctl.limit), ddq, HybridState(integral, lam, offset, contact, roll, roll_rate),
+            saturated, task.condition, av)
+
+
+def _short_posture(m, q0, ticks=40, period=0.01):
+    """A real ArmReference of a short, slow joint-space motion (CoM and E-E from Pinocchio)."""
+    data = rm.create_data(m)
+    dq = np.tile(np.linspace(-0.2, 0.2, m.n), (ticks + 1, 1))
+    dq[-1] = 0.0
+    q = q0 + np.vstack([np.zeros(m.n), np.cumsum(dq[:-1] * period, axis=0)])
+    com, com_rate, pos, rot = [], [], [], []
+    for qk, dqk in zip(q, dq):
+        pin.centerOfMass(m.arm, data.arm, qk, dqk)
+        com.append(data.arm.com[0].copy())
+        com_rate.append(data.arm.vcom[0].copy())
+        T = rm.ee_pose(m, data, qk)
+        pos.append(T.translation.copy())
+        rot.append(T.rotation.copy())
+    zeros3, zeros6 = np.zeros((ticks + 1, 3)), np.zeros((ticks + 1, 6))
+    return ArmReference(0.0, period, q, dq, pin.SE3.Identity(), np.array(pos), np.array(rot), zeros6,
+                        np.array(com), np.array(com_rate), np.array(pos), np.array(rot), zeros6, 1e9, 1e9, 0.0,
+                        0.05, 0.05, 0.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('variant', ['default', 'filters_latch_saturation', 'no_stabilization', 'posture'])
+def test_step_equals_the_plain_reference_step(robot, variant):
+    """The optimised step (batched avoidance, LAPACK-direct inverses, the E-E inverse reused for J_aug =
+    J, N_aug applied as a product, the rover pose computed once) gives the plain step's torques,
+    accelerations, state and diagnostics to rounding, over random states with every task active."""
+    m = robot
+    params = {'default': HybridParams(),
+              'filters_latch_saturation': HybridParams(roll_filter=0.05, lambda_filter=0.3, contact_force_on=1.0,
+                                                       contact_force_off=0.5, torque_limit=0.6),
+              'no_stabilization': HybridParams(lambda_filter=0.5,
+                                               stabilization=replace(HybridParams().stabilization, enabled=False)),
+              'posture': HybridParams(lambda_filter=0.5, friction_compensation=0.05)}[variant]
+    q0 = first_inspection_configuration()
+    posture = _short_posture(m, q0) if variant == 'posture' else None
+    ctl = HybridController(m, RoverParams(), RackParams(), params, posture=posture)
+    plain = HybridController(m, RoverParams(), RackParams(), params, posture=posture)
+    rng = np.random.default_rng(21)
+    seen = set()
+    for i in range(12):
+        q = q0 + rng.normal(scale=0.25, size=m.n)
+        dq = rng.uniform(-0.3, 0.3, m.n)
+        T = rm.ee_pose(m, rm.create_data(m), q)
+        frame = 'world' if i % 2 else 'rover'
+        ref = TrajectorySample(0.1 * i, T * pin.exp6(pin.Motion(rng.normal(scale=0.01, size=6))),
+                               rng.normal(scale=0.05, size=6), rng.normal(scale=0.2, size=6), frame)
+        if frame == 'world':
+            ref = ref.in_frame(rover_pose(ctl.rover, ctl.rack, 0.0), 'world')
+        state = HybridState(rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(-0.1, 0.1), bool(i % 3 == 0),
+                            rng.uniform(-0.1, 0.1) if i % 4 else math.nan, rng.uniform(-0.05, 0.05))
+        args = (state, q, dq, rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05), ref, rng.uniform(0, 4),
+                StabilizationRequest(rng.normal(), (rng.uniform(-1, 1), rng.uniform(-1, 1))),
+                np.r_[0.0, 0.0, -rng.uniform(0, 4), 0.0, 0.0, 0.0])
+        out = ctl.step(*args)
+        tau, ddq, new_state, saturated, cond, av = reference_step(plain, *args)
+        scale = max(1.0, np.abs(tau).max())
+        assert np.allclose(out.tau, tau, rtol=0.0, atol=1e-9 * scale)
+        assert np.allclose(out.ddq, ddq, rtol=0.0, atol=1e-9 * max(1.0, np.abs(ddq).max()))
+        for name in ('force_integral', 'lam', 'moment_offset', 'roll', 'roll_rate'):
+            assert getattr(out.state, name) == pytest.approx(getattr(new_state, name), rel=1e-12, abs=1e-15)
+        assert out.state.contact == new_state.contact
+        d = out.diagnostics
+        assert d.saturated == saturated and d.cond_J == pytest.approx(cond, rel=1e-9)
+        assert d.min_obstacle_distance == pytest.approx(av.min_pipe_distance, abs=1e-12)
+        assert d.min_self_distance == pytest.approx(av.min_self_distance, abs=1e-12)
+        seen.update(d.active_tasks)
+        seen.add('saturated' if saturated else 'free')
+    expected = {'motion', 'avoidance', 'free'} | (set() if variant == 'default' else {'force'})
+    expected |= {'no_stabilization': set(), 'posture': {'stabilization', 'posture'}}.get(variant, {'stabilization'})
+    if variant == 'filters_latch_saturation':
+        expected.add('saturated')
+    assert expected <= seen

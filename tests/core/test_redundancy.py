@@ -57,3 +57,44 @@ def test_secondary_task_is_solved_without_disturbing_the_primary(arm_matrices):
     Naug = null_space_projector(Jaug, weighted_pseudo_inverse(Jaug, Bi))
     u = Naug @ rng.normal(size=J.shape[1])
     assert np.abs(J @ u).max() < 1e-9 and np.abs(A @ u).max() < 1e-9
+
+
+def reference_damped_inverse(J, Bi, eps, max_damping):
+    """The module docstring's formulas, written out with numpy.linalg.eigh."""
+    M = J @ Bi @ J.T
+    s, V = np.linalg.eigh(M)
+    s = np.maximum(s, 0.0)
+    sigma = np.sqrt(s)
+    mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0) if eps > 0.0 else np.zeros_like(s)
+    Lam = V @ np.diag(1.0 / (s + mu2)) @ V.T
+    return Lam, Bi @ J.T @ Lam, sigma[-1] / sigma[0] if sigma[0] > 0.0 else np.inf, mu2.max()
+
+
+@pytest.mark.parametrize('rows, eps', [(6, 1e-4), (6, 0.05), (7, 0.05), (1, 1e-3), (1, 10.0), (3, 0.0)])
+def test_damped_inverse_equals_the_plain_formulas(arm_matrices, rows, eps):
+    """The LAPACK-direct eigensolver, the undamped shortcut and the scalar path give the plain
+    formulas' Lambda, J#, condition and damping (damped and undamped tasks, 1 to 7 rows)."""
+    J, B, Bi = arm_matrices
+    rng = np.random.default_rng(rows)
+    A = np.vstack([J, rng.normal(size=(1, J.shape[1]))])[:rows] if rows != 1 else rng.normal(size=(1, J.shape[1]))
+    Lam, pinv, cond, damping = reference_damped_inverse(A, Bi, eps, 1e-3)
+    got = damped_task_inverse(A, Bi, eps, 1e-3)
+    # to 1e-9 of the largest entry: the rounding of a task inverse grows with its conditioning
+    assert np.allclose(got.Lambda, Lam, rtol=0.0, atol=1e-9 * np.abs(Lam).max())
+    assert np.allclose(got.pinv, pinv, rtol=0.0, atol=1e-9 * np.abs(pinv).max())
+    assert got.condition == pytest.approx(cond, rel=1e-9)
+    assert got.damping == pytest.approx(damping, rel=1e-12, abs=1e-300)
+
+
+def test_secondary_task_equals_the_plain_formula(arm_matrices):
+    """solve_in_null_space = N B^-1 A-bar^T Lambda-bar (task_acc - A q''_above), A-bar = A N."""
+    J, B, Bi = arm_matrices
+    rng = np.random.default_rng(8)
+    N = null_space_projector(J, weighted_pseudo_inverse(J, Bi))
+    for rows in (1, 2):
+        A, target, above = rng.normal(size=(rows, J.shape[1])), rng.normal(size=rows), rng.normal(size=J.shape[1])
+        Lam, _, _, damping = reference_damped_inverse(A @ N, Bi, 1e-3, 1e-6)
+        expect = N @ Bi @ (A @ N).T @ Lam @ (target - A @ above)
+        got = solve_in_null_space(A, target, above, N, Bi, 1e-3, 1e-6)
+        assert np.allclose(got.ddq, expect, rtol=0.0, atol=1e-9 * np.abs(expect).max())
+        assert got.damping == damping

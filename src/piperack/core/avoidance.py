@@ -75,28 +75,47 @@ class AvoidanceParams:
 
 def pipe_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
     """Exponential profile h(d) for the pipes [m/s^2]."""
-    xi = (p.d_start - np.asarray(d, dtype=float)) / (p.d_start - p.d0)
-    return np.where(xi > 0.0, p.k1_pipe * np.expm1(p.k2_pipe * np.maximum(xi, 0.0)), 0.0)
+    d = np.asarray(d, dtype=float)
+    return np.where(d < p.d_start, _pipe_profile(np.minimum(d, p.d_start), p), 0.0)
 
 
 def self_amplitude(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
     """Sigmoid profile h(d) for link-link pairs [m/s^2], exactly zero at and beyond d_start."""
     d = np.asarray(d, dtype=float)
+    return np.where(d < p.d_start, _self_profile(d, p), 0.0)
+
+
+def _pipe_profile(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
+    """k1 (exp(k2 xi) - 1), xi = (d_start - d) / (d_start - d0): h(d) for d < d_start."""
+    return p.k1_pipe * np.expm1(p.k2_pipe * ((p.d_start - d) / (p.d_start - p.d0)))
+
+
+def _self_profile(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
+    """k1 (s(d) - s(d_start)) / (1 - s(d_start)): h(d) for d < d_start."""
     dm = 0.5 * (p.d0 + p.d_start)
     s_start = 1.0 / (1.0 + np.exp(p.k2_self * (p.d_start - dm)))
-    s = 1.0 / (1.0 + np.exp(np.clip(p.k2_self * (d - dm), -60.0, 60.0)))
-    return np.where(d < p.d_start, p.k1_self * (s - s_start) / (1.0 - s_start), 0.0)
+    s = 1.0 / (1.0 + np.exp(np.minimum(np.maximum(p.k2_self * (d - dm), -60.0), 60.0)))
+    return p.k1_self * (s - s_start) / (1.0 - s_start)
 
 
 @dataclass(frozen=True)
 class Skeleton:
-    """Which links carry capsules and which pairs are checked (fixed for a model)."""
+    """Which links carry capsules and which pairs are checked (fixed for a model), with the index tables
+    of the batched evaluation (built once by :func:`build_skeleton`).
+
+    Rows of the batched evaluation: 2 s + k the clearance of segment s to pipe k (k = 0 support,
+    1 inspected), then 2 m + i the clearance of pair i."""
 
     seg_joint: np.ndarray    # (m,) Pinocchio joint id of the link carrying segment s (its start joint)
     radius: np.ndarray       # (m,) capsule radius of segment s [m]
     pair_a: np.ndarray       # (p,) self pairs: segment indices a < b
     pair_b: np.ndarray
     inspected_ok: np.ndarray  # (m,) bool: segment checked against the inspected pipe
+    seg_end: np.ndarray      # (m,) row of segment s's end point in [joint origins; tip]
+    gram_index: np.ndarray   # (7, p) flat indices into the Gram matrix of [starts; directions] (see _pairs)
+    row_mask: np.ndarray     # (2 m + p, n) joint columns a row's gradient has, with its sign (see _gradients)
+    pair_radius: np.ndarray  # (2, p) radius of segment a, of segment b [m]
+    exempt_rows: np.ndarray  # the rows of the links exempt from the inspected pipe
 
 
 def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
@@ -105,11 +124,23 @@ def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
     if any(arm.parents[j] != j - 1 for j in range(1, arm.njoints)):
         raise ValueError('the skeleton algorithm here assumes a serial chain')
     links = np.arange(2, n + 1)
-    a, b = np.triu_indices(len(links), k=params.self_min_separation)
+    m = len(links)
+    a, b = np.triu_indices(m, k=params.self_min_separation)
     inspected_ok = links <= n - params.contact_end_links
-    radius = np.full(len(links), params.link_radius)
+    radius = np.full(m, params.link_radius)
     radius[0], radius[-1] = params.tilt_radius, params.probe_radius
-    return Skeleton(links, radius, a, b, inspected_ok)
+    # Per pair: d_a.d_a, d_b.d_b, d_a.d_b, d_a.s_a, d_a.s_b, d_b.s_a, d_b.s_b (Ericson's dot products),
+    # as entries of the Gram matrix of [starts (rows 0..m-1); directions (rows m..2m-1)].
+    da, db = a + m, b + m
+    gram_index = np.array([da, db, da, da, da, db, db]) * (2 * m) + np.array([da, db, db, a, b, a, b])
+    # Joint j + 1 moves segment s iff j + 1 <= seg_joint[s].  Pipe rows: those columns (none for the
+    # links exempt from the inspected pipe); pair rows: minus the columns that move b but not a.
+    moves = (np.arange(1, n + 1)[None, :] <= links[:, None]).astype(float)
+    pipe_mask = np.repeat(moves, 2, axis=0)
+    exempt_rows = 2 * np.flatnonzero(~inspected_ok) + 1
+    pipe_mask[exempt_rows] = 0.0
+    return Skeleton(links, radius, a, b, inspected_ok, np.append(links[1:], n + 1), gram_index,
+                    np.vstack([pipe_mask, moves[a] - moves[b]]), np.array([radius[a], radius[b]]), exempt_rows)
 
 
 @dataclass(frozen=True)
@@ -124,48 +155,120 @@ class AvoidanceResult:
 
     @property
     def min_pipe_distance(self) -> float:
-        return float(np.min(self.pipe_distance))
+        return float(self.pipe_distance.min())
 
     @property
     def min_self_distance(self) -> float:
-        return float(np.min(self.self_distance)) if self.self_distance.size else float('inf')
+        return float(self.self_distance.min()) if self.self_distance.size else float('inf')
+
+
+def _skeleton_points(data: pin.Data, tip: np.ndarray) -> np.ndarray:
+    """[joint origins; tip] (njoints + 1, 3) in S (after forward kinematics)."""
+    return np.array([*(M.translation for M in data.oMi.tolist()), tip])
 
 
 def segment_points(data: pin.Data, tip: np.ndarray, sk: Skeleton) -> tuple[np.ndarray, np.ndarray]:
     """Segment end points (m, 3) in S from the joint placements (after forward kinematics)."""
-    origins = np.array([data.oMi[j].translation for j in range(len(data.oMi))])
-    starts = origins[sk.seg_joint]
-    ends = np.vstack([origins[sk.seg_joint[1:]], tip])
-    return starts, ends
+    points = _skeleton_points(data, tip)
+    return points.take(sk.seg_joint, 0), points.take(sk.seg_end, 0)
 
 
-def _closest_to_axis(starts: np.ndarray, ends: np.ndarray, center_yz: np.ndarray):
-    """Closest point of each segment to a line along x through (y, z) = center: (point, distance)."""
-    a, d = starts[:, 1:], ends[:, 1:] - starts[:, 1:]
-    dd = np.einsum('ij,ij->i', d, d)
-    t = np.clip(np.einsum('ij,ij->i', center_yz - a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
-    p = starts + t[:, None] * (ends - starts)
-    r = p[:, 1:] - center_yz
-    return p, r, np.sqrt(np.einsum('ij,ij->i', r, r))
+def _clamp01(x: np.ndarray) -> np.ndarray:
+    return np.minimum(np.maximum(x, 0.0), 1.0)
+
+
+def _closest_parameters(a: np.ndarray, e: np.ndarray, b: np.ndarray, c: np.ndarray, f: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Ericson's (5.1.9) clamped parameters (s, t) of the closest points p1 + s d1, p2 + t d2 of two
+    segments, from a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r, r = p1 - p2 (rows).
+
+    s of the lines (0 for parallel segments), clamped; t for that s, and where t had to be clamped,
+    s again for the clamped t ((b t - c) / a, i.e. -c / a at t = 0 and (b - c) / a at t = 1)."""
+    tiny = 1e-12
+    denom = a * e - b * b
+    s = np.zeros_like(a)
+    np.divide(b * f - c * e, denom, out=s, where=denom > tiny * a * e)   # denom > 0 there
+    s = _clamp01(s)
+    t = (b * s + f) / np.where(e > tiny, e, 1.0)
+    t_clamped = _clamp01(t)
+    s_again = _clamp01((b * t_clamped - c) / np.where(a > tiny, a, 1.0))
+    return np.where(t_clamped != t, s_again, s), t_clamped
 
 
 def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Closest points between segments [p1, q1] and [p2, q2], vectorised over rows (Ericson, 5.1.9)."""
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = np.einsum('ij,ij->i', d1, d1)
-    e = np.einsum('ij,ij->i', d2, d2)
-    f = np.einsum('ij,ij->i', d2, r)
-    c = np.einsum('ij,ij->i', d1, r)
-    b = np.einsum('ij,ij->i', d1, d2)
-    denom = a * e - b * b
-    tiny = 1e-12
-    s = np.where(denom > tiny * a * e, np.clip((b * f - c * e) / np.where(denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
-    t = (b * s + f) / np.where(e > tiny, e, 1.0)
-    s = np.where(t < 0.0, np.clip(-c / np.where(a > tiny, a, 1.0), 0.0, 1.0), s)
-    s = np.where(t > 1.0, np.clip((b - c) / np.where(a > tiny, a, 1.0), 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
+    s, t = _closest_parameters(np.einsum('ij,ij->i', d1, d1), np.einsum('ij,ij->i', d2, d2),
+                               np.einsum('ij,ij->i', d1, d2), np.einsum('ij,ij->i', d1, r),
+                               np.einsum('ij,ij->i', d2, r))
     return p1 + s[:, None] * d1, p2 + t[:, None] * d2
+
+
+def _pipes(starts: np.ndarray, dirs: np.ndarray, pipes_yz: np.ndarray, points: np.ndarray, offsets: np.ndarray
+           ) -> None:
+    """Closest point of every segment to each pipe axis (the lines along x through (y, z) = pipes_yz[k])
+    into ``points`` (m, 2, 3), and its y-z offset from the axis into ``offsets`` (m, 2, 2)."""
+    d = dirs[:, 1:]
+    dd = np.einsum('ij,ij->i', d, d)
+    t = np.einsum('ikj,ij->ik', pipes_yz[None] - starts[:, None, 1:], d) / np.where(dd > 0.0, dd, 1.0)[:, None]
+    np.add(starts[:, None, :], _clamp01(t)[..., None] * dirs[:, None, :], out=points)
+    np.subtract(points[..., 1:], pipes_yz, out=offsets)
+
+
+def _pairs(starts: np.ndarray, dirs: np.ndarray, sk: Skeleton, p_b: np.ndarray, diff: np.ndarray) -> None:
+    """Closest points of the checked segment pairs: p_b into ``p_b`` (p, 3), p_a - p_b into ``diff``.
+    Every dot product of Ericson's algorithm is an entry of the one Gram matrix of [starts; directions]
+    (c = d_a.s_a - d_a.s_b, f = d_b.s_a - d_b.s_b)."""
+    X = np.concatenate((starts, dirs))
+    a, e, b, c_a, c_b, f_a, f_b = (X @ X.T).take(sk.gram_index)
+    s, t = _closest_parameters(a, e, b, c_a - c_b, f_a - f_b)
+    np.add(starts.take(sk.pair_b, 0), t[:, None] * dirs.take(sk.pair_b, 0), out=p_b)
+    np.subtract(starts.take(sk.pair_a, 0) + s[:, None] * dirs.take(sk.pair_a, 0), p_b, out=diff)
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """Every row of the skeleton (see :class:`Skeleton`) at one configuration."""
+
+    clearance: np.ndarray   # (2 m + p,) [m]; +inf for the rows not checked
+    distance: np.ndarray    # (2 m + p,) closest point to the pipe axis, or between the pair's axes [m]
+    points: np.ndarray      # (2 m + p, 3) where the row's force acts: the closest point (p_b of a pair) [m]
+    offsets: np.ndarray     # (2 m + p, 3) from the obstacle to that point: (0, y-z offset) or p_a - p_b [m]
+
+
+def _geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
+              ) -> _Geometry:
+    """The closest points of every row, written into one set of arrays (no per-pair objects)."""
+    joints = _skeleton_points(data, tip)
+    starts = joints.take(sk.seg_joint, 0)
+    dirs = joints.take(sk.seg_end, 0) - starts
+    m, k = len(starts), sk.gram_index.shape[1]
+    points, offsets = np.empty((2 * m + k, 3)), np.empty((2 * m + k, 3))
+    offsets[:2 * m, 0] = 0.0
+    _pipes(starts, dirs, pipes_yz, points[:2 * m].reshape(m, 2, 3), offsets[:2 * m, 1:].reshape(m, 2, 2))
+    _pairs(starts, dirs, sk, points[2 * m:], offsets[2 * m:])
+    distance = np.sqrt(np.einsum('ij,ij->i', offsets, offsets))
+    clearance = np.empty(2 * m + k)
+    pipe = clearance[:2 * m].reshape(m, 2)
+    np.subtract(distance[:2 * m].reshape(m, 2), pipe_radius, out=pipe)
+    pipe -= sk.radius[:, None]
+    np.subtract(distance[2 * m:], sk.pair_radius[0], out=clearance[2 * m:])
+    clearance[2 * m:] -= sk.pair_radius[1]
+    clearance[sk.exempt_rows] = np.inf
+    return _Geometry(clearance, distance, points, offsets)
+
+
+def _gradients(data: pin.Data, points: np.ndarray, normals: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Rows u^T J(p) (k, n) for unit normals u at points p, with their ``Skeleton.row_mask`` rows.  A pipe
+    row is J_p^T u of its closest point (see :func:`point_jacobians_transpose`); a pair row
+    u^T (J(p_a) - J(p_b)) is minus the columns of J(p_b)^T u of the joints that do not move p_a: the
+    joints that move both links move them rigidly, i.e. p_a - p_b, which is parallel to u, only rotates
+    and the distance does not change."""
+    w = np.empty((len(points), 6))
+    w[:, :3] = normals
+    w[:, 3:] = cross_rows(points, normals)
+    return (w @ data.J) * mask
 
 
 @dataclass(frozen=True)
@@ -190,28 +293,13 @@ def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarr
                ) -> Clearances:
     """Link-pipe and link-link clearances of the capsule skeleton and their gradients, from the
     placements and joint Jacobians in ``data`` (after ``pin.computeJointJacobians``)."""
-    starts, ends = segment_points(data, tip, sk)
-    m, n = len(sk.seg_joint), data.J.shape[1]
-    pipe_d, axis_d = np.empty((m, 2)), np.empty((m, 2))
-    pipe_g = np.zeros((m, 2, n))
-    for k in range(2):
-        p, r, dist = _closest_to_axis(starts, ends, pipes_yz[k])
-        pipe_d[:, k] = dist - pipe_radius[k] - sk.radius
-        axis_d[:, k] = dist
-        u = np.zeros((m, 3))
-        u[:, 1:] = r / np.maximum(dist, 1e-9)[:, None]
-        pipe_g[:, k] = point_jacobians_transpose(data, sk.seg_joint, p, u)
-        if k == 1:
-            pipe_d[~sk.inspected_ok, k] = np.inf
-            pipe_g[~sk.inspected_ok, k] = 0.0
-    pa, pb = segment_segment(starts[sk.pair_a], ends[sk.pair_a], starts[sk.pair_b], ends[sk.pair_b])
-    diff = pa - pb
-    cdist = np.sqrt(np.einsum('ij,ij->i', diff, diff))
-    self_d = cdist - sk.radius[sk.pair_a] - sk.radius[sk.pair_b]
-    u = np.where((cdist > 1e-9)[:, None], diff / np.maximum(cdist, 1e-9)[:, None], 0.0)
-    self_g = (point_jacobians_transpose(data, sk.seg_joint[sk.pair_a], pa, u)
-              - point_jacobians_transpose(data, sk.seg_joint[sk.pair_b], pb, u))
-    return Clearances(pipe_d, pipe_g, self_d, self_g, axis_d, cdist)
+    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    m2 = 2 * len(sk.seg_joint)
+    normals = g.offsets / np.maximum(g.distance, 1e-9)[:, None]
+    normals[m2:][g.distance[m2:] <= 1e-9] = 0.0              # coincident axes: no direction
+    rows = _gradients(data, g.points, normals, sk.row_mask)
+    return Clearances(g.clearance[:m2].reshape(-1, 2), rows[:m2].reshape(m2 // 2, 2, -1), g.clearance[m2:],
+                      rows[m2:], g.distance[:m2].reshape(-1, 2), g.distance[m2:])
 
 
 def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,
@@ -220,28 +308,27 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
 
     ``pipes_yz`` (2, 2): (y, z) in S of the [support, inspected] pipe axes; ``pipe_radius`` (2,);
     ``B_inv`` the inverse joint-space inertia (effective masses).  Needs ``pin.computeJointJacobians``
-    (which also places the joints) to have been called.
+    (which also places the joints) to have been called.  Gradients are formed for the active rows only.
     """
-    c = clearances(data, tip, sk, pipes_yz, pipe_radius)
-    rows, amps = [], []
-    h = pipe_amplitude(c.pipe_distance, params)
-    on_pipe = h > 0.0
-    if np.any(on_pipe):
-        rows.append(c.pipe_gradient[on_pipe])
-        amps.append(h[on_pipe])
-    h = self_amplitude(c.self_distance, params)
-    on = (h > 0.0) & (c.self_axis_dist > 1e-9)   # coincident axes give no direction
-    if np.any(on):
-        rows.append(c.self_gradient[on])
-        amps.append(h[on])
+    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    m2 = 2 * len(sk.seg_joint)
+    d = g.clearance.copy()
+    np.putmask(d[m2:], g.distance[m2:] <= 1e-9, np.inf)    # coincident axes give no direction
+    rows = np.flatnonzero(d < params.d_start)               # h > 0 needs d < d_start
+    k = int(np.searchsorted(rows, m2))
+    h = np.concatenate((_pipe_profile(d.take(rows[:k]), params), _self_profile(d.take(rows[k:]), params)))
+    on = h > 0.0
+    kp = int(np.count_nonzero(on[:k]))
+    if not on.all():
+        rows, h = rows[on], h[on]
     tau = np.zeros(data.J.shape[1])
-    if rows:
-        T = np.vstack(rows)                                   # (k, n): J_i^T n_i of each repulsion
-        inv_mass = np.einsum('ij,jk,ik->i', T, B_inv, T)      # n_i^T J_i B^-1 J_i^T n_i
+    if rows.size:
+        normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
+        T = _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
+        inv_mass = np.einsum('ij,ij->i', T @ B_inv, T)     # n_i^T J_i B^-1 J_i^T n_i
         mass = np.minimum(1.0 / np.maximum(inv_mass, 1e-12), params.max_effective_mass)
-        tau = T.T @ (mass * np.concatenate(amps))
-    return AvoidanceResult(tau, c.pipe_distance, c.self_distance, int(np.count_nonzero(on_pipe)),
-                           int(np.count_nonzero(on)))
+        tau = (mass * h) @ T                                # sum_i J_i^T f_i
+    return AvoidanceResult(tau, g.clearance[:m2].reshape(-1, 2), g.clearance[m2:], kp, len(rows) - kp)
 
 
 def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndarray, directions: np.ndarray
@@ -253,7 +340,9 @@ def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndar
     return (w @ data.J) * (np.arange(1, n + 1)[None, :] <= links[:, None])
 
 
+_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise a x b for (k, 3) arrays (np.cross costs more than the arithmetic at these sizes)."""
-    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+    return a.take(_NEXT, 1) * b.take(_PREV, 1) - a.take(_PREV, 1) * b.take(_NEXT, 1)

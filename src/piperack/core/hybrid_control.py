@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import get_lapack_funcs
 
 from piperack.core import config
 from piperack.core.arm_reference import ArmReference, rover_pose
 from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_torques, build_skeleton
-from piperack.core.model import RobotModel, create_data, gravity_in_rover_frame
+from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (ArmMoment, StabilizationParams, StabilizationRequest, arm_moment,
@@ -180,6 +180,13 @@ class HybridController:
         self.pipe_radius = np.array([rack.support.radius, rack.inspected.radius])
         self.eye = np.eye(robot.n)
         self.zero = np.zeros(robot.n)
+        # Fixed data of the step, built once: the pipe centres and gravity in W, the mask of B's upper triangle
+        # (Pinocchio's CRBA defines the upper triangle only) and LAPACK's Cholesky routines, called
+        # directly (scipy's cho_factor/cho_solve run the same ones behind input checks).
+        self.pipe_centers = np.array([[0.0, *rack.support.center], [0.0, *rack.inspected.center]])
+        self.gravity_w = np.array([0.0, 0.0, -GRAVITY])
+        self.upper = np.triu(np.ones((robot.n, robot.n), dtype=bool))
+        self.potrf, self.potrs = get_lapack_funcs(('potrf', 'potrs'), (self.eye,))
 
     def set_posture_reference(self, posture: ArmReference | None) -> None:
         """The whole-arm reference q_ref(t) of the posture task (None: damping of the self-motion only).
@@ -217,8 +224,11 @@ class HybridController:
 
     def pipes_in_rover_frame(self, roll: float) -> np.ndarray:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
-        T_sw = rover_pose(self.rover, self.rack, roll).inverse()
-        return np.array([T_sw.act(np.array([0.0, *p.center])) for p in (self.rack.support, self.rack.inspected)])
+        return self._pipes_in(rover_pose(self.rover, self.rack, roll))
+
+    def _pipes_in(self, T_ws: pin.SE3) -> np.ndarray:
+        """The pipe centres in S for the rover pose T_W_S: R^T (c - p)."""
+        return (self.pipe_centers - T_ws.translation) @ T_ws.rotation
 
     def reference_in_rover_frame(self, ref: TrajectorySample, roll: float, roll_rate: float,
                                  pipe_center: np.ndarray) -> TrajectorySample:
@@ -227,10 +237,16 @@ class HybridController:
         is not measured and not fed forward)."""
         if ref.frame == 'rover':
             return ref
+        return self._reference_in(ref, rover_pose(self.rover, self.rack, roll), roll_rate, pipe_center)
+
+    @staticmethod
+    def _reference_in(ref: TrajectorySample, T_ws: pin.SE3, roll_rate: float, pipe_center: np.ndarray
+                      ) -> TrajectorySample:
+        if ref.frame == 'rover':
+            return ref
         if ref.frame != 'world':
             raise ValueError(f"reference frame must be 'world' or 'rover', got {ref.frame!r}")
-        T_sw = rover_pose(self.rover, self.rack, roll).inverse()
-        rel = ref.in_frame(T_sw, 'rover')
+        rel = ref.in_frame(T_ws.inverse(), 'rover')
         w_s = np.array([roll_rate, 0.0, 0.0])
         tw = rel.twist.copy()
         tw[:3] -= pin.skew(w_s) @ (rel.pose.translation - pipe_center)
@@ -245,8 +261,9 @@ class HybridController:
         p, arm, data, n = self.params, self.arm, self.data, self.robot.n
         ee = self.robot.ee_frame
         roll = self.filtered_roll(state, roll, roll_rate)
-        arm.gravity.linear = gravity_in_rover_frame(roll)
-        pipes = self.pipes_in_rover_frame(roll)
+        T_ws = rover_pose(self.rover, self.rack, roll)
+        arm.gravity.linear = T_ws.rotation.T @ self.gravity_w      # gravity_in_rover_frame(roll)
+        pipes = self._pipes_in(T_ws)
 
         # Kinematics: J' q' from the frame acceleration at q'' = 0 (before RNEA overwrites data.a).
         pin.forwardKinematics(arm, data, q, dq, self.zero)
@@ -257,10 +274,14 @@ class HybridController:
         T_b = data.oMf[ee]
         tip = T_b.translation.copy()
 
-        # Dynamics of eq. (3).
+        # Dynamics of eq. (3); B^-1 by Cholesky (B from its upper triangle, symmetric).
         B = pin.crba(arm, data, q)
-        B = np.triu(B) + np.triu(B, 1).T
-        B_inv = cho_solve(cho_factor(B), self.eye)
+        B = np.where(self.upper, B, B.T)
+        c, info = self.potrf(B, lower=False, clean=False)
+        if info == 0:
+            B_inv, info = self.potrs(c, self.eye, lower=False)
+        if info != 0:
+            raise np.linalg.LinAlgError(f'joint-space inertia not positive definite (LAPACK info {info})')
         h = pin.nonLinearEffects(arm, data, q, dq)
 
         # (11): lambda from the tip's distance to the inspected pipe surface, or 1 while the measured
@@ -272,29 +293,30 @@ class HybridController:
             f_meas >= p.contact_force_on or (state.contact and f_meas > p.contact_force_off))
         lam_step = 1.0 if contact else cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
         lam = state.lam + p.lambda_filter * (lam_step - state.lam)
-        P = selection_matrix(lam)
-
         # (13): motion control in B.
         task = damped_task_inverse(J, B_inv, p.singular_threshold, p.max_damping)
-        ref = self.reference_in_rover_frame(reference, roll, roll_rate, pipes[0])
+        ref = self._reference_in(reference, T_ws, roll_rate, pipes[0])
         V_b = J @ dq
         X = T_b.actInv(ref.pose)
         err = pin.log6(X).vector
         R_d = ref.pose.rotation
         v_d, w_d = ref.twist[:3], ref.twist[3:]
-        V_d = np.concatenate([R_d.T @ v_d, R_d.T @ w_d])
-        dV_d = np.concatenate([R_d.T @ (ref.acceleration[:3] - pin.skew(w_d) @ v_d), R_d.T @ ref.acceleration[3:]])
+        # Rows [v_d; w_d; v'_d - w_d x v_d; w'_d] rotated into B at once: V_d and V'_d of B.
+        W = np.empty((4, 3))
+        W[:2] = ref.twist.reshape(2, 3)
+        W[2] = ref.acceleration[:3] - pin.skew(w_d) @ v_d
+        W[3] = ref.acceleration[3:]
+        V_d, dV_d = (W @ R_d).reshape(2, 6)
         Ad = X.action
         V_ref = Ad @ V_d
         dV_ref = Ad @ dV_d - (pin.Motion(V_b).cross(pin.Motion(V_ref))).vector
-        a_task = P @ (dV_ref + p.k_d * (V_ref - V_b) + p.k_p * err)
+        a_task = dV_ref + p.k_d * (V_ref - V_b) + p.k_p * err
+        a_task[FORCE_AXIS] *= 1.0 - lam                                    # P of eq. (11), diagonal
         u_v = task.pinv @ (a_task - Jdot_dq)
-        N1 = null_space_projector(J, task.pinv)
 
         # (15), (17): priority 2 (rover stabilisation), priority 3 (avoidance + self-motion damping).
         active = ['motion']
         ddq = u_v.copy()
-        levels = [J]
         moment_pred, sigma, scale = float('nan'), float('nan'), 0.0
         if self.posture is not None:
             q_ref, dq_ref = self.posture.sample(reference.t)
@@ -304,9 +326,9 @@ class HybridController:
             if self.posture is not None:
                 offset += p.stabilization.k_r * request.moment * p.period
                 request = self._relative_to_posture(request, reference.t, am, pipes[0], state.moment_offset)
+            N1 = null_space_projector(J, task.pinv)
             stab = stabilization_acceleration(am, request, p.stabilization, u_v, N1, B_inv)
             ddq += stab.ddq
-            levels.append(am.J_sigma[None, :])
             sigma, scale = am.sigma, stab.scale
             active.append('stabilization')
         av: AvoidanceResult = avoidance_torques(data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius,
@@ -314,7 +336,7 @@ class HybridController:
         if av.active_pipe or av.active_self:
             active.append('avoidance')
         u_av = B_inv @ av.tau
-        peak = float(np.max(np.abs(u_av)))
+        peak = float(np.abs(u_av).max())
         if peak > p.max_avoidance_acceleration:
             u_av *= p.max_avoidance_acceleration / peak
         if self.posture is not None:
@@ -322,10 +344,12 @@ class HybridController:
             active.append('posture')
         else:
             u_av -= p.null_damping * dq
-        J_aug = augmented_jacobian(*levels)
-        N_aug = null_space_projector(J_aug, damped_task_inverse(J_aug, B_inv, p.singular_threshold,
-                                                                p.max_damping).pinv)
-        ddq += N_aug @ u_av
+        if p.stabilization.enabled:
+            J_aug = augmented_jacobian(J, am.J_sigma[None, :])
+            aug = damped_task_inverse(J_aug, B_inv, p.singular_threshold, p.max_damping)
+        else:   # J_aug = J: the E-E task's inverse is the augmented one
+            J_aug, aug = J, task
+        ddq += u_av - aug.pinv @ (J_aug @ u_av)                            # N_aug u_av, N_aug = I - J_aug# J_aug
         if p.stabilization.enabled:
             moment_pred = am.sigma + am.reaction(ddq)
 
@@ -334,27 +358,27 @@ class HybridController:
         # The integral runs only in full contact mode (lambda = 1): during the approach the force error is
         # the whole reference and would wind up before the probe touches.
         integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
-        tau_fc = np.zeros(n)
+        tau = B @ ddq + h
         if lam > 0.0:
             active.append('force')
             a_f = p.k_pf * e_f + p.k_if * integral
-            tau_fc = lam * (J[FORCE_AXIS] * f_des + (J.T @ task.Lambda[:, FORCE_AXIS]) * a_f)
-        tau = B @ ddq + h + tau_fc
+            tau += lam * (J[FORCE_AXIS] * f_des + (task.Lambda[:, FORCE_AXIS] @ J) * a_f)
         if self.posture is not None and p.friction_compensation > 0.0:
             # Coulomb joint friction fed forward in the direction of the reference's motion: the light
             # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.
             tau += p.friction_compensation * np.tanh(dq_ref / p.friction_velocity)
-        saturated = bool(np.any(np.abs(tau) > self.limit))
-        tau = np.clip(tau, -self.limit, self.limit)
+        saturated = bool((np.abs(tau) > self.limit).any())
+        tau = np.minimum(np.maximum(tau, -self.limit), self.limit)
         if lam <= 0.0:
             integral = 0.0
         elif saturated:
             integral = state.force_integral
 
-        rot_err = float(np.linalg.norm(pin.log3(T_b.rotation.T @ R_d)))
+        rot = pin.log3(T_b.rotation.T @ R_d)
+        pos = ref.pose.translation - tip
         diag = Diagnostics(
             lam=lam, surface_distance=surface, roll=roll, f_des=f_des, f_meas=f_meas,
-            ee_pos_err=float(np.linalg.norm(ref.pose.translation - tip)), ee_rot_err=rot_err,
+            ee_pos_err=math.sqrt(pos @ pos), ee_rot_err=math.sqrt(rot @ rot),
             cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
             min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
             arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale)

@@ -22,9 +22,11 @@ of them.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import get_lapack_funcs
 
 
 @dataclass(frozen=True)
@@ -37,21 +39,34 @@ class TaskInverse:
     damping: float           # largest mu_i^2 applied (0 when the task is well conditioned)
 
 
+# LAPACK's symmetric eigensolver called directly: numpy.linalg.eigh runs the same routine (dsyevd)
+# behind several microseconds of Python checks per call, which dominate at these sizes.
+_syevd = get_lapack_funcs('syevd', (np.zeros(1),))
+
+
 def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_damping: float) -> TaskInverse:
     """Lambda and J# of a task (see the module docstring).  ``eps`` is the singular-value threshold of
     J B^-1/2 below which damping starts, ``max_damping`` the mu_max^2 reached at sigma = 0."""
     BJt = B_inv @ J.T
     M = J @ BJt
     if M.shape == (1, 1):
-        s, V = np.maximum(M[0], 0.0), np.ones((1, 1))
-    else:
-        s, V = np.linalg.eigh(M)
-        s = np.maximum(s, 0.0)
+        s = max(float(M[0, 0]), 0.0)
+        sigma = math.sqrt(s)
+        mu2 = max_damping * (1.0 - (sigma / eps) * (sigma / eps)) if sigma < eps else 0.0   # sigma >= 0: eps > 0
+        Lam = np.array([[1.0 / (s + mu2)]])
+        return TaskInverse(Lam, BJt * Lam[0, 0], 1.0 if sigma > 0.0 else float('inf'), mu2)
+    s, V, info = _syevd(M, compute_v=1, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f'eigenvalues of J B^-1 J^T did not converge (LAPACK info {info})')
+    s = np.maximum(s, 0.0)
     sigma = np.sqrt(s)
-    mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0) if eps > 0.0 else 0.0 * s
-    Lam = (V / (s + mu2)) @ V.T
     condition = float(sigma[-1] / sigma[0]) if sigma[0] > 0.0 else float('inf')
-    return TaskInverse(Lam, BJt @ Lam, condition, float(np.max(mu2)))
+    if sigma[0] >= eps:                  # ascending: no direction is damped, Lambda = (J B^-1 J^T)^-1
+        Lam = (V / s) @ V.T
+        return TaskInverse(Lam, BJt @ Lam, condition, 0.0)
+    mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0)   # eps > sigma_min >= 0
+    Lam = (V / (s + mu2)) @ V.T
+    return TaskInverse(Lam, BJt @ Lam, condition, float(mu2.max()))
 
 
 def weighted_pseudo_inverse(J: np.ndarray, B_inv: np.ndarray) -> np.ndarray:
@@ -88,7 +103,6 @@ def solve_in_null_space(A: np.ndarray, task_acc: np.ndarray, ddq_above: np.ndarr
     A-bar B^-1 A-bar^T = A N B^-1 A^T.  The result lies in the range of N, so every higher-priority
     task acceleration is unchanged.
     """
-    NBi = N @ B_inv
     inv = damped_task_inverse(A @ N, B_inv, eps, max_damping)
-    ddq = NBi @ (A.T @ (inv.Lambda @ (task_acc - A @ ddq_above)))
+    ddq = N @ (B_inv @ (A.T @ (inv.Lambda @ (task_acc - A @ ddq_above))))
     return SecondaryTask(ddq, inv.damping, inv.condition)
