@@ -22,8 +22,13 @@ is infeasible for this arm when, at some tick, the pose of the result is farther
 the planned one, or when the constraints cannot all hold: :class:`ArmReferenceError` names the time,
 the error and the binding constraints.
 
-Everything is in the arm model's frame S with the rover fixed at the plan's pose T_W_S (the plan's
-assumption, piperack.core.case2).  Units: m, s, rad.
+Contact stage (optional, ``contact_s`` > 0): after the plan's end the ticks continue while the target
+moves the probe along its z axis onto the inspected pipe's surface (:class:`ContactApproach`), where
+the force controller takes it, so that q_ref is the body's configuration in contact too; there the
+link - inspected pipe rows are bounded by ``contact_safe_distance``.
+
+Everything is in the arm model's frame S with the rover at the placement T_W_S the plan assumes (fixed,
+or :func:`balanced_rover`).  Units: m, s, rad.
 """
 from __future__ import annotations
 

@@ -9,7 +9,9 @@ Timeline (``given`` timing, the paper's 6 s + 5 s):
    Algorithm 1 in the sagittal plane at the constant x of the first inspection pose, from that pose
    to the approach point below the inspected pipe;
 3. approach, 1.5 s: straight up to the inspection pose, the probe tip ``standoff`` below the lowest
-   point of the inspected pipe, its z axis (the probing direction) pointing up at the surface;
+   point of the inspected pipe, its z axis (the probing direction) pointing up at the surface, turned
+   about that axis by ``probe_roll`` on the way (the wrist's clearance to the pipe in contact depends on
+   it: docs/ARM_REFERENCE.md);
 4. hold, 1.5 s.
 
 E-E poses come from forward kinematics (piperack.core.model) placed in W with the rover standing on
@@ -86,7 +88,8 @@ class TimingConfig:
 @dataclass(frozen=True)
 class FinalPoseConfig:
     """The inspection pose: probe tip ``standoff`` below the inspected pipe's surface, reached by a
-    vertical segment of ``approach_length`` from below [m]."""
+    vertical segment of ``approach_length`` from below [m], its x axis along the pipe turned by
+    ``probe_roll`` [rad] about the probe axis (z, up) on that segment."""
 
     standoff: float = 0.01
     approach_length: float = 0.10
