@@ -67,7 +67,7 @@ strict xfail: the measured behaviour does not meet the expectation and is report
 
 Not covered yet: absurd magnitudes on /mpc/stabilizing_force (finite, in frame); a foreign command
 reaching the arm controller (it reads /rover/wheel_torques and /mpc/stabilizing_force without the
-plant's origin rule); unauthorised Zenoh clients (the bridge has no access control configured).
+plant's origin rule).
 
 {summary}
 

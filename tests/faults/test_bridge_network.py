@@ -109,4 +109,4 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
                 f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); series bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
-    assert ok and all(refused), run.stdout + run.stderr
+    assert ok and all(refused), (during, run.returncode, identical, stalls, s['commands_rejected'], refused)
