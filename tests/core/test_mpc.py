@@ -219,3 +219,38 @@ def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
     assert spread[0.05][2] < 2e-3
     with pytest.raises(ValueError, match='theta_filter'):
         mpc.MpcParams(theta_filter=0.0).validate()
+
+
+def test_offset_free_target_respects_the_bounds_and_holds_the_disturbance():
+    beta, r = (0.258, 5.35, 5.35), np.array([0.1, 0.01, 0.01])
+    hi = np.array([10.0, 0.495, 0.495])
+    small = mpc.offset_free_target(beta, 2.0, r, hi)
+    assert np.dot(beta, small) == pytest.approx(-2.0)
+    assert np.all(np.abs(small) < hi)
+    # unbounded: the minimum of u'Ru on the equality
+    w = np.asarray(beta) / r
+    assert small == pytest.approx(-2.0 * w / np.dot(beta, w))
+    big = mpc.offset_free_target(beta, 6.0, r, hi)
+    assert big[1:] == pytest.approx([-0.495, -0.495])             # the wheels at their share ...
+    assert np.dot(beta, big) == pytest.approx(-6.0)               # ... and F_p carries the rest
+    no_arm = mpc.offset_free_target(beta, 6.0, r, np.array([0.0, 0.495, 0.495]))
+    assert no_arm[0] == 0.0 and no_arm[1:] == pytest.approx([-0.495, -0.495])
+
+
+def test_moment_beyond_the_wheels_is_held_with_f_p_and_not_without(case1):
+    # A moment ramped to -3 N m over 2 s (as a probe's force ramp) against wheels of 0.3 N m
+    # (2 R_p / R_w 0.3 = 2.35 N m): only F_p can make up the rest.
+    true, geo_at = case1
+    ramp = lambda t: -3.0 * min(max((t - 0.5) / 2.0, 0.0), 1.0)
+    runs = {}
+    for use in (True, False):
+        params = mpc.MpcParams(wheel_torque_limit=0.3, disturbance_filter=0.2, use_arm_force=use)
+        ctrl = mpc.MpcController(params, true)
+        runs[use] = mpc.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 500, params.sample_time, params.mu,
+                                    moment=ramp)
+    held = runs[True]
+    assert np.abs(held.x[:, 0]).max() < 0.01 and abs(held.x[-1, 0]) < 1e-4
+    assert np.abs(held.u[-100:, 1:]) == pytest.approx(0.9 * 0.3, abs=1e-4)   # OSQP tolerance; the target's wheel share
+    ratio = true.pipe_radius / true.wheel_radius
+    assert ratio * held.u[-1, 1:].sum() + geo_at(0.0).L * held.u[-1, 0] == pytest.approx(3.0, rel=1e-3)
+    assert np.abs(runs[False].x[:, 0]).max() > 0.35

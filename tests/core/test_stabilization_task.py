@@ -11,6 +11,7 @@ from piperack.core.hybrid_control import HybridController, selection_matrix
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
+                                              contact_force_change, pressing_lever,
                                               paper_stabilizing_term, stabilization_acceleration)
 
 ROLL = -0.1
@@ -94,3 +95,32 @@ def test_reaction_is_limited_by_the_wheels_headroom(setup):
     assert abs(limited.reaction) < abs(free.reaction)
     saturated = stabilization_acceleration(am, StabilizationRequest(2.0, (1.0, -1.0)), p, np.zeros(m.n), N1, Bi)
     assert saturated.scale == 0.0 and not np.any(saturated.ddq)
+
+
+def test_pressing_lever_is_the_moment_of_the_pipes_push_back():
+    o = np.array([0.0, 0.0, -0.26])
+    tip = np.array([0.1, -0.48, -0.12])
+    z_b = np.array([0.0, 0.6, 0.8])
+    lever = pressing_lever(tip, z_b, o)
+    # the pipe pushes the probe with -f z_B at the tip: its moment about the x axis through o, per newton
+    assert lever == pytest.approx(np.cross(tip - o, -z_b)[0], abs=1e-15)
+    assert pressing_lever(o + 0.3 * z_b, z_b, o) == pytest.approx(0.0, abs=1e-15)   # along the radius: none
+
+
+@pytest.mark.parametrize('moment, f_des, want', [
+    (-0.48, 9.0, -1.0),       # the requested moment through the lever
+    (0.96, 9.0, 2.0),
+    (-4.8, 9.0, -4.0),        # |Delta f| <= contact_max_change
+    (-4.8, 3.0, -2.0),        # f_des + Delta f >= contact_min_force
+    (9.6, 3.0, 4.0),
+    (-0.48, 0.5, 0.0),        # below the floor already: never pull
+])
+def test_contact_force_change_realises_the_moment_within_its_bounds(moment, f_des, want):
+    p = StabilizationParams(contact_assist=True, contact_min_force=1.0, contact_max_change=4.0)
+    assert contact_force_change(moment, 0.48, f_des, p) == pytest.approx(want)
+
+
+def test_contact_force_change_is_off_without_a_lever():
+    p = StabilizationParams(contact_assist=True, min_lever=0.05)
+    assert contact_force_change(1.0, 0.01, 6.0, p) == 0.0
+    assert contact_force_change(1.0, -0.48, 6.0, p) == pytest.approx(-1.0 / 0.48)

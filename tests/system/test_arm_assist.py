@@ -1,13 +1,30 @@
-"""Arm assist, the paper's central claim, in the physics plant: with the wheel torques limited so
-that the wheels alone cannot hold the rover (config/arm_assist.yaml), the run falls with F_p disabled
-(--set mpc.use_arm_force=false) and is held with it enabled."""
+"""Arm assist, the paper's central claim, in the physics plant with real processes: with the wheels
+limited so that they cannot hold the rover against the probe's 9 N on pipe 2 (config/arm_assist.yaml),
+the run falls with F_p disabled (--set mpc.use_arm_force=false) and is held with it enabled."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from piperack.core import config
 from system_helpers import piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+RAMP_START_S = 13.0
+
+
+def test_arm_assist_is_case2_nominal_but_for_the_marked_values():
+    def flat(name):
+        return config.flatten(dict(config.read_parameter_file(scenario(name))))
+    nominal, assist = flat('case2_nominal.yaml'), flat('arm_assist.yaml')
+    differ = {k for k in nominal.keys() | assist.keys() if nominal.get(k) != assist.get(k)}
+    assert differ == {'/**.scenario.name', '/**.scenario.force_reference.levels_N',
+                      '/**.scenario.force_reference.ramp_start_s', '/**.run.duration', '/**.mpc.wheel_torque_limit',
+                      'plant_node.plant.wheel_torque_limit',
+                      'arm_controller_node.arm_controller.stabilization.contact_assist'}
+    assert assist['/**.scenario.force_reference.ramp_start_s'] == [RAMP_START_S]
+    assert assist['/**.mpc.wheel_torque_limit'] == assist['plant_node.plant.wheel_torque_limit'] == 0.55
 
 
 def test_falls_without_arm_force(tmp_path):
@@ -16,17 +33,26 @@ def test_falls_without_arm_force(tmp_path):
     s = run.summary
     assert s['overrides'] == {'mpc.use_arm_force': False}
     assert s['fell'] is True, s
-    assert max(abs(v) for v in run.series['mpc']['u_fp']) == 0.0
+    series = run.series
+    assert max(abs(v) for v in series['mpc']['u_fp']) == 0.0
+    assert not np.any(series['arm']['f_assist_N'])
+    # it falls when the pressing force, not the start, exceeds the wheels
+    fell_at = series['truth']['t'][np.argmax(series['truth']['fell'] > 0)]
+    assert fell_at > RAMP_START_S + 1.0, s['fall_reason']
 
 
-@pytest.mark.xfail(strict=True, reason='measured: falls at t = 0.47 s with F_p enabled too (|theta| > 30 deg). '
-                   'The MPC saturates u1 (10 N) and both wheels (0.3 N m) from the first step, so the wheel '
-                   'headroom is 0 and the priority-2 task scales its acceleration by headroom / |reaction| = 0 '
-                   '(stabilization_scale = 0 throughout): the arm never moves its mass '
-                   '(core/stabilization_task.py)')
 def test_held_with_arm_force(tmp_path):
     run = piperack_run(scenario('arm_assist.yaml'), tmp_path / 'run', 4)
     assert run.returncode == 0, run.stdout + run.stderr
     s = run.summary
     assert s['fell'] is False, s['fall_reason']
-    assert abs(s['theta_final_rad']) < abs(s['theta_initial_rad'])
+    assert abs(s['theta_final_rad']) < 1e-3
+    assert s['constraint_violations'] == 0
+    assert s['unplanned_contacts'] == 0
+    arm, truth = run.series['arm'], run.series['truth']
+    pressing = arm['t'] > RAMP_START_S + 3.0
+    # the MPC's F_p is realised as a smaller pressing force (the wheels cannot carry 9 N's moment) ...
+    assert arm['f_assist_N'][pressing].max() < -0.3
+    # ... and the probe stays in contact, pressing with what the wheels can hold (the pipe's push on the
+    # probe is along -z of B)
+    assert np.all(-truth['probe_force_z_N'][truth['t'] > RAMP_START_S + 3.0] > 6.0)

@@ -74,6 +74,7 @@ class MpcParams:
     active_tol: float = 1.0e-5
     disturbance_filter: float = 0.0
     theta_filter: float = 1.0
+    target_wheel_share: float = 0.9   # fraction of the wheel limit the offset-free target may use
 
     def validate(self) -> None:
         if self.horizon < 1:
@@ -90,6 +91,8 @@ class MpcParams:
             raise ValueError(f'disturbance_filter: must be in [0, 1], got {self.disturbance_filter}')
         if not 0.0 < self.theta_filter <= 1.0:
             raise ValueError(f'theta_filter: must be in (0, 1], got {self.theta_filter}')
+        if not 0.0 < self.target_wheel_share <= 1.0:
+            raise ValueError(f'target_wheel_share: must be in (0, 1], got {self.target_wheel_share}')
 
 
 def load_mpc_params(path: str | Path, node: str = 'mpc_node') -> MpcParams:
@@ -141,6 +144,34 @@ def terminal_weight(model: RoverModel, geo: RoverPipeGeometry, params: MpcParams
 # refactorises).  While the arm moves they change at every step: at 1e-6 the refresh was half of the
 # Case-2 MPC step (1.4 -> 0.7 ms median, docs/PERFORMANCE.md) with the scenario metrics unchanged at 1e-3.
 TERMINAL_REFRESH_REL = 1.0e-3
+
+
+def offset_free_target(beta: tuple[float, float, float], d_acc: float, r: np.ndarray, u_hi: np.ndarray
+                       ) -> np.ndarray:
+    """u_s = argmin u'Ru s.t. beta.u = -d_acc, |u| <= u_hi: the input that holds x = 0 against the
+    disturbance d (d_acc = d / I [rad/s^2]), the target of the offset-free MPC (docs/MPC.md, "Target
+    within the bounds").  ``u_hi`` are the target's bounds: (9) with the wheels limited to
+    ``target_wheel_share`` of theirs, 0 for an input the controller may not use.  Without bounds the
+    target of a disturbance beyond the wheels' authority asks for wheel torques they cannot give and
+    the QP weighs F_p against that unreachable target instead of the held state; without the share the
+    wheels hold the target at their limit with nothing left for the feedback.  Exact for a diagonal R
+    and one equality: an input whose share leaves its box is fixed at the bound and the rest re-shared.
+    If even every bound cannot hold d the target is the bounds (the QP's slacks then say so)."""
+    b = np.asarray(beta, dtype=float) * (np.asarray(u_hi) > 0.0)
+    u = np.zeros(len(b))
+    free = b != 0.0
+    for _ in range(len(b)):
+        w = np.where(free, b / r, 0.0)
+        den = float(b @ w)
+        if den <= 0.0:
+            break
+        u[free] = ((-d_acc - float(b[~free] @ u[~free])) * w / den)[free]
+        over = free & (np.abs(u) > u_hi)
+        if not over.any():
+            break
+        u[over] = np.clip(u[over], -u_hi[over], u_hi[over])
+        free &= ~over
+    return u
 
 
 class _Layout:
@@ -231,6 +262,7 @@ class MpcController:
         v[s['theta_max']] = params.theta_limit
         self._u_hi = np.array([params.arm_force_limit if params.use_arm_force else 0.0,
                                params.wheel_torque_limit, params.wheel_torque_limit])
+        self._u_target_hi = self._u_hi * np.array([1.0, params.target_wheel_share, params.target_wheel_share])
         for j in range(NU):
             v[s[f'u_lo{j}']], v[s[f'u_hi{j}']] = -self._u_hi[j], self._u_hi[j]
         ang = 2.0 * math.pi / params.terminal_facets * np.arange(params.terminal_facets)
@@ -396,12 +428,7 @@ class MpcController:
         return pred + c * (th - pred)
 
     def _steady_input(self, beta: tuple[float, float, float], d_acc: float) -> np.ndarray:
-        """u_s = argmin u'Ru s.t. beta.u = -d_acc over the inputs the controller may use: the input
-        that holds x = 0 against d (the target of the offset-free MPC)."""
-        b = np.asarray(beta, dtype=float) * (self._u_hi > 0.0)
-        w = b / self._r
-        den = float(b @ w)
-        return -d_acc * w / den if den > 0.0 else np.zeros(NU)
+        return offset_free_target(beta, d_acc, self._r, self._u_target_hi)
 
     def _solve(self, th: float, om: float, geo: RoverPipeGeometry, t0: float) -> MpcCommand:
         p, model = self.params, self.model
@@ -495,10 +522,13 @@ class ClosedLoop:
 
 def closed_loop(step: Callable[[np.ndarray, RoverPipeGeometry], MpcCommand], plant: RoverModel,
                 geometry_at: Callable[[float], RoverPipeGeometry], x0: np.ndarray, n_steps: int,
-                sample_time: float, mu: float, substeps: int = 10, moment: float = 0.0) -> ClosedLoop:
+                sample_time: float, mu: float, substeps: int = 10,
+                moment: float | Callable[[float], float] = 0.0) -> ClosedLoop:
     """Run ``step`` against the continuous-time rover model ``plant`` (RK4, input held over Ts), the
     geometry recomputed from the plant's theta every step; (7), (8) judged on the plant's mass.
-    ``moment``: a constant external moment on the plant about the pipe axis [N m] (unknown to ``step``)."""
+    ``moment``: an external moment on the plant about the pipe axis [N m] (unknown to ``step``),
+    constant or a function of time [s] held over each period."""
+    moment_at = moment if callable(moment) else (lambda t: moment)
     x = np.zeros((n_steps + 1, 2))
     u = np.zeros((n_steps, 3))
     F = np.zeros((n_steps, 4))
@@ -516,7 +546,7 @@ def closed_loop(step: Callable[[np.ndarray, RoverPipeGeometry], MpcCommand], pla
         truth = rd.support_constraints(plant, geo, x[k], u[k], mu)
         F[k] = (truth.F_n1, truth.F_n2, truth.F_n3, truth.F_n4)
         tb[k] = (truth.tau_bound_1, truth.tau_bound_2)
-        x[k + 1] = rd.plant_step(plant, geo, x[k], u[k], sample_time, substeps, moment)
+        x[k + 1] = rd.plant_step(plant, geo, x[k], u[k], sample_time, substeps, float(moment_at(k * sample_time)))
     return ClosedLoop(t=np.arange(n_steps + 1) * sample_time, x=x, u=u, F_n=F, tau_bound=tb,
                       statuses=tuple(statuses), step_time_s=times)
 

@@ -47,9 +47,14 @@ class StabilizationParams:
     max_acceleration: float = 20.0   # |sigma''_des| clamp [N m / s^2]
     singular_threshold: float = 1e-3
     max_damping: float = 1e-6
+    contact_assist: bool = False     # in contact, realise the MPC's moment through the pressing force
+    contact_min_force: float = 1.0   # the assisted pressing force never drops below this [N]
+    contact_max_change: float = 4.0  # |f_cmd - f_des| bound of the assist [N]
+    min_lever: float = 0.05          # below this lever arm the assist is off [m]
 
     def validate(self) -> None:
-        for name in ('k_r', 'k_d', 'max_acceleration', 'singular_threshold', 'max_damping'):
+        for name in ('k_r', 'k_d', 'max_acceleration', 'singular_threshold', 'max_damping', 'contact_min_force',
+                     'contact_max_change', 'min_lever'):
             if getattr(self, name) < 0.0:
                 raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
 
@@ -134,6 +139,25 @@ def stabilization_acceleration(moment: ArmMoment, request: StabilizationRequest,
     headroom = request.wheel_headroom
     scale = 1.0 if abs(reaction) <= headroom else headroom / abs(reaction)
     return StabilizationResult(scale * task.ddq, acc, scale, scale * reaction, task)
+
+
+def pressing_lever(tip: np.ndarray, probe_z: np.ndarray, pipe_center: np.ndarray) -> float:
+    """ell = x . ((p_tip - o) x (-z_B)) [m]: the moment about the support pipe's axis on the robot per
+    newton of pressing force (the pipe pushes the probe back along -z_B); all vectors in S."""
+    r = np.asarray(tip, dtype=float) - np.asarray(pipe_center, dtype=float)
+    return float(-(r[1] * probe_z[2] - r[2] * probe_z[1]))
+
+
+def contact_force_change(moment: float, lever: float, f_des: float, params: StabilizationParams) -> float:
+    """Delta f [N] of the contact assist: the change of the pressing force whose moment on the rover is
+    the MPC's request M* = L u1 (Delta f = M* / ell), kept within |Delta f| <= contact_max_change and
+    f_des + Delta f >= contact_min_force.  With the probe in contact this is u_stab = B^-1 J^T P F_p of
+    Sec. 7.2 read literally: a force along the force-controlled axis of P that the pipe pushes back,
+    an external moment on the robot (docs/STABILIZATION.md, "Contact assist")."""
+    if abs(lever) < params.min_lever:
+        return 0.0
+    low = max(params.contact_min_force - f_des, -params.contact_max_change)
+    return float(np.clip(moment / lever, min(low, 0.0), params.contact_max_change))
 
 
 def paper_stabilizing_term(J: np.ndarray, B_inv: np.ndarray, P: np.ndarray, F_p: np.ndarray) -> np.ndarray:

@@ -248,7 +248,7 @@ class ArmControllerNode(common.PiperackNode):
             'min_self_distance_m': d.min_self_distance, 'step_ms': step_ms, 'saturated': float(d.saturated),
             'surface_distance_m': d.surface_distance, 'arm_moment_Nm': d.arm_moment,
             'static_moment_Nm': d.static_moment, 'stabilization_scale': d.stabilization_scale,
-            'request_moment_Nm': request.moment, 'hold': 0.0}))
+            'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist, 'hold': 0.0}))
         if self.holding or ns == 0 or self.diagnostics.level != 'OK':
             self.holding = False
             self.diagnostics.report('OK', 'running', tasks=','.join(d.active_tasks))
