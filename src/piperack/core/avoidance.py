@@ -113,6 +113,7 @@ class Skeleton:
     inspected_ok: np.ndarray  # (m,) bool: segment checked against the inspected pipe
     seg_end: np.ndarray      # (m,) row of segment s's end point in [joint origins; tip]
     gram_index: np.ndarray   # (7, p) flat indices into the Gram matrix of [starts; directions] (see _pairs)
+    pair_rows: np.ndarray    # (4, p) rows of s_a, d_a, s_b, d_b in [starts; directions]
     row_mask: np.ndarray     # (2 m + p, n) joint columns a row's gradient has, with its sign (see _gradients)
     pair_radius: np.ndarray  # (2, p) radius of segment a, of segment b [m]
     exempt_rows: np.ndarray  # the rows of the links exempt from the inspected pipe
@@ -139,7 +140,7 @@ def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
     pipe_mask = np.repeat(moves, 2, axis=0)
     exempt_rows = 2 * np.flatnonzero(~inspected_ok) + 1
     pipe_mask[exempt_rows] = 0.0
-    return Skeleton(links, radius, a, b, inspected_ok, np.append(links[1:], n + 1), gram_index,
+    return Skeleton(links, radius, a, b, inspected_ok, np.append(links[1:], n + 1), gram_index, np.array([a, da, b, db]),
                     np.vstack([pipe_mask, moves[a] - moves[b]]), np.array([radius[a], radius[b]]), exempt_rows)
 
 
@@ -185,9 +186,10 @@ def _closest_parameters(a: np.ndarray, e: np.ndarray, b: np.ndarray, c: np.ndarr
     s of the lines (0 for parallel segments), clamped; t for that s, and where t had to be clamped,
     s again for the clamped t ((b t - c) / a, i.e. -c / a at t = 0 and (b - c) / a at t = 1)."""
     tiny = 1e-12
-    denom = a * e - b * b
+    ae = a * e
+    denom = ae - b * b
     s = np.zeros_like(a)
-    np.divide(b * f - c * e, denom, out=s, where=denom > tiny * a * e)   # denom > 0 there
+    np.divide(b * f - c * e, denom, out=s, where=denom > tiny * ae)   # denom > 0 there
     s = _clamp01(s)
     t = (b * s + f) / np.where(e > tiny, e, 1.0)
     t_clamped = _clamp01(t)
@@ -216,15 +218,15 @@ def _pipes(starts: np.ndarray, dirs: np.ndarray, pipes_yz: np.ndarray, points: n
     np.subtract(points[..., 1:], pipes_yz, out=offsets)
 
 
-def _pairs(starts: np.ndarray, dirs: np.ndarray, sk: Skeleton, p_b: np.ndarray, diff: np.ndarray) -> None:
-    """Closest points of the checked segment pairs: p_b into ``p_b`` (p, 3), p_a - p_b into ``diff``.
-    Every dot product of Ericson's algorithm is an entry of the one Gram matrix of [starts; directions]
-    (c = d_a.s_a - d_a.s_b, f = d_b.s_a - d_b.s_b)."""
-    X = np.concatenate((starts, dirs))
+def _pairs(X: np.ndarray, sk: Skeleton, p_b: np.ndarray, diff: np.ndarray) -> None:
+    """Closest points of the checked segment pairs, from X = [starts; directions] (2 m, 3): p_b into
+    ``p_b`` (p, 3), p_a - p_b into ``diff``.  Every dot product of Ericson's algorithm is an entry of the
+    one Gram matrix X X^T (c = d_a.s_a - d_a.s_b, f = d_b.s_a - d_b.s_b)."""
     a, e, b, c_a, c_b, f_a, f_b = (X @ X.T).take(sk.gram_index)
     s, t = _closest_parameters(a, e, b, c_a - c_b, f_a - f_b)
-    np.add(starts.take(sk.pair_b, 0), t[:, None] * dirs.take(sk.pair_b, 0), out=p_b)
-    np.subtract(starts.take(sk.pair_a, 0) + s[:, None] * dirs.take(sk.pair_a, 0), p_b, out=diff)
+    s_a, d_a, s_b, d_b = X.take(sk.pair_rows, 0)
+    np.add(s_b, t[:, None] * d_b, out=p_b)
+    np.subtract(s_a + s[:, None] * d_a, p_b, out=diff)
 
 
 @dataclass(frozen=True)
@@ -241,13 +243,15 @@ def _geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarra
               ) -> _Geometry:
     """The closest points of every row, written into one set of arrays (no per-pair objects)."""
     joints = _skeleton_points(data, tip)
-    starts = joints.take(sk.seg_joint, 0)
-    dirs = joints.take(sk.seg_end, 0) - starts
-    m, k = len(starts), sk.gram_index.shape[1]
+    m, k = len(sk.seg_joint), sk.gram_index.shape[1]
+    X = np.empty((2 * m, 3))                     # [starts; directions]
+    starts, dirs = X[:m], X[m:]
+    joints.take(sk.seg_joint, 0, out=starts)
+    np.subtract(joints.take(sk.seg_end, 0), starts, out=dirs)
     points, offsets = np.empty((2 * m + k, 3)), np.empty((2 * m + k, 3))
     offsets[:2 * m, 0] = 0.0
     _pipes(starts, dirs, pipes_yz, points[:2 * m].reshape(m, 2, 3), offsets[:2 * m, 1:].reshape(m, 2, 2))
-    _pairs(starts, dirs, sk, points[2 * m:], offsets[2 * m:])
+    _pairs(X, sk, points[2 * m:], offsets[2 * m:])
     distance = np.sqrt(np.einsum('ij,ij->i', offsets, offsets))
     clearance = np.empty(2 * m + k)
     pipe = clearance[:2 * m].reshape(m, 2)

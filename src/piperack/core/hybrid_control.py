@@ -267,7 +267,7 @@ class HybridController:
 
         # Kinematics: J' q' from the frame acceleration at q'' = 0 (before RNEA overwrites data.a).
         pin.forwardKinematics(arm, data, q, dq, self.zero)
-        pin.computeJointJacobians(arm, data, q)
+        pin.computeJointJacobians(arm, data)                       # of the placements just computed
         pin.updateFramePlacements(arm, data)
         Jdot_dq = pin.getFrameAcceleration(arm, data, ee, pin.LOCAL).vector
         J = pin.getFrameJacobian(arm, data, ee, pin.LOCAL)

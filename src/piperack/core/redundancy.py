@@ -50,11 +50,8 @@ def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_dampin
     BJt = B_inv @ J.T
     M = J @ BJt
     if M.shape == (1, 1):
-        s = max(float(M[0, 0]), 0.0)
-        sigma = math.sqrt(s)
-        mu2 = max_damping * (1.0 - (sigma / eps) * (sigma / eps)) if sigma < eps else 0.0   # sigma >= 0: eps > 0
-        Lam = np.array([[1.0 / (s + mu2)]])
-        return TaskInverse(Lam, BJt * Lam[0, 0], 1.0 if sigma > 0.0 else float('inf'), mu2)
+        lam, mu2, condition = _damped_scalar(float(M[0, 0]), eps, max_damping)
+        return TaskInverse(np.array([[lam]]), BJt * lam, condition, mu2)
     s, V, info = _syevd(M, compute_v=1, lower=1)
     if info != 0:
         raise np.linalg.LinAlgError(f'eigenvalues of J B^-1 J^T did not converge (LAPACK info {info})')
@@ -67,6 +64,14 @@ def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_dampin
     mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0)   # eps > sigma_min >= 0
     Lam = (V / (s + mu2)) @ V.T
     return TaskInverse(Lam, BJt @ Lam, condition, float(mu2.max()))
+
+
+def _damped_scalar(m: float, eps: float, max_damping: float) -> tuple[float, float, float]:
+    """The one-row case of :func:`damped_task_inverse` for m = J B^-1 J^T: (Lambda, mu^2, condition)."""
+    s = max(m, 0.0)
+    sigma = math.sqrt(s)
+    mu2 = max_damping * (1.0 - (sigma / eps) * (sigma / eps)) if sigma < eps else 0.0   # sigma >= 0: eps > 0
+    return 1.0 / (s + mu2), mu2, 1.0 if sigma > 0.0 else float('inf')
 
 
 def weighted_pseudo_inverse(J: np.ndarray, B_inv: np.ndarray) -> np.ndarray:
@@ -103,6 +108,11 @@ def solve_in_null_space(A: np.ndarray, task_acc: np.ndarray, ddq_above: np.ndarr
     A-bar B^-1 A-bar^T = A N B^-1 A^T.  The result lies in the range of N, so every higher-priority
     task acceleration is unchanged.
     """
-    inv = damped_task_inverse(A @ N, B_inv, eps, max_damping)
+    A_bar = A @ N
+    if len(A) == 1:   # a scalar task (the rover task): Lambda-bar is 1 / (a-bar B^-1 a-bar^T + mu^2)
+        lam, mu2, condition = _damped_scalar(float(A_bar[0] @ (B_inv @ A_bar[0])), eps, max_damping)
+        ddq = N @ (B_inv @ (A[0] * (lam * (float(task_acc[0]) - float(A[0] @ ddq_above)))))
+        return SecondaryTask(ddq, mu2, condition)
+    inv = damped_task_inverse(A_bar, B_inv, eps, max_damping)
     ddq = N @ (B_inv @ (A.T @ (inv.Lambda @ (task_acc - A @ ddq_above))))
     return SecondaryTask(ddq, inv.damping, inv.condition)
