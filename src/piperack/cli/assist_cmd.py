@@ -9,7 +9,8 @@ Measures, for the scenario's start (docs/STABILIZATION.md, "The bound"):
   limits;
 - in the physics plant (the in-process lockstep chain, piperack.launch.inprocess), the smallest wheel
   torque limit (``mpc.wheel_torque_limit`` = ``plant.wheel_torque_limit``) that still holds the rover,
-  by bisection, with F_p enabled and disabled (``mpc.use_arm_force``).
+  by bisection, with F_p enabled (``mpc.use_arm_force`` and the arm's priority-2 task
+  ``arm_controller.stabilization.enabled``) and disabled.
 """
 from __future__ import annotations
 
@@ -61,8 +62,9 @@ def start_bounds(scenario: Path, overrides: list[str]) -> dict[str, float]:
 
 def holds(scenario: Path, overrides: list[str], tau: float, arm_force: bool) -> bool:
     """Whether the rover stays on the pipe with wheel torque limit ``tau`` [N m] (plant and MPC)."""
+    switch = 'true' if arm_force else 'false'
     ov = overrides + [f'mpc.wheel_torque_limit={tau:.6g}', f'plant.wheel_torque_limit={tau:.6g}',
-                      f'mpc.use_arm_force={"true" if arm_force else "false"}']
+                      f'mpc.use_arm_force={switch}', f'arm_controller.stabilization.enabled={switch}']
     return not run_inprocess(scenario, ov).summary['fell']
 
 
@@ -79,7 +81,7 @@ def holding_threshold(scenario: Path, overrides: list[str], arm_force: bool, low
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='piperack assist', description=__doc__.split('\n')[0])
-    parser.add_argument('scenario', type=Path, nargs='?', default=resources.config_path('arm_assist.yaml'))
+    parser.add_argument('scenario', type=Path, nargs='?', default=resources.config_path('case1_stabilization.yaml'))
     parser.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE')
     parser.add_argument('--low', type=float, default=0.2, help='lowest wheel torque limit tried [N m]')
     parser.add_argument('--high', type=float, default=1.0, help='highest wheel torque limit tried [N m]')

@@ -1,0 +1,37 @@
+"""`piperack assist`: the start's static holding torque, the internal-motion bound, and the holding
+threshold in the physics plant (in-process lockstep chain)."""
+import json
+
+import pytest
+
+from piperack import resources
+from piperack.cli import assist_cmd
+
+CASE1 = resources.config_path('case1_stabilization.yaml')
+
+
+def test_start_bounds_of_case1():
+    b = assist_cmd.start_bounds(CASE1, [])
+    # REFERENCE.md measured 0.4966 N m per side in PyBullet; the model's M g L sin / (2 R_p / R_w):
+    assert b['tau_hold_Nm'] == pytest.approx(0.4966, rel=0.01)
+    assert b['I_pipe_kgm2'] == pytest.approx(0.793, abs=0.002)
+    # holding the E-E pose leaves the arm a fraction of its free internal motion
+    assert 0.0 < b['internal_rate_ee_held_radps'] < 0.5 * b['internal_rate_free_radps']
+
+
+@pytest.mark.slow
+def test_the_arm_does_not_lower_the_wheels_holding_limit():
+    # Just below the static holding torque the rover falls with the arm's weight-shift task as without it:
+    # internal motion cannot change the momentum about the pipe (docs/STABILIZATION.md, "The bound").
+    for arm_force in (True, False):
+        assert not assist_cmd.holds(CASE1, [], 0.49, arm_force)
+        assert assist_cmd.holds(CASE1, [], 0.52, arm_force)
+
+
+def test_cli_writes_json(tmp_path, capsys):
+    out = tmp_path / 'assist.json'
+    assert assist_cmd.main([str(CASE1), '--low', '0.45', '--high', '0.55', '--tol', '0.05', '--out', str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert 0.45 < result['threshold_with_arm_force_Nm'] <= 0.55
+    assert result['threshold_with_arm_force_Nm'] == result['threshold_without_arm_force_Nm']
+    assert 'tau_hold_Nm' in capsys.readouterr().out
