@@ -42,6 +42,7 @@ from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (ArmMoment, StabilizationParams, StabilizationRequest, arm_moment,
+                                              contact_force_change, pressing_lever,
                                               stabilization_acceleration)
 from piperack.core.trajectory import TrajectorySample
 
@@ -154,6 +155,7 @@ class Diagnostics:
     arm_moment: float                    # predicted moment of the arm on the rover about the pipe axis [N m]
     static_moment: float                 # sigma, its static (gravity) part [N m]
     stabilization_scale: float           # reaction-limit factor of the priority-2 task
+    f_assist: float = 0.0                # contact assist: pressing force added to f_des [N]
 
 
 @dataclass(frozen=True)
@@ -293,6 +295,15 @@ class HybridController:
             f_meas >= p.contact_force_on or (state.contact and f_meas > p.contact_force_off))
         lam_step = 1.0 if contact else cosine_step(surface, p.lambda_d_contact, p.lambda_d_free)
         lam = state.lam + p.lambda_filter * (lam_step - state.lam)
+        stab_p = p.stabilization
+        f_assist = 0.0
+        if stab_p.enabled and stab_p.contact_assist and contact and f_des > 0.0:
+            lever = pressing_lever(tip, T_b.rotation[:, FORCE_AXIS], pipes[0])
+            f_assist = contact_force_change(request.moment, lever, f_des, stab_p)
+            # the weight-shift task gets only what the pressing force does not deliver
+            request = dataclasses.replace(request, moment=request.moment - lever * f_assist)
+        f_cmd = f_des + f_assist
+
         # (13): motion control in B.
         task = damped_task_inverse(J, B_inv, p.singular_threshold, p.max_damping)
         ref = self._reference_in(reference, T_ws, roll_rate, pipes[0])
@@ -354,7 +365,7 @@ class HybridController:
             moment_pred = am.sigma + am.reaction(ddq)
 
         # (14) with (12): tau = tau_fm + tau_fc.
-        e_f = f_des - f_meas
+        e_f = f_cmd - f_meas
         # The integral runs only in full contact mode (lambda = 1): during the approach the force error is
         # the whole reference and would wind up before the probe touches.
         integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
@@ -362,7 +373,7 @@ class HybridController:
         if lam > 0.0:
             active.append('force')
             a_f = p.k_pf * e_f + p.k_if * integral
-            tau += lam * (J[FORCE_AXIS] * f_des + (task.Lambda[:, FORCE_AXIS] @ J) * a_f)
+            tau += lam * (J[FORCE_AXIS] * f_cmd + (task.Lambda[:, FORCE_AXIS] @ J) * a_f)
         if self.posture is not None and p.friction_compensation > 0.0:
             # Coulomb joint friction fed forward in the direction of the reference's motion: the light
             # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.
@@ -381,7 +392,8 @@ class HybridController:
             ee_pos_err=math.sqrt(pos @ pos), ee_rot_err=math.sqrt(rot @ rot),
             cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
             min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
-            arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale)
+            arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale,
+            f_assist=f_assist)
         return HybridOutput(tau, HybridState(integral, lam, offset, contact, roll, roll_rate), diag, ddq)
 
     def filtered_roll(self, state: HybridState, roll: float, roll_rate: float) -> float:
