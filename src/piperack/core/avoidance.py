@@ -35,6 +35,12 @@ from the joint Jacobians in S (``pin.computeJointJacobians``): a force f at p is
 (f, p x f) at S's origin, and joint j of the serial chain transmits it iff j moves the link, so
 J_p^T f = [S_j . (f, p x f)]_{j <= link} (tested against Pinocchio's point Jacobians).  The
 acceleration u_av = B^-1 tau_av enters eq. (17) at the third priority.
+
+Evaluation (the controller's hot path; tests/core/test_avoidance.py keeps a row-by-row reference): all
+rows at once, without per-pair Python: the dot products of every pair's closest-point problem are
+entries of one Gram matrix of the segments' starts and directions, the closest points and distances are
+computed for all rows in a few array operations, and the point Jacobians only for the active rows, in
+one product with the joint Jacobians.
 """
 from __future__ import annotations
 
@@ -319,13 +325,14 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     d = g.clearance.copy()
     np.putmask(d[m2:], g.distance[m2:] <= 1e-9, np.inf)    # coincident axes give no direction
     rows = np.flatnonzero(d < params.d_start)               # h > 0 needs d < d_start
-    k = int(np.searchsorted(rows, m2))
-    h = np.concatenate((_pipe_profile(d.take(rows[:k]), params), _self_profile(d.take(rows[k:]), params)))
-    on = h > 0.0
-    kp = int(np.count_nonzero(on[:k]))
-    if not on.all():
-        rows, h = rows[on], h[on]
-    tau = np.zeros(data.J.shape[1])
+    tau, kp = np.zeros(data.J.shape[1]), 0
+    if rows.size:
+        k = int(np.searchsorted(rows, m2))
+        h = np.concatenate((_pipe_profile(d.take(rows[:k]), params), _self_profile(d.take(rows[k:]), params)))
+        on = h > 0.0
+        kp = int(np.count_nonzero(on[:k]))
+        if not on.all():
+            rows, h = rows[on], h[on]
     if rows.size:
         normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
         T = _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
