@@ -249,8 +249,12 @@ class ArmControllerNode(common.PiperackNode):
             'surface_distance_m': d.surface_distance, 'arm_moment_Nm': d.arm_moment,
             'static_moment_Nm': d.static_moment, 'stabilization_scale': d.stabilization_scale,
             'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist, 'hold': 0.0}))
-        if self.holding or ns == 0 or self.diagnostics.level != 'OK':
-            self.holding = False
+        self.holding = False
+        # Published on every change of level or message only (common.Diagnostics).
+        if d.damping > 0.0:
+            self.diagnostics.report('WARN', 'E-E task near a singularity: damped least squares',
+                                    cond_J=f'{d.cond_J:.3g}', damping=f'{d.damping:.3g}')
+        else:
             self.diagnostics.report('OK', 'running', tasks=','.join(d.active_tasks))
 
     def _on_clock(self, msg: Clock) -> None:

@@ -101,12 +101,15 @@ class MpcNode(common.PiperackNode):
         self.freshness.update(j.stamp_ns)
         self.last_state = state
         self._publish(j.stamp_ns, state, cmd)
-        if self.holding or self.answered_ns == 0 or self.diagnostics.level != 'OK' or not cmd.ok:
-            self.holding = False
-            if cmd.ok:
-                self.diagnostics.report('OK', 'running', status=cmd.status)
-            else:
-                self.diagnostics.report('WARN', f'MPC fallback: {cmd.status}', step_ns=j.stamp_ns)
+        self.holding = False
+        # Published on every change of level or message only (common.Diagnostics).
+        if cmd.status == 'ok':
+            self.diagnostics.report('OK', 'running', status=cmd.status)
+        elif cmd.ok:
+            self.diagnostics.report('WARN', f'MPC constraints softened: {", ".join(cmd.softened)}',
+                                    slack_max=f'{cmd.slack_max:.3g}', step_ns=j.stamp_ns)
+        else:
+            self.diagnostics.report('WARN', f'MPC fallback: {cmd.status}', step_ns=j.stamp_ns)
 
     def _publish(self, ns: int, state: cv.RobotState, cmd: MpcCommand) -> None:
         u1, tau1, tau2 = cmd.u
