@@ -146,8 +146,9 @@ def build_skeleton(arm: pin.Model, params: AvoidanceParams) -> Skeleton:
     pipe_mask = np.repeat(moves, 2, axis=0)
     exempt_rows = 2 * np.flatnonzero(~inspected_ok) + 1
     pipe_mask[exempt_rows] = 0.0
-    return Skeleton(links, radius, a, b, inspected_ok, np.append(links[1:], n + 1), gram_index, np.array([a, da, b, db]),
-                    np.vstack([pipe_mask, moves[a] - moves[b]]), np.array([radius[a], radius[b]]), exempt_rows)
+    return Skeleton(links, radius, a, b, inspected_ok, np.append(links[1:], n + 1), gram_index,
+                    np.array([a, da, b, db]), np.vstack([pipe_mask, moves[a] - moves[b]]),
+                    np.array([radius[a], radius[b]]), exempt_rows)
 
 
 @dataclass(frozen=True)

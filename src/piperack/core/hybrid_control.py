@@ -260,7 +260,7 @@ class HybridController:
              wrench: np.ndarray) -> HybridOutput:
         """One control step.  ``f_des``: pressing force wanted along the probe's z [N] (>= 0);
         ``wrench``: (6,) wrench the pipe exerts on the probe, in B, [f; m] (the /probe/wrench topic)."""
-        p, arm, data, n = self.params, self.arm, self.data, self.robot.n
+        p, arm, data = self.params, self.arm, self.data
         ee = self.robot.ee_frame
         roll = self.filtered_roll(state, roll, roll_rate)
         T_ws = rover_pose(self.rover, self.rack, roll)
