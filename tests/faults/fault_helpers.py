@@ -132,19 +132,21 @@ def periods_to_safe_state(truth: dict[str, np.ndarray], last_answer_k: int) -> i
     return None if first is None else first - last_answer_k
 
 
-def run_together(runs: list[tuple[Path, Path, int, tuple[str, ...]]], timeout: float = 200.0) -> list[Run]:
-    """Several `piperack run`s at once (scenario, run dir, slot, arguments), each in its own domain: the
-    runs spend most of their wall time starting processes and waiting, so two overlap well on 2 cores."""
+def run_together(runs: list[tuple[Path, Path, int, tuple[str, ...]]], parallel: int = 4,
+                 timeout: float = 200.0) -> list[Run]:
+    """`piperack run`s (scenario, run dir, slot, arguments), ``parallel`` at a time, each in its own domain:
+    the runs spend most of their wall time starting processes and waiting, so several overlap well."""
     results: list[Run | None] = [None] * len(runs)
     for attempt in range(ATTEMPTS):
         todo = [i for i, r in enumerate(results) if r is None]
-        procs = {i: subprocess.Popen(command(runs[i][0], runs[i][1], domain(runs[i][2], attempt), *runs[i][3]),
-                                     cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for i in todo}
-        for i, proc in procs.items():
-            out, err = proc.communicate(timeout=timeout)
-            if IN_USE not in err:
-                results[i] = Run(proc.returncode, out, err, runs[i][1])
+        for chunk in range(0, len(todo), parallel):
+            procs = {i: subprocess.Popen(command(runs[i][0], runs[i][1], domain(runs[i][2], attempt), *runs[i][3]),
+                                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                     for i in todo[chunk:chunk + parallel]}
+            for i, proc in procs.items():
+                out, err = proc.communicate(timeout=timeout)
+                if IN_USE not in err:
+                    results[i] = Run(proc.returncode, out, err, runs[i][1])
         if all(r is not None for r in results):
             break
     assert all(r is not None for r in results), 'no free ROS domain'

@@ -1,6 +1,7 @@
 """A separate rclpy process that injects commands into a running graph (run by test_bad_messages).
 
-    python inject_commands.py {malformed|absurd|foreign} OUT.json     (ROS_DOMAIN_ID of the run in the environment)
+    python inject_commands.py KIND[,KIND...] OUT.json DURATION   (KIND: malformed, absurd, foreign;
+                                                                 ROS_DOMAIN_ID of the run in the environment)
 
 It waits until the run's readers of every command topic are matched and sim time has started, then
 sends each message of the chosen catalogue stamped with the current sim time (the stamp the plant is
@@ -12,8 +13,8 @@ MAX_TRIES; a reader that keeps only its newest sample can lose one to the next g
 whatever the diagnostics say (before and after the genuine command of a step, by chance).  The
 injector stops sending at sim time STOP_S before the run's end (``--duration`` of the run, argv[3]),
 then watches /joint_states (the plant's applied efforts) until sim time stops advancing.  OUT.json:
-per topic [label, expected reason, sends, rejection seen], the sim time when the last was sent and the
-largest |applied effort| per joint.
+per topic [kind, label, expected reason, sends, rejection seen], the sim time when the last was sent and
+the largest |applied effort| per joint.
 """
 from __future__ import annotations
 
@@ -97,7 +98,7 @@ def _raw(ns: int, names: list[str], effort: list[float]) -> JointState:
 
 
 def main(argv: list[str]) -> int:
-    kind, out, duration = argv[0], argv[1], float(argv[2])
+    kinds, out, duration = argv[0].split(','), argv[1], float(argv[2])
     stop_ns = int(round(1e9 * (duration - STOP_S)))
     model = rm.load_robot_model()
     rclpy.init(args=[])
@@ -142,10 +143,11 @@ def main(argv: list[str]) -> int:
             all(pubs[t].get_subscription_count() >= n for t, n in READERS.items()) and (state['ns'] or 0) > 0):
         rclpy.spin_once(node, timeout_sec=0.05)
     state['wall'] = time.monotonic()
-    for topic, label, make, reason in catalogue(kind, tuple(model.joint_names),
-                                                   np.minimum(PlantParams().arm_torque_limit, model.effort_limit)):
-        sends = 0
-        while sends < (SENDS if kind == 'foreign' else MAX_TRIES) and (kind == 'foreign' or not rejected(topic, reason)):
+    limit = np.minimum(PlantParams().arm_torque_limit, model.effort_limit)
+    for kind, (topic, label, make, reason) in [(kind, entry) for kind in kinds
+                                               for entry in catalogue(kind, tuple(model.joint_names), limit)]:
+        sends, foreign = 0, kind == 'foreign'
+        while sends < (SENDS if foreign else MAX_TRIES) and (foreign or not rejected(topic, reason)):
             last = state['ns']
             if not spin_until(lambda: state['ns'] != last):  # a fresh tick: the stamp the plant waits for
                 break
@@ -153,7 +155,7 @@ def main(argv: list[str]) -> int:
             sends += 1
             sent_at = state['ns']
             spin_until(lambda: rejected(topic, reason) or state['ns'] >= sent_at + GAP_STEPS * PERIOD_NS)
-        sent[topic].append([label, reason, sends, rejected(topic, reason)])
+        sent[topic].append([kind, label, reason, sends, rejected(topic, reason)])
     sent_until_ns = state['ns']
     while time.monotonic() - state['wall'] < IDLE_S:
         rclpy.spin_once(node, timeout_sec=0.05)

@@ -23,16 +23,17 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GROUP = 'bad messages'
 INJECTOR = Path(__file__).with_name('inject_commands.py')
 DURATION_S = 3.0  # sim time: the injector sends until 0.5 s before the end, paced by /clock
+KINDS = ('malformed', 'absurd', 'foreign')  # all in one run: each message is rejected on its own
 PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 
 
-def _inject(tmp_path, slot: int, kind: str):
+def _inject(tmp_path, slot: int, kinds: str):
     live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', slot, '--duration', str(DURATION_S))
     live.wait_sim_time(0.2)
     env = {**os.environ, 'ROS_DOMAIN_ID': str(live.domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env.pop('ROS_LOCALHOST_ONLY', None)
     out = tmp_path / 'injected.json'
-    injector = subprocess.Popen([sys.executable, str(INJECTOR), kind, str(out), str(DURATION_S)], cwd=ROOT, env=env,
+    injector = subprocess.Popen([sys.executable, str(INJECTOR), kinds, str(out), str(DURATION_S)], cwd=ROOT, env=env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     run = live.finish()
     log, _ = injector.communicate(timeout=90)
@@ -55,23 +56,22 @@ def _said(stdout: str, reader: str, topic: str, reason: str) -> bool:
                for line in stdout.splitlines())
 
 
-@pytest.mark.parametrize('kind, slot', [('malformed', 6), ('absurd', 7), ('foreign', 5)])
-def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_case1, kind, slot):
-    run, injected = _inject(tmp_path, slot, kind)
+def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_case1):
+    run, injected = _inject(tmp_path, 6, ','.join(KINDS))
     sent, s = injected['sent'], run.summary
     truth, clean = run.series['truth'], clean_case1.series['truth']
     n = len(clean['t'])  # the undisturbed run's 2 s
     identical = all(np.array_equal(truth[k][:n], clean[k]) for k in PHYSICAL)
     genuine = _only_genuine_wheel_commands(run) and all(np.all(np.isfinite(truth[k])) for k in PHYSICAL)
     in_run = injected['sent_until_ns'] is not None and injected['sent_until_ns'] <= 1e9 * (DURATION_S - 0.5)
-    to_plant = sum(n for t in ('/rover/wheel_torques', '/arm/joint_torques') for _, _, n, _ in sent[t])
+    to_plant = sum(n for t in ('/rover/wheel_torques', '/arm/joint_torques') for _, _, _, n, _ in sent[t])
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
     base = (run.returncode == 0 and in_run and identical and genuine and degraded == 0 and not s['fell']
             and 0 < s['commands_rejected'] <= to_plant)
     all_ok = base
     for topic, messages in sent.items():
         reader = 'arm_controller_node' if topic == '/mpc/stabilizing_force' else 'plant_node'
-        for label, reason, sends, seen in messages:
+        for kind, label, reason, sends, seen in messages:
             diag = seen and _said(run.stdout, reader, topic, reason)
             all_ok = all_ok and diag
             foreign = kind == 'foreign'
@@ -85,5 +85,5 @@ def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_ca
                         f'{genuine}; truth bit-identical to the undisturbed run: {identical}',
                         f'0 periods (never applied; {degraded} watchdog holds / lockstep timeouts)', 'none',
                         base and diag)
-    print(f'{kind}: plant rejected {s["commands_rejected"]} of the {to_plant} commands sent to it')
+    print(f'plant rejected {s["commands_rejected"]} of the {to_plant} commands sent to it')
     assert all_ok, run.stdout + run.stderr

@@ -2,9 +2,9 @@
 through the router), clients without (or with wrong) credentials, and the Zenoh router killed and
 restarted, all during one lockstep Case-1 run whose bridge is a client of that router.  The router
 requires user/password (config/zenoh/router_usrpwd.json5, docs/ZENOH.md); the bridge and the garbage
-client present the example's credentials, the unauthorised clients are refused.  The ROS side never stalls and nothing gets into the ROS
-graph (zenoh_to_ros is empty by default): the run's series equal an undisturbed run's bit for bit
-(over the undisturbed run's 2 s)."""
+client present the example's credentials, the unauthorised clients are refused.  The ROS side never
+stalls and nothing gets into the ROS graph (zenoh_to_ros is empty by default): the run's series equal
+an undisturbed run's bit for bit (over the undisturbed run's 2 s)."""
 from __future__ import annotations
 
 import os
@@ -27,6 +27,9 @@ GARBAGE = (b'', b'\xff\x00garbage', bytes(range(256)) * 4, b'{"effort": [1e9, 1e
 PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 ROUTER_CONFIG = 'config/zenoh/router_usrpwd.json5'   # its dictionary file is relative to the repository
 CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
+# Sim time: long enough for the whole wall-time sequence below (sprays, refused sessions, router
+# down 0.5 s and back) to happen during the run also when the run is fast.
+DURATION_S = 5.0
 
 
 def _router(processes: Processes, endpoint: str, name: str):
@@ -71,7 +74,8 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     endpoint = f'tcp/127.0.0.1:{free_port()}'
     try:
         router = _router(processes, endpoint, 'router1')
-        live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', '3', '--bridge',
+        live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', str(DURATION_S),
+                             '--bridge',
                              '--set', 'zenoh_bridge_node.bridge.mode=client',
                              '--set', f'zenoh_bridge_node.bridge.connect=[{endpoint}]',
                              '--set', 'zenoh_bridge_node.bridge.listen=[]',

@@ -18,7 +18,7 @@ from system_helpers import scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 VICTIMS = (('mpc_node', 'mpc', 0.8), ('arm_controller_node', 'arm', 1.6))
-DURATION_S = 3.0
+DURATION_S = 3.0  # the plant's lockstep wait (2 s of wall) covers most of a restart
 LOG_TIME = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
 
 
@@ -55,13 +55,19 @@ def test_killed_controllers_are_restarted_and_control_resumes(tmp_path, reliabil
         kill_k = int(round(event.get('sim_time_s', 0.0) / 0.01))
         k = steps(series[key]['t'])
         last_old = int(k[k <= kill_k].max()) if np.any(k <= kill_k) else None
-        # The plant's safe-default steps caused by this loss: the contiguous run of holds after the kill.
+        # The plant's safe-default steps caused by this loss: the contiguous run of holds after the kill,
+        # before the next victim's; the plant's commands are fresh again after it (or at once, if the node
+        # was back within the plant's lockstep wait).
+        later = [restarts.get(v, {}).get('sim_time_s') for v, _, _ in VICTIMS if v != victim]
+        bound = min([round(t / 0.01) for t in later if t is not None and t > event.get('sim_time_s', 0.0)],
+                    default=int(k_truth[-1]) + 1)
         window = []
-        for h in held[held > (last_old or 0)].tolist():
+        for h in held[(held > (last_old or 0)) & (held < bound)].tolist():
             if window and h != window[-1] + 1:
                 break
             window.append(h)
-        resumed_k = window[-1] + 1 if window else (last_old or 0) + 1
+        answered = k[k > (last_old or 0)]
+        resumed_k = window[-1] + 1 if window else (int(answered[0]) if answered.size else int(k_truth[-1]) + 1)
         resumed = resumed_k + 5 <= int(k_truth[-1]) and not np.any((held >= resumed_k) & (held < resumed_k + 5))
         lost = int(np.sum(k_truth > (last_old or 0))) - int(np.sum(k > (last_old or 0)))
         new_log = Path(run.nodes[victim]['log'])
@@ -72,7 +78,7 @@ def test_killed_controllers_are_restarted_and_control_resumes(tmp_path, reliabil
         ok = base and said and resumed and rotated and event.get('pid') != killed[victim][0]
         all_ok = all_ok and ok
         to_safe = f'{window[0] - last_old} period(s) to the safe default' if window and last_old is not None \
-            else 'never held'
+            else '0 periods (back within the plant\'s lockstep wait: no step without its command)'
         reliability('node loss', f'kill -9 {victim} at sim {event.get("sim_time_s", float("nan")):.2f} s with '
                     f'--restart {victim} (lockstep, Case 1)',
                     'the launcher restarts it (same parameters and ROS domain, log rotated), says so and lists it in '

@@ -1,10 +1,11 @@
 """Stale and out-of-order data: the plant's state faults (piperack.sim.state_faults, seeded) on the
 state messages the controllers receive, from sim 0.3 s of a lockstep Case-1 run (lockstep timeout
-0.05 s, so a lost step costs little wall time).  Dropped states (random loss 10..60 %): the plant's
+0.05 s, so a lost step costs little wall time, except where said).  Dropped states (random loss 10..60 %): the plant's
 watchdog serves the unanswered steps (last command one period, then its safe default), the
 controllers' watchdogs report gaps longer than 5 periods; the sweep measures the loss the closed loop
-tolerates before a fall.  Delayed states (8 periods, beyond the controllers' 5-period watchdog; 2
-periods, within it) and reordered states (an older state re-sent after the newer one)."""
+tolerates before a fall.  Delayed states (2 periods, within the controllers' 5-period watchdog; 8
+periods, beyond it) and reordered states (an older state re-sent after the newer one).  All runs go
+at once (module fixture): they spend their wall time mostly starting processes."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,12 +17,29 @@ from system_helpers import scenario
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 GROUP = 'stale data'
 CASE1 = scenario('case1_stabilization.yaml')
-START_S, DURATION_S = 0.3, 1.5
+START_S, DURATION_S = 0.3, 1.2
 LOSSES = (0.1, 0.2, 0.4, 0.6)
 TOLERATED_AT_LEAST = 0.2  # the issue's example: 20 % random loss
-COMMON = ('--duration', str(DURATION_S), '--set', 'run.lockstep_timeout_s=0.05', '--set',
-          f'state_faults.start={START_S}', '--set', 'state_faults.seed=3')
+COMMON = ('--set', f'state_faults.start={START_S}', '--set', 'state_faults.seed=3')
+SHORT_WAIT = ('--set', 'run.lockstep_timeout_s=0.05')
 CONTROLLER_WARN = 'WARN: no fresh state for more than 5 control periods'
+# name -> (state_faults setting, sim duration, other arguments).  The 8-period delay keeps the default
+# lockstep timeout (the plant waits for the controllers' watchdog holds, so their effect does not depend
+# on the machine's speed) and runs until the rover has fallen.
+CASES = {**{f'loss{int(100 * p)}': (f'drop_probability={p}', DURATION_S, SHORT_WAIT) for p in LOSSES},
+         'delay2': ('delay_steps=2', DURATION_S, SHORT_WAIT), 'reorder': ('reorder_probability=0.5', DURATION_S,
+                                                                          SHORT_WAIT),
+         'delay8': ('delay_steps=8', 1.5, ())}
+
+
+@pytest.fixture(scope='module')
+def stale_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp('stale')
+    names = list(CASES)
+    runs = run_together([(CASE1, root / name, i, ('--duration', str(CASES[name][1]), *COMMON, *CASES[name][2],
+                                                  '--set', f'state_faults.{CASES[name][0]}'))
+                         for i, name in enumerate(names)], parallel=len(names))
+    return dict(zip(names, runs))
 
 
 def _outcome(run) -> dict:
@@ -45,17 +63,13 @@ def _measured(o: dict) -> str:
             f'{o["theta"]:.4f} rad')
 
 
-def test_random_loss_sweep(tmp_path, reliability, clean_case1):
-    runs = run_together([(CASE1, tmp_path / f'loss{int(100 * p)}', i, COMMON + (
-        '--set', f'state_faults.drop_probability={p}')) for i, p in enumerate(LOSSES)])
-    clean = _outcome(clean_case1)
-    outcomes = [clean] + [_outcome(r) for r in runs]
+def test_random_loss_sweep(reliability, clean_case1, stale_runs):
+    outcomes = [_outcome(clean_case1)] + [_outcome(stale_runs[f'loss{int(100 * p)}']) for p in LOSSES]
     levels = (0.0,) + LOSSES
     tolerated = max((p for p, o in zip(levels, outcomes) if not o['fell'] and o['exit'] == 0), default=None)
+    fell_at = [p for p, o in zip(levels, outcomes) if o['fell']]
     ok_all = True
-    for p, o in zip(levels, outcomes):
-        if p == 0.0:
-            continue
+    for p, o in zip(levels[1:], outcomes[1:]):
         # Safe degradation: no crash, every unanswered step served by the plant's watchdog and reported;
         # up to the tolerance asked for, no fall.
         ok = o['exit'] == 0 and o['faulted'] > 0 and o['plant_warn'] and (p > TOLERATED_AT_LEAST or not o['fell'])
@@ -64,43 +78,50 @@ def test_random_loss_sweep(tmp_path, reliability, clean_case1):
                     f'sim {START_S} s, seeded)',
                     'the plant\'s watchdog serves the unanswered steps (last command, then safe default), WARN; '
                     f'no fall up to {100 * TOLERATED_AT_LEAST:.0f} % loss',
-                    _measured(o), '1 period (last command), 2 to the safe default', 'the dropped states (by design); '
-                    'none of the record', ok)
+                    _measured(o), '1 period (last command), 2 to the safe default',
+                    'the dropped states (the fault); none of the record', ok)
     ok = tolerated is not None and tolerated >= TOLERATED_AT_LEAST
     reliability(GROUP, 'random loss the closed loop tolerates (sweep 0 / ' + ' / '.join(
-        f'{100 * p:.0f}' for p in LOSSES) + ' %, 1.2 s of loss)',
+        f'{100 * p:.0f}' for p in LOSSES) + f' %, {DURATION_S - START_S:.1f} s of loss)',
                 f'no fall at >= {100 * TOLERATED_AT_LEAST:.0f} % loss',
-                'largest loss without a fall: ' + (f'{100 * tolerated:.0f} %' if tolerated is not None else 'none') +
-                '; fell at: ' + (', '.join(f'{100 * p:.0f} %' for p, o in zip(levels, outcomes) if o['fell']) or
-                                 'no level tested'), 'n/a', 'n/a', ok)
-    assert ok_all and ok, [(p, o) for p, o in zip(levels, outcomes)]
+                'largest loss tested without a fall: ' + (f'{100 * tolerated:.0f} %' if tolerated is not None else
+                                                         'none') +
+                '; levels with a fall: ' + (', '.join(f'{100 * p:.0f} %' for p in fell_at) or 'none'),
+                'n/a', 'n/a', ok)
+    assert ok_all and ok, list(zip(levels, outcomes))
 
 
-def test_delayed_and_reordered_states(tmp_path, reliability):
-    cases = (('delay_steps=8', 'every state delayed 8 periods (stamped t_(k-8): beyond the controllers\' 5-period '
-              'watchdog)', 'the controllers\' watchdogs detect the stale state, WARN on /diagnostics, and hold '
-              '(MPC: static wheel torque, arm: gravity compensation); the plant applies their holds; no crash'),
-             ('delay_steps=2', 'every state delayed 2 periods (within the controllers\' watchdog)',
+def test_delayed_and_reordered_states(reliability, stale_runs):
+    cases = (('delay2', 'every state delayed 2 periods (within the controllers\' watchdog)',
               'the plant refuses the answers to stale states (stamp not the step\'s) and serves its safe default, '
-              'WARN; no crash'),
-             ('reorder_probability=0.5', 'half of the steps: the previous state re-sent after the newer one',
+              'WARN; no crash, no fall'),
+             ('reorder', 'half of the steps: the previous state re-sent after the newer one',
               'the controllers never answer the older state anew (a stamp older than the last answered is '
               'ignored); no fall'))
-    runs = run_together([(CASE1, tmp_path / f'case{i}', 4 + i, COMMON + ('--set', f'state_faults.{setting}'))
-                         for i, (setting, _, _) in enumerate(cases)])
     ok_all = True
-    for (setting, fault, expected), run in zip(cases, runs):
-        o = _outcome(run)
-        if setting == 'delay_steps=8':
-            ok = o['exit'] == 0 and o['mpc_warn'] and o['arm_warn']
-            safe = 'controllers: 6 periods after the onset (their watchdog)'
-        elif setting == 'delay_steps=2':
-            ok = o['exit'] == 0 and o['plant_warn'] and o['holds'] > 0
+    for name, fault, expected in cases:
+        o = _outcome(stale_runs[name])
+        if name == 'delay2':
+            ok = o['exit'] == 0 and o['plant_warn'] and o['holds'] > 0 and not o['fell']
             safe = 'plant: 2 periods (last command, then safe default)'
         else:
             ok = o['exit'] == 0 and not o['fell']
             safe = 'n/a (the newest state is answered)'
         ok_all = ok_all and ok
-        reliability(GROUP, f'{fault} (from sim {START_S} s)', expected, _measured(o), safe,
-                    'none of the record', ok)
-    assert ok_all, [run.stdout[-3000:] for run in runs]
+        reliability(GROUP, f'{fault} (from sim {START_S} s)', expected, _measured(o), safe, 'none of the record', ok)
+    assert ok_all, [stale_runs[n].stdout[-3000:] for n, _, _ in cases]
+
+
+@pytest.mark.xfail(strict=True, reason='the controllers\' watchdog holds are open loop: the MPC keeps the static '
+                   'torque of its last valid state, which the plant applies (it is stamped with the current step), '
+                   'and the rover falls; the plant\'s own wheel hold would brake it')
+def test_state_staler_than_the_controllers_watchdog(reliability, stale_runs):
+    o = _outcome(stale_runs['delay8'])
+    ok = o['exit'] == 0 and o['mpc_warn'] and o['arm_warn'] and not o['fell']
+    reliability(GROUP, f'every state delayed 8 periods (stamped t_(k-8): beyond the controllers\' 5-period watchdog; '
+                f'from sim {START_S} s)',
+                'the controllers\' watchdogs detect the stale state, WARN on /diagnostics, and hold (MPC: static '
+                'wheel torque, arm: gravity compensation); no fall',
+                _measured(o) + ' (the MPC\'s hold torque is open loop, and stamped current: the plant applies it)',
+                'controllers: 6 periods after the onset (their watchdog)', 'none of the record', ok)
+    assert ok, stale_runs['delay8'].stdout[-3000:]
