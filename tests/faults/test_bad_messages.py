@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fault_helpers import LiveRun, steps
+from fault_helpers import LiveRun, domain, steps
 from system_helpers import ROOT, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -27,14 +27,23 @@ KINDS = ('malformed', 'absurd', 'foreign')  # all in one run: each message is re
 PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 
 
-def _inject(tmp_path, slot: int, kinds: str):
-    live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', slot, '--duration', str(DURATION_S))
-    live.wait_sim_time(0.2)
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(live.domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+def _injector(domain_id: int, kinds: str, out: Path) -> subprocess.Popen:
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env.pop('ROS_LOCALHOST_ONLY', None)
+    return subprocess.Popen([sys.executable, str(INJECTOR), kinds, str(out), str(DURATION_S)], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _inject(tmp_path, slot: int, kinds: str):
+    """The injector is started first, in the domain the run will take: its start-up (imports, the robot
+    model) is over before sim time starts, so it sends from the first steps however fast the run goes."""
     out = tmp_path / 'injected.json'
-    injector = subprocess.Popen([sys.executable, str(INJECTOR), kinds, str(out), str(DURATION_S)], cwd=ROOT, env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    injector = _injector(domain(slot), kinds, out)
+    live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', slot, '--duration', str(DURATION_S))
+    if live.domain != domain(slot):  # that domain was in use: the run took another one
+        injector.kill()
+        injector.communicate()
+        injector = _injector(live.domain, kinds, out)
     run = live.finish()
     log, _ = injector.communicate(timeout=90)
     assert injector.returncode == 0, log

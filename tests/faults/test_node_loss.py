@@ -69,7 +69,9 @@ def test_planner_loss_after_the_plan_is_latched(tmp_path, reliability):
                               scenario_path=scenario('case2_nominal.yaml'))
     ended, how = _ended_naming(run, pids, 'planner_node')
     s, series = run.summary, run.series
-    answered = len(series['arm']['t']) >= len(series['truth']['t']) - 1
+    # Every step up to the stop: the launcher stops the nodes at once when one dies, so the answers to the
+    # last state or two (published just before) may still be in flight.
+    answered = len(series['arm']['t']) >= len(series['truth']['t']) - 2
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
     ok = ended and answered and degraded == 0 and not s['fell']
     reliability(GROUP, f'kill -9 planner_node after the plan is latched (sim {series["truth"]["t"][-1]:.2f} s at '

@@ -49,14 +49,17 @@ def test_arm_controller_at_a_singularity_is_damped(tmp_path, reliability):
     exception = 'Traceback' in result.stdout + result.stderr or '[arm_controller_node] ERROR' in result.stdout
     answered = len(arm['t']) >= len(result.series['truth']['t']) - 1
     err = float(np.max(arm['ee_pos_err_m']))
+    reported = '[arm_controller_node] WARN: E-E task near a singularity: damped least squares' in result.stdout
     ok = (result.returncode == 0 and damped == len(arm['t']) and answered and not exception and err < 1e-3
-          and float(np.max(arm['saturated'])) == 0.0)
+          and float(np.max(arm['saturated'])) == 0.0 and reported)
     reliability('solver trouble', 'arm controller at a singularity: arm stretched straight (q = 0) and held, '
                 'rover locked (Case 1, 1 s)',
-                'damped (mu^2 > 0 on the E-E task), reported, no crash, no saturation',
+                'damped (mu^2 > 0 on the E-E task), reported on /diagnostics and /arm/status, no crash, no '
+                'saturation',
                 f'exit {result.returncode}; damping mu^2 = {float(np.max(arm["damping"])):.1e} in {damped} of '
-                f'{len(arm["t"])} steps; cond(J B^-1/2) {np.min(cond):.3g} .. {np.max(cond):.3g} on /arm/status '
-                f'(not on /diagnostics: the arm controller reports no damping there); max E-E position error '
+                f'{len(arm["t"])} steps; cond(J B^-1/2) {np.min(cond):.3g} .. {np.max(cond):.3g} on /arm/status; '
+                f'arm controller WARN "E-E task near a singularity: damped least squares": {reported}; max E-E '
+                f'position error '
                 f'{1e3 * err:.3f} mm; saturated steps {int(np.sum(arm["saturated"] > 0))}; exception: {exception}',
                 'n/a (no degradation needed)', 'none', ok)
     assert ok, result.stdout + result.stderr
