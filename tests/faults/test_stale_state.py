@@ -112,16 +112,13 @@ def test_delayed_and_reordered_states(reliability, stale_runs):
     assert ok_all, [stale_runs[n].stdout[-3000:] for n, _, _ in cases]
 
 
-@pytest.mark.xfail(strict=True, reason='the controllers\' watchdog holds are open loop: the MPC keeps the static '
-                   'torque of its last valid state, which the plant applies (it is stamped with the current step), '
-                   'and the rover falls; the plant\'s own wheel hold would brake it')
 def test_state_staler_than_the_controllers_watchdog(reliability, stale_runs):
     o = _outcome(stale_runs['delay8'])
     ok = o['exit'] == 0 and o['mpc_warn'] and o['arm_warn'] and not o['fell']
     reliability(GROUP, f'every state delayed 8 periods (stamped t_(k-8): beyond the controllers\' 5-period watchdog; '
                 f'from sim {START_S} s)',
-                'the controllers\' watchdogs detect the stale state, WARN on /diagnostics, and hold (MPC: static '
-                'wheel torque, arm: gravity compensation); no fall',
-                _measured(o) + ' (the MPC\'s hold torque is open loop, and stamped current: the plant applies it)',
+                'the controllers\' watchdogs detect the stale state, WARN on /diagnostics, and hold (MPC: the '
+                'brake request, the plant holds the wheels; arm: gravity compensation); no fall',
+                _measured(o),
                 'controllers: 6 periods after the onset (their watchdog)', 'none of the record', ok)
     assert ok, stale_runs['delay8'].stdout[-3000:]

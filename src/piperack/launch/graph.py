@@ -55,7 +55,8 @@ TOPICS: tuple[Topic, ...] = (
           'ground truth for metrics, fields below'),
     Topic('/rover/wheel_torques', 'sensor_msgs/JointState', MPC, (PLANT, ARM, RECORDER), '100 Hz', 'requests',
           'names `wheel_1`, `wheel_2` (equivalent wheels, +y and -y side of S); effort = tau_w1, tau_w2 '
-          '[N m]; stamp = the state it answers'),
+          '[N m]; velocity = 0 (optional): the brake request, the plant holds the wheels; stamp = the state it '
+          'answers'),
     Topic('/mpc/stabilizing_force', 'geometry_msgs/WrenchStamped', MPC, (ARM, RECORDER), '100 Hz',
           'requests', 'F_p in `world`: force (0, F_y, F_z) [N] at the CoM, torque.x = moment about the '
           'pipe axis [N m]'),

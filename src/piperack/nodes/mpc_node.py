@@ -8,15 +8,14 @@ its moment L u1 about the pipe axis) and /mpc/status.
 
 A repeated stamp (the plant re-sends step 0 until the graph answers) gets the cached answer again, so
 the controller state advances once per step.  Watchdog (on /clock, sim time): without a valid state
-for more than 5 control periods, it holds the static holding torque of the last valid state (both
-wheels equal, F_p = 0) and reports WARN.
+for more than 5 control periods, it sends the brake request (velocity 0 on /rover/wheel_torques: the
+plant holds the wheels on its own wheel angles), F_p = 0, and reports WARN.
 """
 from __future__ import annotations
 
 import math
 import sys
 
-import numpy as np
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
@@ -54,7 +53,6 @@ class MpcNode(common.PiperackNode):
         self.odom: cv.RoverState | None = None
         self.answered_ns = -1
         self.answer: tuple[JointState, WrenchStamped] | None = None
-        self.last_state: cv.RobotState | None = None
         self.holding = False
 
         self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.REQUESTS)
@@ -99,7 +97,6 @@ class MpcNode(common.PiperackNode):
         state = cv.robot_state(self.model, self.data, self.rover, self.pipe, o, q, dq)
         cmd = self.controller.step(state.x, state.geometry)
         self.freshness.update(j.stamp_ns)
-        self.last_state = state
         self._publish(j.stamp_ns, state, cmd)
         self.holding = False
         # Published on every change of level or message only (common.Diagnostics).
@@ -137,21 +134,18 @@ class MpcNode(common.PiperackNode):
         self._hold(now)
 
     def _hold(self, now: int) -> None:
-        """Safe command without fresh state: the static holding torque of the last valid state."""
-        state = self.last_state
-        tau = 0.0
-        if state is not None and self.controller is not None:
-            alpha, beta = rd.dynamics_coefficients(self.controller.model, state.geometry)
-            tau = -alpha * math.sin(state.theta) / (beta[1] + beta[2])
-            tau = float(np.clip(tau, -self.params.wheel_torque_limit, self.params.wheel_torque_limit))
-        wheels = cv.joint_state_msg(now, cv.EQUIVALENT_WHEELS, effort=(tau, tau))
+        """Safe command without fresh state: the brake request (velocity 0) on /rover/wheel_torques, so
+        the plant holds the wheels on its own fresh wheel angles (the rover cannot roll), and F_p = 0.
+        A torque computed here would be open loop on a stale state: a fixed static torque lets the
+        rover fall (tests/faults/test_stale_state.py)."""
+        wheels = cv.joint_state_msg(now, cv.EQUIVALENT_WHEELS, velocity=(0.0, 0.0), effort=(0.0, 0.0))
         force = cv.wrench_msg(now, cv.WORLD_FRAME, (0.0,) * 6)
         self.pub_wheels.publish(wheels)
         self.pub_force.publish(force)
         self.answered_ns, self.answer = now, (wheels, force)
         self.holding = True
         self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
-                                'holding the static wheel torque, F_p = 0', tau_hold=f'{tau:.3f}',
+                                'wheel brake requested from the plant, F_p = 0',
                                 age_periods=f'{self.freshness.age_periods(now):.0f}')
 
 

@@ -84,6 +84,17 @@ class Stream:
     writers: frozenset[tuple[int, ...]] = frozenset()
 
 
+def is_brake(cmd: cv.JointVector) -> bool:
+    """A wheel command with a velocity field (all 0) asks for the plant's wheel hold instead of its
+    effort (docs/INTERFACES.md): the controller has no fresh state, the plant has the wheel angles."""
+    return cmd.velocity.size > 0
+
+
+def check_wheel_command(cmd: cv.JointVector) -> None:
+    if np.any(cmd.velocity != 0.0):
+        raise cv.Rejected('velocity: a wheel command may carry velocity 0 only (the brake request)')
+
+
 class PlantNode(common.PiperackNode):
     def __init__(self) -> None:
         super().__init__(graph.PLANT)
@@ -146,6 +157,8 @@ class PlantNode(common.PiperackNode):
         # valid command of its stamp if there is one.
         try:
             cmd = cv.parse_joint_state(msg, names, require=('effort',))
+            if key == WHEEL:
+                check_wheel_command(cmd)
             over = np.abs(cmd.effort) > np.asarray(limit) * (1.0 + LIMIT_TOLERANCE)
             if np.any(over):
                 i = int(np.flatnonzero(over)[0])
@@ -243,14 +256,15 @@ class PlantNode(common.PiperackNode):
             if self._fresh(key):
                 self.missing[key] = 0
                 self.degraded[key] = False
-                self.applied[key] = self.latest[key].effort
+                self.applied[key] = (self._wheel_brake(m) if key == WHEEL and is_brake(self.latest[key])
+                                     else self.latest[key].effort)
             else:
                 self.missing[key] += 1
                 if self.missing[key] > 1 or self.applied[key] is None:
                     self.applied[key] = self._safe(key, m)
                     holds.append(key)
             values[key] = self.applied[key]
-        if WHEEL not in holds:
+        if WHEEL not in holds and not (self._fresh(WHEEL) and is_brake(self.latest[WHEEL])):
             self.hold_wheel_angle = None
         if holds:
             self.counters['watchdog_holds'] += 1
@@ -265,14 +279,18 @@ class PlantNode(common.PiperackNode):
         tau_w = values[WHEEL]
         return PlantCommand(float(tau_w[0]), float(tau_w[1]), np.asarray(values[ARM], dtype=float))
 
+    def _wheel_brake(self, m: Measurement) -> np.ndarray:
+        """Wheel hold: PD on each equivalent wheel's angle where the hold began (the rover cannot roll)."""
+        angle = np.array([m.wheel_position[0], m.wheel_position[2]])
+        rate = np.array([m.wheel_velocity[0], m.wheel_velocity[2]])
+        if self.hold_wheel_angle is None:
+            self.hold_wheel_angle = angle
+        tau = -HOLD_KP * (angle - self.hold_wheel_angle) - HOLD_KD * rate
+        return np.clip(tau, -self.wheel_limit, self.wheel_limit)
+
     def _safe(self, key: str, m: Measurement) -> np.ndarray:
         if key == WHEEL:
-            angle = np.array([m.wheel_position[0], m.wheel_position[2]])
-            rate = np.array([m.wheel_velocity[0], m.wheel_velocity[2]])
-            if self.hold_wheel_angle is None:
-                self.hold_wheel_angle = angle
-            tau = -HOLD_KP * (angle - self.hold_wheel_angle) - HOLD_KD * rate
-            return np.clip(tau, -self.wheel_limit, self.wheel_limit)
+            return self._wheel_brake(m)
         h = rm.nonlinear_effects(self.model, self.model_data, m.arm_position, m.arm_velocity,
                                  float(m.rover_pose[2]))
         return np.clip(h, -self.arm_limit, self.arm_limit)
