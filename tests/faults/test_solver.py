@@ -26,12 +26,15 @@ def test_infeasible_mpc_softens_and_reports(tmp_path, reliability):
     answered = len(mpc['t']) >= len(truth['t']) - 1
     exception = 'Traceback' in result.stdout + result.stderr or '[mpc_node] ERROR' in result.stdout
     finished = 'scenario finished: finished: ' in result.stdout
+    warned = 'WARN: MPC constraints softened' in (tmp_path / 'run' / 'logs' / 'mpc_node.log').read_text()
     ok = (result.returncode == 0 and softened > 0 and not other and answered and not exception and finished
-          and s['fell'])
+          and s['fell'] and warned)
     reliability('solver trouble', f'MPC infeasible: initial theta {THETA0} rad ({math.degrees(THETA0):.1f} deg)',
-                'soft constraints, status "softened" on /mpc/status, never an exception; the plant reports the fall',
+                'soft constraints, status "softened" on /mpc/status and WARN on /diagnostics, never an exception; '
+                'the plant reports the fall',
                 f'exit {result.returncode}; {softened} of {len(mpc["t"])} MPC steps softened (slack up to '
-                f'{float(np.max(mpc["slack_max"])):.2f}), other statuses {other or "none"}; an answer every step: '
+                f'{float(np.max(mpc["slack_max"])):.2f}), other statuses {other or "none"}; WARN "MPC constraints '
+                f'softened" on /diagnostics: {warned}; an answer every step: '
                 f'{answered}; exception: {exception}; plant: fell at t = {truth["t"][-1]:.2f} s, run ended normally',
                 'n/a (the state is unrecoverable: the wheels saturate from the first step)', 'none', ok)
     assert ok, result.stdout + result.stderr
