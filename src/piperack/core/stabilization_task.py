@@ -26,6 +26,9 @@ pipe's axis (the line along x through the pipe centre o) positive about +x [N m]
   "Plant modelling facts").  The reaction the task's acceleration produces, delta rho = -A_o q''_2, is
   predicted and the task acceleration scaled down so that |delta rho| never exceeds the wheels'
   remaining authority H = (R_p / R_w) sum_k (tau_max - |tau_wk|) at the MPC's current wheel torques.
+- contact assist (off by default): with the probe pressing on pipe 2, the MPC's moment is realised
+  through the pressing force, which the pipe returns as an external moment (:func:`contact_force_change`);
+  internal motion alone cannot hold a rover the wheels cannot (:mod:`piperack.core.internal_motion`).
 """
 from __future__ import annotations
 
