@@ -147,11 +147,14 @@ FIGURES: tuple[Figure, ...] = (
            'if our step shrinks (see the MPC step row).'),
     Figure('controller', 'arm controller step, 21 joints', 'controller', 'Pinocchio RNEA+CRBA+Jacobians',
            'median <= 0.25 ms', _controller,
-           'Python-level work per step, not the dynamics (the Pinocchio floor is ~1 % of it): avoidance '
-           '(capsule distances and point Jacobians) and the three damped task inverses dominate (profile '
-           'below); the step grows weakly with the joints (scaling), i.e. it is per-call overhead. Closing '
-           'it: vectorise the avoidance pairs into one batched distance computation, and cache the '
-           'SVD-based task inverses across the tasks that share a Jacobian.'),
+           'Python-level work per step, not the dynamics (the Pinocchio floor is ~1 % of it). Already done: '
+           'the avoidance rows batched (one Gram matrix for every pair, point Jacobians of the active rows '
+           'only), LAPACK called directly for B^-1 and the task inverses, a scalar path for the one-row '
+           'task (2.3x faster than before, same torques to 1e-13). What is left is a fixed cost of about '
+           '250 numpy/Pinocchio calls of ~1 us each (a 9-joint arm costs 0.32 ms too, scaling section): '
+           'avoidance geometry ~25 %, arm_moment (four forward kinematics passes) ~10 %, the step\'s own '
+           'Pinocchio calls ~20 % (profile below). Closing it needs the step in compiled code (a C++ '
+           'extension or a JIT), which the project\'s dependencies do not include.'),
     Figure('plant', 'plant control period (10 physics steps + sensing)', 'plant', 'bare stepSimulation x 10',
            '<= 1.5x the bare steps', _plant),
     Figure('lockstep_ratio', 'whole Case 2 in lockstep, all nodes as processes', 'system',
@@ -159,10 +162,11 @@ FIGURES: tuple[Figure, ...] = (
            'Per period the processes add two DDS hops (state -> controllers, commands -> plant), the '
            'serialisation of ~10 messages and one rclpy callback per message to the same computation; '
            'the plant\'s own view of it (command wait vs physics step, per period) is in the system '
-           'section. On 2 shared cores the three busy processes also compete. Closing it (in the node '
-           'files, not changed here): rclpy\'s EventsExecutor or fewer callbacks per step (one '
-           'synchronised state message instead of three), and no /plant/truth clearance computation in '
-           'the plant\'s critical path.'),
+           'section. On 2 shared cores the three busy processes also compete. Tried: rclpy\'s experimental '
+           'EventsExecutor (Jazzy) in the nodes: the run stalls at the plant\'s start handshake (sim time '
+           'never starts), also with the executor in the two controllers only. Closing it: fewer callbacks '
+           'per step (one synchronised state message instead of three), and no /plant/truth clearance '
+           'computation in the plant\'s critical path.'),
     Figure('lockstep_rtf', 'Case 2 real-time factor (processes, default physics settings)', 'system', '-',
            'RTF >= 2', _lockstep_rtf,
            'The in-process loop is the ceiling of the processes: its parts (system section) add up to '
