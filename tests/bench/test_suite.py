@@ -82,3 +82,16 @@ def test_physics_tolerance_widens_to_the_noise_floor():
     verdict = physics_bench.judge(rows, other_seed=_row(2000.0, 50, 1.0, 0.01 - 3 * tol))
     assert np.isclose(verdict['tolerance_applied']['theta_ss_error_rad'], 3 * tol)
     assert verdict['recommended']['physics_rate_hz'] == 500.0
+
+
+def _whole_row(force_9):
+    metrics = {k: 0.0 for k in physics_bench.WHOLE_TOLERANCES}
+    metrics['force_rmse_N/9'] = force_9
+    return {'physics_rate_hz': 500.0, 'solver_iterations': 10, 'sim_s': 43.5, 'metrics': metrics}
+
+
+def test_whole_scenario_check_rejects_a_setting_that_fails_a_later_plateau():
+    tol = physics_bench.WHOLE_TOLERANCES['force_rmse_N/9']
+    bad = physics_bench.judge_whole(_whole_row(0.04 + 2 * tol), _whole_row(0.04))
+    assert not bad['accepted'] and bad['failed'] == ['force_rmse_N/9']
+    assert physics_bench.judge_whole(_whole_row(0.04 + tol / 2), _whole_row(0.04))['accepted']

@@ -10,6 +10,9 @@ the plant's control period measured round-robin over all settings (:func:`interl
 the scenario runs' own plant times and real-time factors are reported too).  The recommended
 setting is the fastest one within every tolerance.
 The row at the plant's default iterations is also the "RTF vs physics rate" scaling.
+The grid's runs stop after the first force plateau; the full run then checks the recommended setting
+on the whole scenario against the plant's defaults (every plateau, WHOLE_TOLERANCES) before it is
+called a choice.
 """
 from __future__ import annotations
 
@@ -42,6 +45,10 @@ TOLERANCES: dict[str, float] = {
     'force_overshoot_N': 0.1, 'fell': 0.0, 'unplanned_contacts': 0.0,
 }
 
+# The whole-scenario check adds the later plateaus and the constraint count.
+WHOLE_TOLERANCES: dict[str, float] = {**TOLERANCES, 'force_rmse_N/6': 0.03, 'force_rmse_N/9': 0.03,
+                                      'constraint_violations': 0.0}
+
 
 def metric(summary: dict, key: str) -> float | None:
     if '/' in key:
@@ -52,13 +59,14 @@ def metric(summary: dict, key: str) -> float | None:
     return None if value is None else float(value)
 
 
-def setting(rate: float, iterations: int, duration: float | None, extra: tuple[str, ...] = ()) -> dict:
+def setting(rate: float, iterations: int, duration: float | None, extra: tuple[str, ...] = (),
+            tolerances: dict[str, float] = TOLERANCES) -> dict:
     r = run_inprocess(resources.config_path('case2_inspection.yaml'),
                       [f'plant.physics_rate={rate!r}', f'plant.solver_iterations={iterations}', *extra], duration)
     return {'physics_rate_hz': rate, 'solver_iterations': iterations, 'real_time_factor': r.real_time_factor,
             'wall_s': r.wall_s, 'sim_s': r.sim_s,
             'plant_step_median_ms': float(np.median(r.part_s['plant_step']) * 1e3),
-            'metrics': {k: metric(r.summary, k) for k in TOLERANCES}}
+            'metrics': {k: metric(r.summary, k) for k in tolerances}}
 
 
 def interleaved_plant_cost(settings: list[tuple[float, int]], rounds: int, periods: int) -> dict:
@@ -88,9 +96,24 @@ def interleaved_plant_cost(settings: list[tuple[float, int]], rounds: int, perio
     return {f'{rate:g}/{it}': float(np.median(p[3]) * 1e3) for (rate, it), p in zip(settings, plants)}
 
 
-def _deviation(row: dict, ref: dict) -> dict[str, float | None]:
+def _deviation(row: dict, ref: dict, tolerances: dict[str, float] = TOLERANCES) -> dict[str, float | None]:
     a, b = row['metrics'], ref['metrics']
-    return {k: None if a[k] is None or b[k] is None else abs(a[k] - b[k]) for k in TOLERANCES}
+    return {k: None if a[k] is None or b[k] is None else abs(a[k] - b[k]) for k in tolerances}
+
+
+def judge_whole(recommended: dict, default: dict) -> dict:
+    """The recommended setting's whole-scenario run against the defaults' (rows of :func:`setting`)."""
+    dev = _deviation(recommended, default, WHOLE_TOLERANCES)
+    failed = sorted(k for k, d in dev.items() if d is not None and d > WHOLE_TOLERANCES[k] + 1e-12)
+    return {'duration_s': default['sim_s'], 'tolerances': WHOLE_TOLERANCES, 'recommended': recommended,
+            'default': default, 'deviation': dev, 'failed': failed, 'accepted': not failed}
+
+
+def whole_scenario_check(recommended: dict, default: dict) -> dict:
+    """Run the recommended setting and the plant's defaults over the whole scenario; :func:`judge_whole`."""
+    rows = [setting(r['physics_rate_hz'], r['solver_iterations'], None, tolerances=WHOLE_TOLERANCES)
+            for r in (recommended, default)]
+    return judge_whole(*rows)
 
 
 def judge(rows: list[dict], other_seed: dict | None = None) -> dict:
@@ -133,8 +156,12 @@ def run(quick: bool = False, rates=RATES_HZ, iterations=ITERATIONS, duration: fl
         row['plant_period_interleaved_ms'] = cost[f'{row["physics_rate_hz"]:g}/{row["solver_iterations"]}']
     other_seed = setting(max(rates), max(iterations), duration,
                          (f'plant.noise.seed={OTHER_SEED}', f'scenario.seed={OTHER_SEED}'))
+    verdict = judge(rows, other_seed)
+    key = ('physics_rate_hz', 'solver_iterations')
+    if not quick and [verdict['recommended'][k] for k in key] != [verdict['default'][k] for k in key]:
+        verdict['whole_scenario'] = whole_scenario_check(verdict['recommended'], verdict['default'])
     return {'benchmark': 'physics', 'duration_s': duration, 'tolerances': TOLERANCES, 'rows': rows,
-            'other_seed': other_seed, **judge(rows, other_seed), 'machine': machine()}
+            'other_seed': other_seed, **verdict, 'machine': machine()}
 
 
 def main(argv: list[str] | None = None) -> int:

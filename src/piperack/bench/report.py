@@ -298,12 +298,22 @@ def _physics(results: Result) -> list[str]:
                        _fmt(r['plant_step_median_ms']), _fmt(r['real_time_factor'])]
                       + [_fmt(r['deviation'][k], 2) for k in keys] + [_fmt(r['within_tolerance'])]
                       for r in p['rows']])
-    out += [f'**Measured choice: {_fmt(rec["physics_rate_hz"])} Hz, {rec["solver_iterations"]} solver iterations** '
+    whole = p.get('whole_scenario')
+    label = 'Measured choice' if not whole or whole['accepted'] else 'Best on the grid (rejected below)'
+    out += [f'**{label}: {_fmt(rec["physics_rate_hz"])} Hz, {rec["solver_iterations"]} solver iterations** '
             f'(the accepted setting with the cheapest plant period, '
             f'{_fmt(rec.get("plant_period_interleaved_ms") or rec["plant_step_median_ms"])} ms measured round-robin '
             'against all the others, which removes the drift of the machine\'s load between the runs). The plant\'s '
             f'defaults are {_fmt(dft["physics_rate_hz"])} Hz and {dft["solver_iterations"]} iterations '
             '(piperack.sim.params.PlantParams); the figures above are measured at the defaults.', '']
+    if whole:
+        rows = [[k, _fmt(whole['recommended']['metrics'][k], 3), _fmt(whole['default']['metrics'][k], 3),
+                 _fmt(whole['deviation'][k], 2), _fmt(v)] for k, v in whole['tolerances'].items()]
+        verdict = ('accepted: the choice holds on every plateau' if whole['accepted'] else
+                   f'REJECTED ({", ".join(whole["failed"])} beyond tolerance): the defaults stay')
+        out += [f'Whole-scenario check ({_fmt(whole["duration_s"])} s of Case 2, every force plateau): the choice '
+                f'against the defaults, {verdict}.', '']
+        out += _md_table(['metric', 'choice', 'defaults', 'deviation', 'tolerance'], rows)
     return out
 
 
