@@ -28,6 +28,7 @@ def test_the_arm_does_not_lower_the_wheels_holding_limit():
         assert assist_cmd.holds(CASE1, [], 0.52, arm_force)
 
 
+@pytest.mark.slow
 def test_cli_writes_json(tmp_path, capsys):
     out = tmp_path / 'assist.json'
     assert assist_cmd.main([str(CASE1), '--low', '0.45', '--high', '0.55', '--tol', '0.05', '--out', str(out)]) == 0

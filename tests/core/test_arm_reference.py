@@ -227,7 +227,8 @@ def test_without_the_probe_roll_the_wrist_stops_the_probe_short_of_pipe_2(robot)
 
 def test_contact_stage_parameters_are_checked():
     with pytest.raises(ValueError, match='contact_safe_distance'):
-        ArmReferenceParams(contact_safe_distance=0.04).validate()
+        ArmReferenceParams(contact_s=1.0, contact_safe_distance=0.04).validate()
+    ArmReferenceParams(contact_s=0.0, contact_safe_distance=0.04).validate()   # unused without the stage
     with pytest.raises(ValueError, match='contact_s'):
         ArmReferenceParams(contact_s=-1.0).validate()
 

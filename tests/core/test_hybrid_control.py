@@ -1,5 +1,6 @@
 """Hybrid motion/force control (Sec. 7, eqs. 11-17): unit properties and closed loops on a perfect-model
 plant (Pinocchio forward dynamics, rover fixed), without ROS."""
+import dataclasses
 import math
 from dataclasses import replace
 
@@ -17,7 +18,8 @@ from piperack.core.hybrid_control import (HybridController, HybridParams, Hybrid
                                           load_hybrid_params, selection_matrix)
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import StabilizationRequest, arm_moment, stabilization_acceleration
+from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
+                                              contact_force_change, pressing_lever, stabilization_acceleration)
 from piperack.core.trajectory import TrajectorySample
 
 CONTROL_DT = 0.01
@@ -527,3 +529,31 @@ def test_step_equals_the_plain_reference_step(robot, variant):
     if variant == 'filters_latch_saturation':
         expected.add('saturated')
     assert expected <= seen
+
+
+def test_contact_assist_realises_the_request_through_the_pressing_force(robot):
+    # In contact (latched by the measured force), the MPC's moment M* becomes Delta f = M* / ell on the
+    # force reference; off contact, or with the assist off, the force reference is f_des itself.
+    m = robot
+    q, dq, ref = _step_inputs(m)
+    stab = StabilizationParams(contact_assist=True)
+    params = HybridParams(contact_force_on=0.5, contact_force_off=0.1, stabilization=stab)
+    ctl = HybridController(m, RoverParams(), RackParams(), params)
+    wrench = np.zeros(6)
+    wrench[2] = -3.0
+    request = StabilizationRequest(moment=-0.5)
+    out = ctl.step(HybridState(), q, dq, 0.0, 0.0, ref, 6.0, request, wrench)
+    T = rm.ee_pose(m, rm.create_data(m), q)
+    lever = pressing_lever(T.translation, T.rotation[:, 2], ctl.pipes_in_rover_frame(0.0)[0])
+    want = contact_force_change(-0.5, lever, 6.0, stab)
+    assert abs(want) > 0.1
+    assert out.diagnostics.f_assist == pytest.approx(want, rel=1e-9)
+    assert out.diagnostics.f_des == 6.0
+    off = HybridController(m, RoverParams(), RackParams(), dataclasses.replace(
+        params, stabilization=dataclasses.replace(stab, contact_assist=False)))
+    plain = off.step(HybridState(), q, dq, 0.0, 0.0, ref, 6.0, request, wrench)
+    assert plain.diagnostics.f_assist == 0.0
+    # the force channel is where they differ: the command carries lambda (J_z^T Delta f + ...)
+    assert np.linalg.norm(out.tau - plain.tau) > 1e-3
+    free = ctl.step(HybridState(), q, dq, 0.0, 0.0, ref, 6.0, request, np.zeros(6))   # no contact
+    assert free.diagnostics.f_assist == 0.0

@@ -98,3 +98,11 @@ def test_secondary_task_equals_the_plain_formula(arm_matrices):
         got = solve_in_null_space(A, target, above, N, Bi, 1e-3, 1e-6)
         assert np.allclose(got.ddq, expect, rtol=0.0, atol=1e-9 * np.abs(expect).max())
         assert got.damping == damping
+
+
+def test_a_zero_row_without_damping_is_reported_singular_not_raised():
+    # eps = 0 is allowed (no damping band): a zero one-row task then has no inverse; like a pseudo-
+    # inverse it gets 0 (the task cannot act), never a NaN, and the condition number says why.
+    task = damped_task_inverse(np.zeros((1, 4)), np.eye(4), 0.0, 0.0)
+    assert np.isinf(task.condition) and task.damping == 0.0
+    assert np.all(task.pinv == 0.0) and np.all(task.Lambda == 0.0)

@@ -25,7 +25,7 @@ SHORT_WAIT = ('--set', 'run.lockstep_timeout_s=0.05')
 CONTROLLER_WARN = 'WARN: no fresh state for more than 5 control periods'
 # name -> (state_faults setting, sim duration, other arguments).  The 8-period delay keeps the default
 # lockstep timeout (the plant waits for the controllers' watchdog holds, so their effect does not depend
-# on the machine's speed) and runs until the rover has fallen.
+# on the machine's speed) and runs 1.5 s (the hold must keep the rover up well past the onset).
 CASES = {**{f'loss{int(100 * p)}': (f'drop_probability={p}', DURATION_S, SHORT_WAIT) for p in LOSSES},
          'delay2': ('delay_steps=2', DURATION_S, SHORT_WAIT), 'reorder': ('reorder_probability=0.5', DURATION_S,
                                                                           SHORT_WAIT),

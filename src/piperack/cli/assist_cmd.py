@@ -44,7 +44,7 @@ def start_bounds(scenario: Path, overrides: list[str]) -> dict[str, float]:
     robot = rm.load_robot_model()
     data = rm.create_data(robot)
     roll = roll_for_theta(rover, rack.support, rm.robot_com(robot, data, q), theta0)
-    rm._set_gravity(robot, data, roll)
+    robot.arm.gravity.linear = rm.gravity_in_rover_frame(roll)   # arm_moment reads the gravity in S
     o = rover_pose(rover, rack, roll).inverse().act(np.array([0.0, *rack.support.center]))
     am = arm_moment(robot.arm, data.arm, q, np.zeros(robot.n), o)
     I_pipe = rd.pipe_axis_inertia(robot, rover, rack.support, q, theta0)

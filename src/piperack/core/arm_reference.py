@@ -156,7 +156,7 @@ class ArmReferenceParams:
         if not 0.0 < self.safe_distance < self.activation_distance:
             raise ValueError(f'need 0 < safe_distance < activation_distance, got {self.safe_distance}, '
                              f'{self.activation_distance}')
-        if not 0.0 < self.contact_safe_distance <= self.safe_distance:
+        if self.contact_s > 0.0 and not 0.0 < self.contact_safe_distance <= self.safe_distance:
             raise ValueError(f'need 0 < contact_safe_distance <= safe_distance, got {self.contact_safe_distance}, '
                              f'{self.safe_distance}')
 

@@ -62,10 +62,8 @@ def max_internal_angle_rate(e: np.ndarray, J: np.ndarray | None, v_max: np.ndarr
     bounds = list(zip(-np.asarray(v_max, dtype=float), np.asarray(v_max, dtype=float)))
     A_eq = None if J is None else np.asarray(J, dtype=float)
     b_eq = None if J is None else np.zeros(A_eq.shape[0])
-    best = 0.0
-    for sign in (1.0, -1.0):   # the bound is symmetric only without the task; take both directions
-        res = linprog(-sign * np.asarray(e, dtype=float), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method='highs')
-        if res.status != 0:
-            raise RuntimeError(f'internal-motion LP failed: {res.message}')
-        best = max(best, float(-res.fun))
-    return best
+    # The feasible set is symmetric (q' -> -q'), so max e q' is also max |e q'|: one LP.
+    res = linprog(-np.asarray(e, dtype=float), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method='highs')
+    if res.status != 0:
+        raise RuntimeError(f'internal-motion LP failed: {res.message}')
+    return max(float(-res.fun), 0.0)

@@ -71,7 +71,9 @@ def _damped_scalar(m: float, eps: float, max_damping: float) -> tuple[float, flo
     s = max(m, 0.0)
     sigma = math.sqrt(s)
     mu2 = max_damping * (1.0 - (sigma / eps) * (sigma / eps)) if sigma < eps else 0.0   # sigma >= 0: eps > 0
-    return 1.0 / (s + mu2), mu2, 1.0 if sigma > 0.0 else float('inf')
+    # eps = 0 and a zero row: no inverse; the pseudo-inverse's convention (the task cannot act: 0)
+    lam = 1.0 / (s + mu2) if s + mu2 > 0.0 else 0.0
+    return lam, mu2, 1.0 if sigma > 0.0 else float('inf')
 
 
 def weighted_pseudo_inverse(J: np.ndarray, B_inv: np.ndarray) -> np.ndarray:

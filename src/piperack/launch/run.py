@@ -335,8 +335,8 @@ def _check_alive(supervisor, monitor, restarter: Restarter | None = None) -> Non
                         'with --domain-id')
     sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
     for proc in supervisor.dead():
-        if restarter is None or not restarter.restart(proc, sim):
-            again = restarter is not None and proc.name in restarter.nodes
+        if restarter is None or sim is None or not restarter.restart(proc, sim):
+            again = restarter is not None and sim is not None and proc.name in restarter.nodes
             raise RunFailed(_failure(proc, sim, f' again after {RESTART_LIMIT} restarts' if again else ''))
 
 

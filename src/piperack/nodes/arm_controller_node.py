@@ -101,7 +101,6 @@ class ArmControllerNode(common.PiperackNode):
         self.answered_ns = -1
         self.answer: JointState | None = None
         self.last_q: tuple[np.ndarray, float] | None = None
-        self.holding = False
 
         self.pub_tau = self.create_publisher(JointState, '/arm/joint_torques', common.RELIABLE)
         self.pub_status = self.create_publisher(Float64MultiArray, '/arm/status', common.SERIES)
@@ -249,7 +248,6 @@ class ArmControllerNode(common.PiperackNode):
             'surface_distance_m': d.surface_distance, 'arm_moment_Nm': d.arm_moment,
             'static_moment_Nm': d.static_moment, 'stabilization_scale': d.stabilization_scale,
             'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist, 'hold': 0.0}))
-        self.holding = False
         # Published on every change of level or message only (common.Diagnostics).
         if d.damping > 0.0:
             self.diagnostics.report('WARN', 'E-E task near a singularity: damped least squares',
@@ -267,7 +265,6 @@ class ArmControllerNode(common.PiperackNode):
         msg = cv.joint_state_msg(now, self.arm_names, effort=tau)
         self.pub_tau.publish(msg)
         self.answered_ns, self.answer = now, msg
-        self.holding = True
         self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
                                 'gravity-compensation hold', age_periods=f'{self.freshness.age_periods(now):.0f}')
 

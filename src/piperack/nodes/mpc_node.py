@@ -53,7 +53,6 @@ class MpcNode(common.PiperackNode):
         self.odom: cv.RoverState | None = None
         self.answered_ns = -1
         self.answer: tuple[JointState, WrenchStamped] | None = None
-        self.holding = False
 
         self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.REQUESTS)
         self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.REQUESTS)
@@ -98,7 +97,6 @@ class MpcNode(common.PiperackNode):
         cmd = self.controller.step(state.x, state.geometry)
         self.freshness.update(j.stamp_ns)
         self._publish(j.stamp_ns, state, cmd)
-        self.holding = False
         # Published on every change of level or message only (common.Diagnostics).
         if cmd.status == 'ok':
             self.diagnostics.report('OK', 'running', status=cmd.status)
@@ -143,7 +141,6 @@ class MpcNode(common.PiperackNode):
         self.pub_wheels.publish(wheels)
         self.pub_force.publish(force)
         self.answered_ns, self.answer = now, (wheels, force)
-        self.holding = True
         self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
                                 'wheel brake requested from the plant, F_p = 0',
                                 age_periods=f'{self.freshness.age_periods(now):.0f}')

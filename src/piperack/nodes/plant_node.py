@@ -198,12 +198,14 @@ class PlantNode(common.PiperackNode):
         publisher is present).  The stream then follows it."""
         stream = self.streams[key]
         if stream.next_seq is None or seq == stream.next_seq:
-            if stream.next_seq is None:
+            if not stream.writers:   # until discovery lists the expected node's writer
                 stream.writers = self._writers(key)[0]
             stream.next_seq = seq + 1
             return None
         writers, others = self._writers(key)
-        restarted = len(writers) == 1 and writers != stream.writers
+        # A restart is a change of a KNOWN writer set (an empty one means discovery had not listed the
+        # expected writer yet: a foreign sample must not take the stream over then).
+        restarted = bool(stream.writers) and len(writers) == 1 and writers != stream.writers
         if others == 0 or restarted or stream.next_seq < seq <= stream.next_seq + SEQUENCE_GAP:
             stream.writers, stream.next_seq = writers, seq + 1
             return None

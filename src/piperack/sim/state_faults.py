@@ -38,6 +38,8 @@ class StateFaults:
             raise ValueError(f'delay_steps: must be >= 0, got {self.delay_steps}')
         if self.start < 0.0:
             raise ValueError(f'start: must be >= 0, got {self.start}')
+        if self.seed < 0:
+            raise ValueError(f'seed: must be >= 0, got {self.seed}')
 
     @property
     def active(self) -> bool:
