@@ -250,11 +250,16 @@ def _fmt(x: Any, digits: int = 3) -> str:
     return str(x)
 
 
+def _section(results: Result, name: str, title: str) -> tuple[list[str], dict | None]:
+    """A section's heading and benchmark ``name``'s results; the heading says so when it did not run."""
+    out, r = [f'## {title}', ''], results.get(name)
+    return (out + [f'({name} benchmark not run)', ''], None) if r is None else (out, r)
+
+
 def _scaling(results: Result) -> list[str]:
-    out: list[str] = ['## Scaling', '']
-    s = results.get('scaling')
+    out, s = _section(results, 'scaling', 'Scaling')
     if s is None:
-        return out + ['(scaling benchmark not run)', '']
+        return out
     out += ['MPC step vs horizon K (Case-1 closed loop, every Case-2 constraint; the authors used K = 100):', '']
     out += _md_table(['K', 'median [ms]', 'p99 [ms]', 'x K=10', 'solver statuses'],
                      [[r['horizon'], _fmt(r['median_ms']), _fmt(r['p99_ms']), _fmt(r['over_K10']),
@@ -277,10 +282,9 @@ def _scaling(results: Result) -> list[str]:
 
 
 def _physics(results: Result) -> list[str]:
-    out = ['## Physics settings: the accuracy/speed trade-off', '']
-    p = results.get('physics')
+    out, p = _section(results, 'physics', 'Physics settings: the accuracy/speed trade-off')
     if p is None:
-        return out + ['(physics benchmark not run)', '']
+        return out
     ref, rec, dft = p['reference'], p['recommended'], p['default']
     out += [f'Case 2 in one process ({p["duration_s"]:g} s of sim time) at every physics rate x solver '
             f'iterations; control period 10 ms. Reference: the most accurate setting '
@@ -318,10 +322,9 @@ def _physics(results: Result) -> list[str]:
 
 
 def _system(results: Result) -> list[str]:
-    out = ['## Where the time of one control period goes (Case 2 in one process)', '']
-    s = results.get('system')
+    out, s = _section(results, 'system', 'Where the time of one control period goes (Case 2 in one process)')
     if s is None:
-        return out + ['(system benchmark not run)', '']
+        return out
     i = s['lockstep']['inprocess']
     out += [f'Case 2, {s["lockstep"]["duration_s"]:g} s of sim time, default physics settings, real-time factor '
             f'{i["real_time_factor"]:.2f}:', '']
@@ -351,10 +354,9 @@ def _system(results: Result) -> list[str]:
 
 
 def _profiles(results: Result) -> list[str]:
-    out = ['## Profiles (cProfile: share of the profiled time)', '']
-    p = results.get('profile')
+    out, p = _section(results, 'profile', 'Profiles (cProfile: share of the profiled time)')
     if p is None:
-        return out + ['(profile benchmark not run)', '']
+        return out
     for name, title in (('controller', 'Arm controller step (21 joints)'), ('mpc', 'MPC closed loop, K = 10'),
                         ('inprocess', 'Case 2 in one process')):
         prof = p[name]

@@ -237,8 +237,6 @@ class HybridController:
         """A world-frame reference seen from S: pose and twist rotated into S, minus S's own rotation
         about the support pipe axis at ``roll_rate`` (velocity level; the rover's angular acceleration
         is not measured and not fed forward)."""
-        if ref.frame == 'rover':
-            return ref
         return self._reference_in(ref, rover_pose(self.rover, self.rack, roll), roll_rate, pipe_center)
 
     @staticmethod
