@@ -29,14 +29,14 @@ from piperack.core.geometry import roll_for_theta
 from piperack.core.internal_motion import internal_angle_jacobian, max_internal_angle_rate
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import arm_moment
-from piperack.launch import graph
+from piperack import interface
 from piperack.launch.inprocess import effective_scenario, run_inprocess
 
 
 def start_bounds(scenario: Path, overrides: list[str]) -> dict[str, float]:
     """tau_hold and the internal-motion bounds [rad/s] at the scenario's initial state."""
     _, built = effective_scenario(scenario, overrides)
-    plant = built[graph.PLANT]['plant']
+    plant = built[interface.PLANT]['plant']
     theta0 = plant.initial_theta
     q = np.array(plant.initial_arm_configuration, dtype=float)
     desc = load_description(resources.config_path('robot.yaml'))

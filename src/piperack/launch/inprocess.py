@@ -16,8 +16,9 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   (``arm_reference.plan_posture``, built at the first step) as E-E and posture reference,
   f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
   held in S);
-- plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
-  clearances at the true rover pose.
+- plant_node: ``Plant.step`` with the commands of the step ``run.command_delay_periods`` earlier
+  (piperack.runtime.schedule: the answer to t_(k-1) by default, to t_0 at step 0), then the truth
+  fields with the avoidance skeleton's clearances at the true rover pose.
 
 What is left out is the transport only: no messages, no executor, no watchdogs (in lockstep nothing
 is ever late).  The time series have the columns of /plant/truth, /mpc/status and /arm/status that
@@ -45,8 +46,9 @@ from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
-from piperack.launch import graph
+from piperack import interface
 from piperack.launch import run as launch_run
+from piperack.runtime.schedule import command_step
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
 from piperack.sim.plant import Measurement, Plant, PlantCommand
@@ -85,15 +87,15 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     """Run ``scenario`` (with ``--set``-style ``overrides``, and ``duration`` [s] of sim time) in this
     process, in lockstep, as the nodes would."""
     effective, built = effective_scenario(scenario, overrides, duration)
-    plant_params = built[graph.PLANT]['plant']
-    mpc_params = built[graph.MPC]['mpc']
-    arm = built[graph.ARM]
+    plant_params = built[interface.PLANT]['plant']
+    mpc_params = built[interface.MPC]['mpc']
+    arm = built[interface.ARM]
     hybrid = arm['arm_controller']
     if not arm['mpc'].use_arm_force:   # one switch disables F_p end to end, as in arm_controller_node
         hybrid = dataclasses.replace(hybrid, stabilization=dataclasses.replace(hybrid.stabilization,
                                                                                enabled=False))
     force_reference = arm['scenario'].force_reference
-    with_planner = graph.PLANNER in effective.nodes
+    with_planner = interface.PLANNER in effective.nodes
     trajectory = None
     if with_planner:
         with tempfile.TemporaryDirectory() as tmp:
@@ -114,6 +116,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     ratio = rack.support.radius / rover.wheel_radius
     period_ns = cv.seconds_to_ns(plant_params.control_period)
     n_steps = int(round(effective.run_params().duration / plant_params.control_period))
+    delay = effective.run_params().command_delay_periods
 
     rows: dict[str, list[dict[str, float]]] = {'truth': [], 'mpc': [], 'arm': []}
     parts = {k: np.zeros(n_steps) for k in PARTS}
@@ -136,6 +139,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         state = HybridState()
         held: TrajectorySample | None = None
         request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
+        answers: dict[int, PlantCommand] = {}     # step -> the commands answering its state
         k = 0
         while k < n_steps and not m.done:
             ns = k * period_ns
@@ -184,8 +188,11 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
             request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))
 
+            answers[k] = PlantCommand(float(tau1), float(tau2), np.asarray(out.tau, dtype=float))
+            applied = answers[command_step(k, delay)]
+            answers.pop(k - 2, None)
             t4 = clock()
-            m = plant.step(PlantCommand(float(tau1), float(tau2), np.asarray(out.tau, dtype=float)))
+            m = plant.step(applied)
             t5 = clock()
             k += 1
             record_truth(m)

@@ -1,8 +1,9 @@
-"""The launcher's own ROS node: watches the graph, the sim clock, /diagnostics and the time series.
+"""The launcher's own ROS node: watches the graph, /diagnostics and the time series.
 
 It runs in the launcher process on a background executor thread; the supervising main thread reads
-its state.  The time series (/plant/truth, /mpc/status, /arm/status) are collected as labelled rows
-for piperack.metrics.summarize.
+its state.  The time series (plant/truth, mpc/status, arm/status) are collected as labelled rows
+for piperack.metrics.summarize.  Sim time is the ``t`` of the newest plant/truth sample (the plant
+publishes it every period with the state): no /clock subscription, one message fewer per period.
 """
 from __future__ import annotations
 
@@ -11,16 +12,15 @@ import time
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Empty, Float64MultiArray
 
-from piperack.launch import graph
+from piperack import interface
 from piperack.nodes import conversions as cv
-from piperack.nodes.common import LATCHED, RELIABLE, SERIES
+from piperack.nodes.common import LATCHED, SERIES
+from piperack.nodes.executor import LeanExecutor
 
-SERIES_TOPICS = {'truth': '/plant/truth', 'mpc': '/mpc/status', 'arm': '/arm/status'}
+SERIES_TOPICS = {'truth': interface.TRUTH, 'mpc': interface.MPC_STATUS, 'arm': interface.ARM_STATUS}
 FINISHED = 'finished'
 
 
@@ -33,8 +33,8 @@ class DiagnosticEvent:
 
 
 class Monitor(Node):
-    def __init__(self) -> None:
-        super().__init__(graph.LAUNCHER)
+    def __init__(self, namespace: str = '') -> None:
+        super().__init__(interface.LAUNCHER, namespace=namespace or None)
         self.lock = threading.Lock()
         self.sim_ns: int | None = None
         self.first_clock_wall: float | None = None
@@ -44,13 +44,12 @@ class Monitor(Node):
         self.status: dict[str, DiagnosticEvent] = {}
         self.events: list[DiagnosticEvent] = []
         self.finished: DiagnosticEvent | None = None
-        self.create_subscription(Clock, '/clock', self._on_clock, RELIABLE)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, SERIES)
+        self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, SERIES)
         self.series_subs = {key: self.create_subscription(Float64MultiArray, topic,
                                                           lambda m, k=key: self._on_series(k, m), SERIES)
                             for key, topic in SERIES_TOPICS.items()}
-        self.pub_start = self.create_publisher(Empty, '/launcher/start', LATCHED)
-        self._executor = SingleThreadedExecutor()
+        self.pub_start = self.create_publisher(Empty, interface.START, LATCHED)
+        self._executor = LeanExecutor()
         self._executor.add_node(self)
         self._thread = threading.Thread(target=self._spin, name='monitor', daemon=True)
 
@@ -69,22 +68,20 @@ class Monitor(Node):
         self.destroy_node()
 
     # -- callbacks ---------------------------------------------------------------------------------
-    def _on_clock(self, msg: Clock) -> None:
-        now = time.monotonic()
-        with self.lock:
-            self.sim_ns = cv.stamp_ns(msg.clock)
-            if self.first_clock_wall is None:
-                self.first_clock_wall = now
-            self.last_clock_wall = now
-
     def _on_series(self, key: str, msg: Float64MultiArray) -> None:
         try:
             row = cv.parse_labelled(msg)
         except cv.Rejected:
             self.rejected_rows += 1
             return
+        now = time.monotonic()
         with self.lock:
             self.rows[key].append(row)
+            if key == 'truth' and 't' in row:
+                self.sim_ns = cv.seconds_to_ns(row['t'])
+                if self.first_clock_wall is None:
+                    self.first_clock_wall = now
+                self.last_clock_wall = now
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -96,7 +93,7 @@ class Monitor(Node):
                 if previous is None or (previous.level, previous.message) != (level, st.message):
                     self.events.append(event)
                 self.status[st.name] = event
-                if st.name == graph.PLANT and values.get(FINISHED) == 'true':
+                if st.name == interface.PLANT and values.get(FINISHED) == 'true':
                     self.finished = event
 
     # -- queries -----------------------------------------------------------------------------------
@@ -119,21 +116,23 @@ class Monitor(Node):
         missing = []
         names = set(self.get_node_names())
         topics = {t: k for k, t in SERIES_TOPICS.items()}
-        for topic, pub, sub in graph.expected_edges(running | {graph.LAUNCHER}):
-            if pub == graph.LAUNCHER:
+        for topic, pub, sub in interface.expected_edges(running | {interface.LAUNCHER}):
+            if pub == interface.LAUNCHER:
                 continue
-            if sub == graph.LAUNCHER and topic in topics and self.series_subs[topics[topic]].get_publisher_count() < 1:
+            if sub == interface.LAUNCHER and topic in topics and self.series_subs[topics[topic]].get_publisher_count() < 1:
                 missing.append((topic, pub, sub))
                 continue
             if pub not in names or sub not in names:
                 missing.append((topic, pub, sub))
                 continue
-            pubs = {i.node_name for i in self.get_publishers_info_by_topic(topic)}
-            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+            resolved = self.resolve_topic_name(topic)
+            pubs = {i.node_name for i in self.get_publishers_info_by_topic(resolved)}
+            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}
             if pub not in pubs or sub not in subs:
                 missing.append((topic, pub, sub))
-        if graph.RECORDER in running:  # the recorder finds topics by discovery: wait for the series
-            for topic in ('/clock', *SERIES_TOPICS.values()):
-                if graph.RECORDER not in {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}:
-                    missing.append((topic, '-', graph.RECORDER))
+        if interface.RECORDER in running:  # the recorder finds topics by discovery: wait for the series
+            for topic in (interface.CLOCK, *SERIES_TOPICS.values()):
+                resolved = self.resolve_topic_name(topic)
+                if interface.RECORDER not in {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}:
+                    missing.append((topic, '-', interface.RECORDER))
         return missing

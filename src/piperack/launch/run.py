@@ -31,7 +31,9 @@ from piperack import metrics
 from piperack.core import config
 from piperack.core.config import ConfigError
 from piperack.deploy.spec import Deployment, dds_environment, load_deployment
-from piperack.launch import graph, report
+from piperack import interface
+from piperack.interface import RunParams
+from piperack.launch import report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
 from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env
@@ -46,7 +48,7 @@ DISCOVERY_S = 1.0  # wall time to discover a foreign run in the domain before st
 # Nodes whose restart mid-run continues the run: the controllers rebuild their state from the next
 # measurement, the planner re-publishes the same (deterministic) plan, the bridge holds no state.  The
 # plant owns sim time and the physics, the recorder its bag: their restart would not continue the run.
-RESTARTABLE = (graph.MPC, graph.ARM, graph.PLANNER, graph.BRIDGE)
+RESTARTABLE = (interface.MPC, interface.ARM, interface.PLANNER, interface.BRIDGE)
 RESTART_LIMIT = 3  # restarts of one node per run: a node dying again and again is a failure
 
 
@@ -89,15 +91,15 @@ def prepare(options: RunOptions) -> scn.Scenario:
         assignments.append(f'run.mode={options.mode}')
     scenario = scn.load_scenario(options.scenario)
     if options.bridge is not None:  # the bridge's block from its own file, before the overrides
-        bridge = config.read_parameter_file(options.bridge).get(graph.BRIDGE)
+        bridge = config.read_parameter_file(options.bridge).get(interface.BRIDGE)
         if bridge is None:
-            raise ConfigError(f'{options.bridge}: no "{graph.BRIDGE}" block')
-        scenario.blocks[graph.BRIDGE] = config.merge(bridge, scenario.blocks.get(graph.BRIDGE, {}))
+            raise ConfigError(f'{options.bridge}: no "{interface.BRIDGE}" block')
+        scenario.blocks[interface.BRIDGE] = config.merge(bridge, scenario.blocks.get(interface.BRIDGE, {}))
     scenario = scn.apply_overrides(scenario, assignments)
     if options.bag_dir is not None:
-        plant = scenario.parameters(graph.PLANT).get('plant', {})
-        scenario.blocks[graph.RECORDER] = {
-            **scenario.blocks.get(graph.RECORDER, {}),
+        plant = scenario.parameters(interface.PLANT).get('plant', {})
+        scenario.blocks[interface.RECORDER] = {
+            **scenario.blocks.get(interface.RECORDER, {}),
             'bag_path': str((Path(options.bag_dir) / run_name(options.scenario)).resolve()),
             'scenario': scenario.path.name, 'overrides': json.dumps(scenario.overrides),
             'seed': int(plant.get('noise', {}).get('seed', 0))}
@@ -106,16 +108,16 @@ def prepare(options: RunOptions) -> scn.Scenario:
     described = shared.get('scenario', {})
     if isinstance(described, dict) and isinstance(described.get('description_file'), str):
         described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
-    shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [graph.LAUNCHER]
+    shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [interface.LAUNCHER]
     _check_agreement(scenario, scn.validate(scenario))
     return scenario
 
 
 # Values two nodes must agree on: (node, section, attribute path) pairs.
 AGREEMENT = (
-    ((graph.PLANT, 'plant', 'initial_theta'), (graph.ARM, 'scenario', 'initial_theta')),
-    ((graph.PLANT, 'plant', 'wheel_torque_limit'), (graph.MPC, 'mpc', 'wheel_torque_limit')),
-    ((graph.PLANT, 'plant', 'noise.seed'), (graph.ARM, 'scenario', 'seed')),
+    ((interface.PLANT, 'plant', 'initial_theta'), (interface.ARM, 'scenario', 'initial_theta')),
+    ((interface.PLANT, 'plant', 'wheel_torque_limit'), (interface.MPC, 'mpc', 'wheel_torque_limit')),
+    ((interface.PLANT, 'plant', 'noise.seed'), (interface.ARM, 'scenario', 'seed')),
 )
 
 
@@ -178,7 +180,7 @@ class Restarter:
         proc.log_path.rename(rotated)
         processes = self.supervisor.processes
         index = processes.index(proc)
-        new = self.supervisor.start(proc.name, graph.NODE_MODULES[proc.name], self.params_file)
+        new = self.supervisor.start(proc.name, interface.NODE_MODULES[proc.name], self.params_file)
         processes.remove(new)
         processes[index] = new
         self.events.append({'node': proc.name, 'exit': describe_exit(proc.returncode),
@@ -244,18 +246,21 @@ def run(options: RunOptions) -> RunResult:
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
     wall0 = time.monotonic()
+    cpu_start = time.process_time()
+    cpu_marks: dict[str, dict[str, float]] = {}   # 'stepping': CPU when sim time started (see _follow)
     try:
         if deployment is None:  # a deployment's domain holds the other hosts' nodes by design
             _check_domain_free(monitor, domain)
         for node in local_nodes:
-            supervisor.start(node, graph.NODE_MODULES[node], params_file)
+            supervisor.start(node, interface.NODE_MODULES[node], params_file)
         write_nodes(supervisor, run_dir)
         where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
         say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
-        if graph.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
+        if interface.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
             monitor.start_run()
-        _follow(monitor, supervisor, params, options, interrupted, say, restarter)
+        _follow(monitor, supervisor, params, options, interrupted, say, restarter,
+                lambda: cpu_marks.setdefault('stepping', cpu_seconds(supervisor, cpu_start)))
     except RunFailed as exc:
         message, code = str(exc), EXIT_FAILED
     except KeyboardInterrupt:
@@ -266,12 +271,16 @@ def run(options: RunOptions) -> RunResult:
         time.sleep(0.2)  # let the last samples in flight arrive
         wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
         rows = monitor.snapshot_rows()
+        cpu_end = cpu_seconds(supervisor, cpu_start)
         _print_events(monitor, say)
         supervisor.stop_all()
         monitor.stop()
         rclpy.try_shutdown()
         signal.signal(signal.SIGINT, previous)
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
+    stepping = cpu_marks.get('stepping', {})
+    summary['cpu_ms_per_step'] = cpu_ms_per_step(
+        {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
     save_series(rows, run_dir / SERIES_FILE)
     report.write(summary, run_dir / 'summary.json')
     return RunResult(run_dir, summary, code, message)
@@ -302,7 +311,7 @@ def _deployment(options: RunOptions, nodes: list[str]) -> Deployment | None:
 
 def _wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> None:
     t0 = time.monotonic()
-    missing = graph.expected_edges(running)
+    missing = interface.expected_edges(running)
     while time.monotonic() - t0 < timeout:
         _check_alive(supervisor, monitor)
         if interrupted['flag']:
@@ -310,7 +319,7 @@ def _wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> 
         missing = monitor.missing_edges(running)
         if not missing:
             say(f'graph connected in {time.monotonic() - t0:.1f} s '
-                f'({len(graph.expected_edges(running | {graph.LAUNCHER}))} topic edges)')
+                f'({len(interface.expected_edges(running | {interface.LAUNCHER}))} topic edges)')
             return
         time.sleep(0.1)
     shown = '; '.join(f'{t}: {p} -> {s}' for t, p, s in missing[:6])
@@ -321,7 +330,7 @@ def _check_domain_free(monitor, domain: int) -> None:
     """Refuse a ROS domain another run is using (its nodes would answer ours)."""
     time.sleep(DISCOVERY_S)
     names = monitor.get_node_names()
-    foreign = sorted({n for n in names if n in graph.NODE_MODULES} | ({graph.LAUNCHER} if names.count(graph.LAUNCHER) > 1
+    foreign = sorted({n for n in names if n in interface.NODE_MODULES} | ({interface.LAUNCHER} if names.count(interface.LAUNCHER) > 1
                                                                        else set()))
     if foreign:
         raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use by another run (found {", ".join(foreign)}); '
@@ -330,7 +339,7 @@ def _check_domain_free(monitor, domain: int) -> None:
 
 def _check_alive(supervisor, monitor, restarter: Restarter | None = None) -> None:
     """RunFailed when a node has died, unless ``restarter`` (sim time running) starts it again."""
-    if monitor.count_publishers('/clock') > 1:
+    if monitor.count_publishers(interface.CLOCK) > 1:
         raise RunFailed('another plant publishes /clock in this ROS domain: two runs share it; choose another '
                         'with --domain-id')
     sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
@@ -346,10 +355,14 @@ def _print_events(monitor, say) -> None:
             say(f'[{ev.node}] {ev.level}: {ev.message}')
 
 
-def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, say, restarter) -> None:
+def _follow(monitor, supervisor, params: RunParams, options, interrupted, say, restarter,
+            on_stepping: Callable[[], object]) -> None:
+    """Until the plant says the scenario finished; ``on_stepping()`` once sim time runs."""
     stall_limit = 3.0 * params.lockstep_timeout_s + 10.0
     last_ns, last_change = None, time.monotonic()
     while monitor.finished is None:
+        if monitor.sim_ns is not None:
+            on_stepping()
         _check_alive(supervisor, monitor, restarter)
         if interrupted['flag']:
             raise KeyboardInterrupt
@@ -378,6 +391,25 @@ def _follow(monitor, supervisor, params: scn.RunParams, options, interrupted, sa
             break
         time.sleep(0.05)
     say(f'scenario finished: {fin.message}')
+
+
+def cpu_seconds(supervisor: Supervisor, launcher_start: float) -> dict[str, float]:
+    """CPU time [s] used so far by every running node process (a restarted node: its current process
+    only) and by this launcher since ``launcher_start`` (time.process_time of the run's start)."""
+    out = {p.name: c for p in supervisor.processes if (c := p.cpu_seconds()) is not None}
+    out[interface.LAUNCHER] = time.process_time() - launcher_start
+    return out
+
+
+def cpu_ms_per_step(cpu: dict[str, float], steps: int) -> dict[str, float | None]:
+    """CPU [ms] per control step of each process while the scenario steps (``cpu``: seconds from
+    the start of sim time to its end), and their sum ``total``: what the run spends per 10 ms period
+    on the machine."""
+    if steps <= 0:
+        return {name: None for name in (*cpu, 'total')}
+    out: dict[str, float | None] = {name: 1e3 * c / steps for name, c in sorted(cpu.items())}
+    out['total'] = 1e3 * sum(cpu.values()) / steps
+    return out
 
 
 def save_series(rows: dict[str, list[dict[str, float]]], path: Path) -> Path:
@@ -413,7 +445,7 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
     else:
         missing = [k for k in ('truth', 'mpc', 'arm') if not cols.get(k)]
         out['error_metrics'] = f'no samples of {", ".join(SERIES_TOPICS[k] for k in missing)}'
-    plant = scenario.parameters(graph.PLANT).get('plant', {})
+    plant = scenario.parameters(interface.PLANT).get('plant', {})
     out.update({
         'scenario': scenario.path.name,
         'overrides': scenario.overrides,

@@ -22,40 +22,18 @@ import importlib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Mapping
 
 import yaml
 
 from piperack.core import config
 from piperack.core.config import SHARED_NODE, ConfigError
-from piperack.launch import graph
+from piperack import interface
+from piperack.interface import RunParams
 
 RUN_SECTION = 'run'
 # ROS' own parameter, allowed at the top of any block.
 ROS_PARAMETERS = frozenset({'use_sim_time'})
-
-
-@dataclass(frozen=True)
-class RunParams:
-    """The ``run`` section (``/**``): how long the run is and how time advances.
-
-    ``lockstep_timeout_s``: wall time the plant waits for the commands of one step before it reports a
-    timeout and applies its watchdog (last command, then safe default).  ``startup_timeout_s``: wall
-    time for the graph to connect.  ``nodes``: the nodes of the run, filled in by the launcher (the
-    plant waits for their subscriptions before step 0).
-    """
-
-    duration: float
-    mode: Literal['lockstep', 'realtime'] = 'lockstep'
-    lockstep_timeout_s: float = 2.0
-    startup_timeout_s: float = 60.0
-    nodes: tuple[str, ...] = ()
-
-    def validate(self) -> None:
-        if self.duration <= 0.0:
-            raise ValueError(f'duration: must be > 0, got {self.duration}')
-        if self.lockstep_timeout_s <= 0.0 or self.startup_timeout_s <= 0.0:
-            raise ValueError('lockstep_timeout_s and startup_timeout_s must be > 0')
 
 
 def node_sections(node: str) -> dict[str | None, type] | None:
@@ -63,7 +41,7 @@ def node_sections(node: str) -> dict[str | None, type] | None:
 
     Key None stands for the node's own block as one dataclass (the planner's PlannerNodeConfig); the
     other keys are sections of the node's parameters merged with ``/**``."""
-    module = importlib.import_module(graph.NODE_MODULES[node])
+    module = importlib.import_module(interface.NODE_MODULES[node])
     sections = getattr(module, 'SECTIONS', None)
     return dict(sections) if sections is not None else None
 
@@ -77,7 +55,7 @@ class Scenario:
     @property
     def nodes(self) -> list[str]:
         """The nodes to start, in start order."""
-        return [n for n in graph.NODE_MODULES if n in self.blocks]
+        return [n for n in interface.NODE_MODULES if n in self.blocks]
 
     def parameters(self, node: str) -> dict[str, Any]:
         return config.merge(self.blocks.get(SHARED_NODE, {}), self.blocks.get(node, {}))
@@ -104,13 +82,13 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file: known node blocks only, the required nodes present."""
     path = Path(path)
     blocks = config.read_parameter_file(path)
-    unknown = sorted(set(blocks) - set(graph.NODE_MODULES) - {SHARED_NODE})
+    unknown = sorted(set(blocks) - set(interface.NODE_MODULES) - {SHARED_NODE})
     if unknown:
-        raise ConfigError(f'{path}: unknown node block "{unknown[0]}" (nodes: {", ".join(graph.NODE_MODULES)})')
-    missing = [n for n in graph.REQUIRED_NODES if n not in blocks]
+        raise ConfigError(f'{path}: unknown node block "{unknown[0]}" (nodes: {", ".join(interface.NODE_MODULES)})')
+    missing = [n for n in interface.REQUIRED_NODES if n not in blocks]
     if missing:
         raise ConfigError(f'{path}: node block "{missing[0]}" is missing (every scenario runs '
-                          f'{", ".join(graph.REQUIRED_NODES)})')
+                          f'{", ".join(interface.REQUIRED_NODES)})')
     scenario = Scenario(path, blocks)
     scenario.run_params()
     return scenario

@@ -18,7 +18,9 @@ from typing import IO
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of a run: its own ROS domain, discovery on this host only, logs under run_dir,
-    unbuffered output so a dying node's last lines reach its log."""
+    unbuffered output so a dying node's last lines reach its log, and single-threaded BLAS: the nodes'
+    matrices are small, and OpenBLAS' worker threads spin while they wait (a third of the MPC node's
+    CPU per control period before this, on a machine whose two cores the whole graph shares)."""
     env = dict(os.environ if base is None else base)
     env.update({
         'ROS_DOMAIN_ID': str(domain_id),
@@ -27,6 +29,8 @@ def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = No
         'PYTHONUNBUFFERED': '1',
         'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
         'RCUTILS_COLORIZED_OUTPUT': '0',
+        'OPENBLAS_NUM_THREADS': '1',
+        'OMP_NUM_THREADS': '1',
     })
     env.pop('ROS_LOCALHOST_ONLY', None)
     return env
@@ -51,6 +55,16 @@ class NodeProcess:
     @property
     def returncode(self) -> int | None:
         return self.popen.poll()
+
+    def cpu_seconds(self) -> float | None:
+        """CPU time [s] the process has used so far, user + system, all threads (Linux /proc); None
+        once it has exited or where /proc is absent."""
+        try:
+            with open(f'/proc/{self.popen.pid}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except OSError:
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
     def tail(self, lines: int = 12) -> list[str]:
         self.log.flush()

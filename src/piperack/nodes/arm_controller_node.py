@@ -1,6 +1,7 @@
 """arm_controller_node: the Section-7 hybrid motion/force controller (piperack.core.hybrid_control).
 
-Inputs (cached, validated): /joint_states, /rover/odom, /probe/wrench of step t_k; the plan
+Inputs (validated, the state kept by stamp: piperack.runtime.pairing): /joint_states, /rover/odom,
+/probe/wrench of step t_k; the plan
 /planner/ee_trajectory (latched); the MPC's /mpc/stabilizing_force and /rover/wheel_torques.  One
 controller step runs in the callback that completes step t_k and publishes /arm/joint_torques and
 /arm/status stamped t_k.
@@ -21,7 +22,8 @@ arm stays folded and the CoM fixed in S).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
 (``mpc.use_arm_force``, read from the shared block): one switch disables F_p end to end.
 
-A repeated stamp gets the cached answer again.  Watchdog (on /clock, sim time): without a valid state
+A repeated stamp gets the cached answer again.  Watchdog (on sim time, no /clock subscription of its
+own: PiperackNode.on_sim_time): without a valid state
 for more than 5 control periods it holds tau = g(q) of the last valid state (gravity compensation,
 zero-acceleration hold) and reports WARN.
 """
@@ -32,16 +34,14 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from piperack import resources
-from piperack.core import model as rm
+from piperack import interface, resources
+from piperack.core import model as robot_model
 from piperack.core.arm_reference import (ArmReference, ArmReferenceParams, desired_position_in_world,
                                          hold_reference, plan_posture)
 from piperack.core.case2 import ScenarioConfig
@@ -50,19 +50,21 @@ from piperack.core.mpc import MpcParams
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
-from piperack.launch import graph
-from piperack.launch.scenario import RunParams
+from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
+from piperack.runtime.pairing import StampedInputs
+from piperack.runtime.watchdog import Freshness
 
 SECTIONS = {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
             'mpc': MpcParams, 'run': RunParams}
 WATCHDOG_PERIODS = 5
+JOINTS, ODOM, WRENCH = 'joints', 'odom', 'wrench'
 
 
 class ArmControllerNode(common.PiperackNode):
     def __init__(self) -> None:
-        super().__init__(graph.ARM)
+        super().__init__(interface.ARM)
         params = common.load_section(self, HybridParams, 'arm_controller', required=False)
         mpc = common.load_section(self, MpcParams, 'mpc', required=False)
         self.scenario = common.load_section(self, ScenarioConfig, 'scenario', required=False)
@@ -73,24 +75,22 @@ class ArmControllerNode(common.PiperackNode):
                                                                                    enabled=False))
         self.params = params
         self.mpc_params = mpc
-        self.with_planner = graph.PLANNER in run.nodes
-        self.with_mpc = graph.MPC in run.nodes or not run.nodes
+        self.with_planner = interface.PLANNER in run.nodes
+        self.with_mpc = interface.MPC in run.nodes or not run.nodes
         self.lockstep = run.mode == 'lockstep'
         desc = load_description(resources.config_path('robot.yaml'))
         self.rover, self.rack = desc.robot.rover, desc.rack
-        self.model = rm.load_robot_model()
-        self.data = rm.create_data(self.model)
+        self.model = robot_model.load_robot_model()
+        self.data = robot_model.create_data(self.model)
         self.controller = HybridController(self.model, self.rover, self.rack, params)
         self.state = HybridState()
         self.arm_names = self.model.joint_names
-        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.joint_names = tuple(self.arm_names) + robot_model.WHEEL_JOINTS
         self.period_ns = cv.seconds_to_ns(params.period)
-        self.freshness = common.Freshness(self.period_ns, WATCHDOG_PERIODS)
+        self.freshness = Freshness(self.period_ns, WATCHDOG_PERIODS)
         self.ratio = self.rack.support.radius / self.rover.wheel_radius
 
-        self.joints: cv.JointVector | None = None
-        self.odom: cv.RoverState | None = None
-        self.wrench: tuple[int, np.ndarray] | None = None
+        self.inputs = StampedInputs((JOINTS, ODOM, WRENCH))
         # The MPC's answers by stamp: F_p's moment about the pipe axis, and the wheel torques (the MPC may
         # answer step k before this controller has taken step k, so one slot is not enough).
         self.moments: dict[int, float] = {}
@@ -102,46 +102,53 @@ class ArmControllerNode(common.PiperackNode):
         self.answer: JointState | None = None
         self.last_q: tuple[np.ndarray, float] | None = None
 
-        self.pub_tau = self.create_publisher(JointState, '/arm/joint_torques', common.RELIABLE)
-        self.pub_status = self.create_publisher(Float64MultiArray, '/arm/status', common.SERIES)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
-        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
-        self.create_subscription(WrenchStamped, '/probe/wrench', self._on_wrench, common.LATEST)
+        self.pub_tau = self.create_publisher(JointState, interface.ARM_TORQUES, common.RELIABLE)
+        self.pub_status = self.create_publisher(Float64MultiArray, interface.ARM_STATUS, common.SERIES)
+        self.create_subscription(JointState, interface.JOINT_STATES, self._on_joints, common.STATE)
+        self.create_subscription(Odometry, interface.ODOM, self._on_odom, common.STATE)
+        self.create_subscription(WrenchStamped, interface.PROBE_WRENCH, self._on_wrench, common.STATE)
         # The MPC's answers keep their history: the one of t_(k-1) must survive the arrival of t_k's.
-        self.create_subscription(WrenchStamped, '/mpc/stabilizing_force', self._on_force, common.REQUESTS)
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.REQUESTS)
-        self.create_subscription(MultiDOFJointTrajectory, '/planner/ee_trajectory', self._on_trajectory,
+        self.create_subscription(WrenchStamped, interface.STABILIZING_FORCE, self._on_force, common.REQUESTS)
+        self.create_subscription(JointState, interface.WHEEL_TORQUES, self._on_wheels, common.REQUESTS)
+        self.create_subscription(MultiDOFJointTrajectory, interface.EE_TRAJECTORY, self._on_trajectory,
                                  common.LATCHED)
-        self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
+        self.on_sim_time(self._on_time)
         self.diagnostics.report('OK', 'waiting for state' + (' and the plan' if self.with_planner else ''))
 
     # -- inputs ------------------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
         try:
-            self.joints = cv.parse_joint_state(msg, self.joint_names)
+            joints = cv.parse_joint_state(msg, self.joint_names)
         except cv.Rejected as exc:
-            return self.reject('/joint_states', str(exc))
+            return self.reject(interface.JOINT_STATES, str(exc))
+        if joints.stamp_ns == self.answered_ns and self.answer is not None:
+            # The plant re-sends the state it waits for (the start handshake): answer it again.
+            self.pub_tau.publish(self.answer)
+            return
+        self.inputs.put(JOINTS, joints.stamp_ns, joints)
         self._maybe_step()
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            self.odom = cv.parse_odometry(msg)
+            odom = cv.parse_odometry(msg)
         except cv.Rejected as exc:
-            return self.reject('/rover/odom', str(exc))
+            return self.reject(interface.ODOM, str(exc))
+        self.inputs.put(ODOM, odom.stamp_ns, odom)
         self._maybe_step()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         try:
-            self.wrench = (cv.stamp_ns(msg.header.stamp), cv.parse_wrench(msg, cv.PROBE_FRAME))
+            wrench = cv.parse_wrench(msg, cv.PROBE_FRAME)
         except cv.Rejected as exc:
-            return self.reject('/probe/wrench', str(exc))
+            return self.reject(interface.PROBE_WRENCH, str(exc))
+        self.inputs.put(WRENCH, cv.stamp_ns(msg.header.stamp), wrench)
         self._maybe_step()
 
     def _on_force(self, msg: WrenchStamped) -> None:
         try:
             w = cv.parse_wrench(msg, cv.WORLD_FRAME)
         except cv.Rejected as exc:
-            return self.reject('/mpc/stabilizing_force', str(exc))
+            return self.reject(interface.STABILIZING_FORCE, str(exc))
         self._keep(self.moments, cv.stamp_ns(msg.header.stamp), float(w[3]))
         self._maybe_step()
 
@@ -149,7 +156,7 @@ class ArmControllerNode(common.PiperackNode):
         try:
             cmd = cv.parse_joint_state(msg, cv.EQUIVALENT_WHEELS, require=('effort',))
         except cv.Rejected as exc:
-            return self.reject('/rover/wheel_torques', str(exc))
+            return self.reject(interface.WHEEL_TORQUES, str(exc))
         self._keep(self.wheel_torques, cmd.stamp_ns, (float(cmd.effort[0]), float(cmd.effort[1])))
         self._maybe_step()
 
@@ -157,29 +164,24 @@ class ArmControllerNode(common.PiperackNode):
         try:
             self.trajectory = cv.parse_trajectory(msg)
         except cv.Rejected as exc:
-            return self.reject('/planner/ee_trajectory', str(exc))
+            return self.reject(interface.EE_TRAJECTORY, str(exc))
         self.diagnostics.report('OK', 'plan received', samples=len(self.trajectory.t),
                                 duration_s=f'{self.trajectory.duration:.3f}')
         self._maybe_step()
 
     # -- the step ----------------------------------------------------------------------------------
     def _maybe_step(self) -> None:
-        j, o, w = self.joints, self.odom, self.wrench
-        if j is None or o is None or w is None or not (j.stamp_ns == o.stamp_ns == w[0]):
-            return
-        ns = j.stamp_ns
-        if ns == self.answered_ns and self.answer is not None:
-            self.pub_tau.publish(self.answer)
-            return
-        if ns < self.answered_ns:
-            return
+        """Answer every complete state that is due (lockstep: in order, each once the MPC's answer to
+        the period before it is in; realtime: the newest)."""
         if self.with_planner and self.trajectory is None:
             return
-        previous = ns - self.period_ns
-        if self.lockstep and self.with_mpc and ns > 0 and not (previous in self.moments
-                                                               and previous in self.wheel_torques):
-            return  # the MPC's answer to the previous step is still in flight
-        self._step(ns, j, o, w[1])
+        while (ns := self.inputs.due(self.answered_ns, oldest_first=self.lockstep)) is not None:
+            previous = ns - self.period_ns
+            if self.lockstep and self.with_mpc and ns > 0 and not (previous in self.moments
+                                                                   and previous in self.wheel_torques):
+                return  # the MPC's answer to the previous step is still in flight
+            got = self.inputs.take(ns)
+            self._step(ns, got[JOINTS], got[ODOM], got[WRENCH])
 
     def _keep(self, store: dict, stamp: int, value) -> None:
         store[stamp] = value
@@ -255,12 +257,11 @@ class ArmControllerNode(common.PiperackNode):
         else:
             self.diagnostics.report('OK', 'running', tasks=','.join(d.active_tasks))
 
-    def _on_clock(self, msg: Clock) -> None:
-        now = cv.stamp_ns(msg.clock)
-        if self.freshness.last_ns is None or not self.freshness.stale(now) or now <= self.answered_ns:
+    def _on_time(self, now: int) -> None:
+        if not self.freshness.needs_hold(now, self.answered_ns):
             return
         q, roll = self.last_q
-        tau = np.clip(rm.gravity_torques(self.model, self.data, q, roll), -self.controller.limit,
+        tau = np.clip(robot_model.gravity_torques(self.model, self.data, q, roll), -self.controller.limit,
                       self.controller.limit)
         msg = cv.joint_state_msg(now, self.arm_names, effort=tau)
         self.pub_tau.publish(msg)
@@ -270,11 +271,7 @@ class ArmControllerNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        return common.spin_node(ArmControllerNode)
-    finally:
-        rclpy.try_shutdown()
+    return common.main_for(ArmControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -10,41 +10,39 @@ from __future__ import annotations
 
 import sys
 import traceback
-from dataclasses import dataclass
 from typing import Any, Callable, Mapping, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
+from piperack.nodes.executor import LeanExecutor
 
 T = TypeVar('T')
 
-# docs/INTERFACES.md: "reliable", "requests" and "latched".
-RELIABLE = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                      history=HistoryPolicy.KEEP_LAST, depth=10)
-LATCHED = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST, depth=1)
-# The MPC's answers, which the arm controller needs exactly (lockstep: the previous period's): kept by the
-# publisher for late-matching readers, so an answer published before DDS has matched the arm controller's
-# reader (the start-up race of step 0) still reaches it.
-REQUESTS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                      history=HistoryPolicy.KEEP_LAST, depth=10)
-# Subscriptions of the state in the controllers: only the newest
-# sample matters, so a late reader never works through a backlog of stale steps (realtime mode).  In
-# lockstep at most one sample per topic is ever outstanding, so nothing is lost.
-LATEST = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                    history=HistoryPolicy.KEEP_LAST, depth=1)
-# Time series the summary is computed from (/plant/truth, /mpc/status, /arm/status): a deeper history so
-# a briefly busy reader (launcher, recorder) loses no sample.
-SERIES = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                    history=HistoryPolicy.KEEP_LAST, depth=200)
+
+
+def qos_profile(spec: interface.QosSpec) -> QoSProfile:
+    """The rclpy profile of a contract QoS (piperack.interface)."""
+    return QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_LAST, depth=spec.depth)
+
+
+RELIABLE = qos_profile(interface.RELIABLE)
+LATCHED = qos_profile(interface.LATCHED)
+REQUESTS = qos_profile(interface.REQUESTS)
+STATE = qos_profile(interface.STATE)
+SERIES = qos_profile(interface.SERIES)
 
 # Parameters rclpy declares on every node by itself: not part of any scenario section.
 IMPLICIT_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
@@ -90,7 +88,7 @@ class Diagnostics:
 
     def __init__(self, node: Node, qos: QoSProfile = RELIABLE) -> None:
         self._node = node
-        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', qos)
+        self._pub = node.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos)
         self._status: tuple[str, str, dict[str, object]] = ('OK', 'starting', {})
         node.create_timer(1.0, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -121,27 +119,6 @@ class Diagnostics:
         self._pub.publish(msg)
 
 
-@dataclass
-class Freshness:
-    """Watchdog on one input, in sim time: stale once nothing newer than ``max_periods`` control
-    periods has arrived (or nothing at all yet)."""
-
-    period_ns: int
-    max_periods: int
-    last_ns: int | None = None
-
-    def update(self, ns: int) -> None:
-        self.last_ns = ns if self.last_ns is None else max(self.last_ns, ns)
-
-    def age_periods(self, now_ns: int) -> float:
-        if self.last_ns is None:
-            return float('inf')
-        return (now_ns - self.last_ns) / self.period_ns
-
-    def stale(self, now_ns: int) -> bool:
-        return self.age_periods(now_ns) > self.max_periods
-
-
 class PiperackNode(Node):
     """Base of the piperack nodes: sim time, parameters from the scenario, a Diagnostics reporter.
 
@@ -153,8 +130,17 @@ class PiperackNode(Node):
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.diagnostics = Diagnostics(self)
 
-    def run(self, executor: SingleThreadedExecutor) -> None:
+    def run(self, executor: LeanExecutor) -> None:
         executor.spin()
+
+    def on_sim_time(self, callback: Callable[[int], None]) -> None:
+        """Call ``callback(now_ns)`` whenever sim time advances: a jump callback on the clock rclpy's
+        TimeSource drives from /clock, so a watchdog needs no /clock subscription of its own (one
+        message fewer per control period)."""
+        clock = self.get_clock()
+        self._sim_time_handle = clock.create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None, on_clock_change=False),
+            post_callback=lambda jump: callback(clock.now().nanoseconds))
 
     def reject(self, topic: str, reason: str) -> None:
         """A malformed message was dropped: say so (WARN), never apply it."""
@@ -176,7 +162,7 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
               flush=True)
         return 1
-    executor = SingleThreadedExecutor()
+    executor = LeanExecutor()
     executor.add_node(node)
     try:
         node.run(executor)

@@ -1,13 +1,15 @@
 """mpc_node: the Section-6 MPC (piperack.core.mpc) on the ROS graph.
 
-Inputs /joint_states and /rover/odom (cached, validated); when both of one stamp t_k are in, one MPC
-step runs in the callback that completed the pair: x = [theta, theta_dot] and the geometry from
+Inputs /joint_states and /rover/odom (validated, kept by stamp: piperack.runtime.pairing); when both
+of one stamp t_k are in, one MPC step runs in the callback that completed the pair (lockstep: every
+period in order; realtime: the newest complete one): x = [theta, theta_dot] and the geometry from
 piperack.nodes.conversions.robot_state, u = MpcController.step(x, geometry).  Outputs, stamped t_k:
 /rover/wheel_torques (tau_w1, tau_w2), /mpc/stabilizing_force (F_p in W: u1 along t_0 at the CoM, and
 its moment L u1 about the pipe axis) and /mpc/status.
 
 A repeated stamp (the plant re-sends step 0 until the graph answers) gets the cached answer again, so
-the controller state advances once per step.  Watchdog (on /clock, sim time): without a valid state
+the controller state advances once per step.  Watchdog (on sim time, no /clock subscription of its
+own: PiperackNode.on_sim_time): without a valid state
 for more than 5 control periods, it sends the brake request (velocity 0 on /rover/wheel_torques: the
 plant holds the wheels on its own wheel angles), F_p = 0, and reports WARN.
 """
@@ -16,83 +18,87 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from piperack import resources
-from piperack.core import model as rm
-from piperack.core import rover_dynamics as rd
+from piperack import interface, resources
+from piperack.core import model as robot_model
 from piperack.core.mpc import MpcCommand, MpcController, MpcParams
 from piperack.core.params import load_description
-from piperack.launch import graph
+from piperack.core.rover_dynamics import rover_model_from_urdf
+from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
+from piperack.runtime.pairing import StampedInputs
+from piperack.runtime.watchdog import Freshness
 
-SECTIONS = {'mpc': MpcParams}
+SECTIONS = {'mpc': MpcParams, 'run': RunParams}
+JOINTS, ODOM = 'joints', 'odom'
 WATCHDOG_PERIODS = 5
 
 
 class MpcNode(common.PiperackNode):
     def __init__(self) -> None:
-        super().__init__(graph.MPC)
+        super().__init__(interface.MPC)
         self.params = common.load_section(self, MpcParams, 'mpc', required=False)
+        self.lockstep = common.load_section(self, RunParams, 'run').mode == 'lockstep'
         desc = load_description(resources.config_path('robot.yaml'))
         self.rover, self.pipe = desc.robot.rover, desc.rack.support
-        self.model = rm.load_robot_model()
-        self.data = rm.create_data(self.model)
+        self.model = robot_model.load_robot_model()
+        self.data = robot_model.create_data(self.model)
         self.arm_names = self.model.joint_names
-        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.joint_names = tuple(self.arm_names) + robot_model.WHEEL_JOINTS
         self.period_ns = cv.seconds_to_ns(self.params.sample_time)
         self.controller: MpcController | None = None  # built from the first state's arm configuration
-        self.freshness = common.Freshness(self.period_ns, WATCHDOG_PERIODS)
-        self.joints: cv.JointVector | None = None
-        self.odom: cv.RoverState | None = None
+        self.freshness = Freshness(self.period_ns, WATCHDOG_PERIODS)
+        self.inputs = StampedInputs((JOINTS, ODOM))
         self.answered_ns = -1
         self.answer: tuple[JointState, WrenchStamped] | None = None
 
-        self.pub_wheels = self.create_publisher(JointState, '/rover/wheel_torques', common.REQUESTS)
-        self.pub_force = self.create_publisher(WrenchStamped, '/mpc/stabilizing_force', common.REQUESTS)
-        self.pub_status = self.create_publisher(Float64MultiArray, '/mpc/status', common.SERIES)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, common.LATEST)
-        self.create_subscription(Odometry, '/rover/odom', self._on_odom, common.LATEST)
-        self.create_subscription(Clock, '/clock', self._on_clock, common.RELIABLE)
+        self.pub_wheels = self.create_publisher(JointState, interface.WHEEL_TORQUES, common.REQUESTS)
+        self.pub_force = self.create_publisher(WrenchStamped, interface.STABILIZING_FORCE, common.REQUESTS)
+        self.pub_status = self.create_publisher(Float64MultiArray, interface.MPC_STATUS, common.SERIES)
+        self.create_subscription(JointState, interface.JOINT_STATES, self._on_joints, common.STATE)
+        self.create_subscription(Odometry, interface.ODOM, self._on_odom, common.STATE)
+        self.on_sim_time(self._on_time)
         self.diagnostics.report('OK', 'waiting for state')
 
     def _on_joints(self, msg: JointState) -> None:
         try:
-            self.joints = cv.parse_joint_state(msg, self.joint_names)
+            joints = cv.parse_joint_state(msg, self.joint_names)
         except cv.Rejected as exc:
-            self.reject('/joint_states', str(exc))
+            self.reject(interface.JOINT_STATES, str(exc))
             return
-        self._maybe_step()
-
-    def _on_odom(self, msg: Odometry) -> None:
-        try:
-            self.odom = cv.parse_odometry(msg)
-        except cv.Rejected as exc:
-            self.reject('/rover/odom', str(exc))
-            return
-        self._maybe_step()
-
-    def _maybe_step(self) -> None:
-        j, o = self.joints, self.odom
-        if j is None or o is None or j.stamp_ns != o.stamp_ns:
-            return
-        if j.stamp_ns == self.answered_ns and self.answer is not None:
+        if joints.stamp_ns == self.answered_ns and self.answer is not None:
+            # The plant re-sends the state it waits for (the start handshake): answer it again.
             self.pub_wheels.publish(self.answer[0])
             self.pub_force.publish(self.answer[1])
             return
-        if j.stamp_ns < self.answered_ns:
+        self.inputs.put(JOINTS, joints.stamp_ns, joints)
+        self._step_due()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            odom = cv.parse_odometry(msg)
+        except cv.Rejected as exc:
+            self.reject(interface.ODOM, str(exc))
             return
+        self.inputs.put(ODOM, odom.stamp_ns, odom)
+        self._step_due()
+
+    def _step_due(self) -> None:
+        while (ns := self.inputs.due(self.answered_ns, oldest_first=self.lockstep)) is not None:
+            got = self.inputs.take(ns)
+            self._step(got[JOINTS], got[ODOM])
+
+    def _step(self, j: cv.JointVector, o: cv.RoverState) -> None:
         n = len(self.arm_names)
         q, dq = j.position[:n], j.velocity[:n]
         if self.controller is None:
             self.controller = MpcController(
-                self.params, rd.rover_model_from_urdf(self.model, self.rover, self.pipe, q))
+                self.params, rover_model_from_urdf(self.model, self.rover, self.pipe, q))
         state = cv.robot_state(self.model, self.data, self.rover, self.pipe, o, q, dq)
         cmd = self.controller.step(state.x, state.geometry)
         self.freshness.update(j.stamp_ns)
@@ -125,11 +131,9 @@ class MpcNode(common.PiperackNode):
             'slack_max': cmd.slack_max, 'iterations': float(cmd.iterations), 'L': L,
             'hold': 0.0}))
 
-    def _on_clock(self, msg: Clock) -> None:
-        now = cv.stamp_ns(msg.clock)
-        if self.freshness.last_ns is None or not self.freshness.stale(now) or now <= self.answered_ns:
-            return
-        self._hold(now)
+    def _on_time(self, now: int) -> None:
+        if self.freshness.needs_hold(now, self.answered_ns):
+            self._hold(now)
 
     def _hold(self, now: int) -> None:
         """Safe command without fresh state: the brake request (velocity 0) on /rover/wheel_torques, so
@@ -147,11 +151,7 @@ class MpcNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        return common.spin_node(MpcNode)
-    finally:
-        rclpy.try_shutdown()
+    return common.main_for(MpcNode, args)
 
 
 if __name__ == '__main__':

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack.core.case2 import PlannerNodeConfig, ScenarioConfig, plan_case2
-from piperack.launch import graph
+from piperack import interface
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 
@@ -25,11 +24,11 @@ SECTIONS = {None: PlannerNodeConfig, 'scenario': ScenarioConfig}
 
 class PlannerNode(common.PiperackNode):
     def __init__(self) -> None:
-        super().__init__(graph.PLANNER)
+        super().__init__(interface.PLANNER)
         plan = plan_case2(common.params_file())
         samples = plan.samples()
-        self.pub_traj = self.create_publisher(MultiDOFJointTrajectory, '/planner/ee_trajectory', common.LATCHED)
-        self.pub_path = self.create_publisher(Path, '/planner/path', common.LATCHED)
+        self.pub_traj = self.create_publisher(MultiDOFJointTrajectory, interface.EE_TRAJECTORY, common.LATCHED)
+        self.pub_path = self.create_publisher(Path, interface.PLANNER_PATH, common.LATCHED)
         self.pub_traj.publish(cv.trajectory_msg(samples, 0))
         path = Path()
         path.header.frame_id = cv.WORLD_FRAME
@@ -45,11 +44,7 @@ class PlannerNode(common.PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        return common.spin_node(PlannerNode)
-    finally:
-        rclpy.try_shutdown()
+    return common.main_for(PlannerNode, args)
 
 
 if __name__ == '__main__':

@@ -4,11 +4,11 @@ Each control period k (t_k = k Ts) it publishes /clock = t_k, the measurement (/
 /rover/odom, /probe/wrench, stamped t_k) and /plant/truth, then steps the physics with the commands
 stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm controller).
 
-- lockstep (default): the step waits for both commands of step k, up to ``run.lockstep_timeout_s`` of
+- lockstep (default): the step waits for both commands it applies, up to ``run.lockstep_timeout_s`` of
   wall time; a timeout is reported on /diagnostics and counted (``lockstep_timeouts``), never a silent
   hang.  After a timeout the input is "degraded": later steps wait one control period for it until
   it is fresh again.
-- realtime: period k ends at t0 + (k+1) Ts on the wall clock.  The commands of step k must arrive
+- realtime: period k ends at t0 + (k+1) Ts on the wall clock.  The commands step k applies must arrive
   before it, the physics then runs at once and the state of step k+1 goes out at the period's end;
   commands not in by then, or a step finished after it, are a deadline miss (``deadline_misses``).
 - watchdog: an input without a fresh command gets its last command for one period, then the safe
@@ -18,11 +18,11 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
 - malformed commands (wrong names or lengths, NaN, torques beyond the limits: the controllers never
   exceed them) are rejected with a diagnostic and never applied; a valid command of the same stamp
   still serves the step.
-- origin: the commands of one input are one stream, the DDS writer's publication sequence numbers
-  (rclpy's MessageInfo carries no writer id) counting up by one; while another node publishes on the
-  topic, a well-formed command that does not continue the stream it is bound to comes from that
-  publisher and is rejected (docs/INTERFACES.md, :meth:`PlantNode._origin`).  The stream is bound at
-  the first command and follows the expected node's publisher when it is a new one (a restart).
+- origin: the commands of one input are one stream (piperack.runtime.gate.OriginRule): a sample that
+  does not continue it is judged against the graph, so a foreign publisher is refused and a restarted
+  controller's new writer is followed whatever the discovery timing (docs/INTERFACES.md).
+- schedule: step k applies the commands answering the state of t_(k - d), d = ``run.command_delay_periods``
+  (piperack.runtime.schedule; default 1: control and physics overlap).
 - ``state_faults`` (piperack.sim.state_faults, off by default): the fault suite's dropped, delayed or
   reordered state messages to the controllers, counted in ``state_faults_injected``.
 
@@ -41,20 +41,21 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64MultiArray
 
-from piperack.core import model as rm
+from piperack import interface
+from piperack.core import model as robot_model
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
-from piperack.launch import graph
-from piperack.launch.scenario import RunParams
+from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
+from piperack.nodes.executor import LeanExecutor
+from piperack.runtime.gate import CommandRefused, OriginRule, Writer, check_command
+from piperack.runtime.schedule import command_stamp_ns
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
@@ -66,22 +67,9 @@ SECTIONS = {'run': RunParams, 'plant': PlantParams, 'state_faults': StateFaults}
 HOLD_KP = 20.0
 HOLD_KD = 0.5
 HANDSHAKE_PERIOD_S = 0.25
-LIMIT_TOLERANCE = 1e-6  # relative: commands at their limit to rounding are not over it
 DRAIN_CALLBACKS = 8  # callbacks taken without waiting when behind the realtime schedule
 WHEEL, ARM = 'wheel', 'arm'
-# Sequence numbers a command stream may skip while another publisher is on its topic (samples lost
-# on the way): a foreign writer's count is unlikely to fall within them.
-SEQUENCE_GAP = 20
-COMMANDS = {WHEEL: ('/rover/wheel_torques', graph.MPC), ARM: ('/arm/joint_torques', graph.ARM)}
-
-
-@dataclass
-class Stream:
-    """The command stream an input is bound to: the publication sequence number its writer's next
-    message carries, and the expected node's publishers on the topic (endpoint gids) when bound."""
-
-    next_seq: int | None = None
-    writers: frozenset[tuple[int, ...]] = frozenset()
+COMMANDS = {WHEEL: (interface.WHEEL_TORQUES, interface.MPC), ARM: (interface.ARM_TORQUES, interface.ARM)}
 
 
 def is_brake(cmd: cv.JointVector) -> bool:
@@ -90,42 +78,40 @@ def is_brake(cmd: cv.JointVector) -> bool:
     return cmd.velocity.size > 0
 
 
-def check_wheel_command(cmd: cv.JointVector) -> None:
-    if np.any(cmd.velocity != 0.0):
-        raise cv.Rejected('velocity: a wheel command may carry velocity 0 only (the brake request)')
-
-
 class PlantNode(common.PiperackNode):
     def __init__(self) -> None:
-        super().__init__(graph.PLANT)
+        super().__init__(interface.PLANT)
         self.run_params = common.load_section(self, RunParams, 'run')
         self.params = common.load_section(self, PlantParams, 'plant', required=False)
         self.state_faults = common.load_section(self, StateFaults, 'state_faults', required=False)
         self.plant = Plant(self.params)
         self.model = self.plant.model
-        self.model_data = rm.create_data(self.model)
+        self.model_data = robot_model.create_data(self.model)
         self.avoidance = AvoidanceParams()
         self.skeleton = build_skeleton(self.model.arm, self.avoidance)
         self.arm_names = self.model.joint_names
-        self.joint_names = tuple(self.arm_names) + rm.WHEEL_JOINTS
+        self.joint_names = tuple(self.arm_names) + robot_model.WHEEL_JOINTS
         self.period_ns = cv.seconds_to_ns(self.params.control_period)
         self.n_steps = int(round(self.run_params.duration / self.params.control_period))
         self.wheel_limit = self.params.wheel_torque_limit
         self.arm_limit = np.minimum(self.params.arm_torque_limit, self.model.effort_limit)
 
-        self.pub_clock = self.create_publisher(Clock, '/clock', common.RELIABLE)
-        self.pub_joints = self.create_publisher(JointState, '/joint_states', common.RELIABLE)
-        self.pub_odom = self.create_publisher(Odometry, '/rover/odom', common.RELIABLE)
-        self.pub_wrench = self.create_publisher(WrenchStamped, '/probe/wrench', common.RELIABLE)
-        self.pub_truth = self.create_publisher(Float64MultiArray, '/plant/truth', common.SERIES)
+        self.delay = self.run_params.command_delay_periods
+        self.pub_clock = self.create_publisher(Clock, interface.CLOCK, common.RELIABLE)
+        self.pub_joints = self.create_publisher(JointState, interface.JOINT_STATES, common.RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, interface.ODOM, common.RELIABLE)
+        self.pub_wrench = self.create_publisher(WrenchStamped, interface.PROBE_WRENCH, common.RELIABLE)
+        self.pub_truth = self.create_publisher(Float64MultiArray, interface.TRUTH, common.SERIES)
         # Depth 10: a valid command must not be pushed out by a burst from a faulty publisher.
-        self.create_subscription(JointState, '/rover/wheel_torques', self._on_wheels, common.RELIABLE)
-        self.create_subscription(JointState, '/arm/joint_torques', self._on_arm, common.RELIABLE)
-        self.streams = {WHEEL: Stream(), ARM: Stream()}
-        self.started = graph.LAUNCHER not in self.run_params.nodes
-        self.create_subscription(Empty, '/launcher/start', self._on_start, common.LATCHED)
+        self.create_subscription(JointState, interface.WHEEL_TORQUES, self._on_wheels, common.RELIABLE)
+        self.create_subscription(JointState, interface.ARM_TORQUES, self._on_arm, common.RELIABLE)
+        self.origin = {key: OriginRule(node) for key, (_, node) in COMMANDS.items()}
+        self.started = interface.LAUNCHER not in self.run_params.nodes
+        self.create_subscription(Empty, interface.START, self._on_start, common.LATCHED)
 
-        self.latest: dict[str, cv.JointVector | None] = {WHEEL: None, ARM: None}
+        # Valid commands by stamp: with the plant a period ahead, the answers to t_(k-1) and t_k can both
+        # be in before step k takes the first.
+        self.commands: dict[str, dict[int, cv.JointVector]] = {WHEEL: {}, ARM: {}}
         self.applied: dict[str, np.ndarray | None] = {WHEEL: None, ARM: None}
         self.missing = {WHEEL: 0, ARM: 0}       # consecutive periods without a fresh command
         self.degraded = {WHEEL: False, ARM: False}
@@ -151,70 +137,40 @@ class PlantNode(common.PiperackNode):
         self._accept(ARM, msg, info, self.arm_names, self.arm_limit)
 
     def _accept(self, key: str, msg: JointState, info: dict, names, limit) -> None:
+        """Keep a command for its step if the gate lets it through (piperack.runtime.gate); a refused
+        one is counted and said, and the step keeps the valid command of its stamp if there is one."""
         topic = COMMANDS[key][0]
-        # Malformed (names, lengths, NaN) or beyond the torque limits (the controllers never exceed them:
-        # such a command comes from a faulty or foreign publisher) is rejected, and the step keeps the
-        # valid command of its stamp if there is one.
         try:
             cmd = cv.parse_joint_state(msg, names, require=('effort',))
-            if key == WHEEL:
-                check_wheel_command(cmd)
-            over = np.abs(cmd.effort) > np.asarray(limit) * (1.0 + LIMIT_TOLERANCE)
-            if np.any(over):
-                i = int(np.flatnonzero(over)[0])
-                raise cv.Rejected(f'effort of {cmd.names[i]} = {cmd.effort[i]:.4g} N m exceeds the limit '
-                                  f'{np.broadcast_to(limit, over.shape)[i]:.4g} N m')
-        except cv.Rejected as exc:
+            check_command(cmd.names, cmd.effort, cmd.velocity, limit, cmd.stamp_ns, self.k * self.period_ns,
+                          wheel=key == WHEEL)
+            foreign = self.origin[key].check(int(info['publication_sequence_number']),
+                                             lambda: self._writers(topic))
+            if foreign:
+                raise CommandRefused(foreign)
+        except (cv.Rejected, CommandRefused) as exc:
             self.counters['commands_rejected'] += 1
             self.reject(topic, str(exc))
             return
-        if cmd.stamp_ns > self.k * self.period_ns:
-            self.counters['commands_rejected'] += 1
-            self.reject(topic, f'stamp {cmd.stamp_ns} ns is ahead of the plant (step {self.k})')
-            return
-        foreign = self._origin(key, int(info['publication_sequence_number']))
-        if foreign:
-            self.counters['commands_rejected'] += 1
-            self.reject(topic, foreign)
-            return
-        previous = self.latest[key]
-        if previous is None or cmd.stamp_ns >= previous.stamp_ns:
-            self.latest[key] = cmd
+        store = self.commands[key]
+        store[cmd.stamp_ns] = cmd
+        for old in [t for t in store if t < self._due_stamp() - self.period_ns]:
+            del store[old]
 
-    def _writers(self, key: str) -> tuple[frozenset[tuple[int, ...]], int]:
-        """The expected node's publishers on the input's topic (endpoint gids) and how many others."""
-        topic, node = COMMANDS[key]
-        infos = self.get_publishers_info_by_topic(topic)
-        expected = frozenset(tuple(i.endpoint_gid) for i in infos if i.node_name == node)
-        return expected, len(infos) - len(expected)
+    def _due_stamp(self) -> int:
+        """The stamp of the commands step k applies (the answer to the state of t_(k - delay))."""
+        return command_stamp_ns(self.k, self.delay, self.period_ns)
 
-    def _origin(self, key: str, seq: int) -> str | None:
-        """None if the command may come from the expected node; else the reason to reject it.
+    def _due(self, key: str) -> cv.JointVector:
+        return self.commands[key][self._due_stamp()]
 
-        It does if it continues the input's stream (the writer's publication sequence + 1), and, on a
-        mismatch (the graph is read only then): if no other node publishes on the topic (samples of the
-        stream were lost, or the node was restarted), if the expected node's publisher is a new one (a
-        restart), or if it skips at most SEQUENCE_GAP numbers ahead (samples lost while another
-        publisher is present).  The stream then follows it."""
-        stream = self.streams[key]
-        if stream.next_seq is None or seq == stream.next_seq:
-            if not stream.writers:   # until discovery lists the expected node's writer
-                stream.writers = self._writers(key)[0]
-            stream.next_seq = seq + 1
-            return None
-        writers, others = self._writers(key)
-        # A restart is a change of a KNOWN writer set (an empty one means discovery had not listed the
-        # expected writer yet: a foreign sample must not take the stream over then).
-        restarted = bool(stream.writers) and len(writers) == 1 and writers != stream.writers
-        if others == 0 or restarted or stream.next_seq < seq <= stream.next_seq + SEQUENCE_GAP:
-            stream.writers, stream.next_seq = writers, seq + 1
-            return None
-        return (f'publication sequence {seq} does not continue the stream of {COMMANDS[key][1]} '
-                f'(next {stream.next_seq}) while {others} other publisher(s) are on the topic')
+    def _writers(self, topic: str) -> list[Writer]:
+        return [Writer(tuple(i.endpoint_gid), i.node_name)
+                for i in self.get_publishers_info_by_topic(self.resolve_topic_name(topic))]
 
     def _fresh(self, key: str) -> bool:
-        cmd = self.latest[key]
-        return cmd is not None and cmd.stamp_ns == self.k * self.period_ns
+        """The command step k applies has arrived."""
+        return self._due_stamp() in self.commands[key]
 
     # -- outputs -----------------------------------------------------------------------------------
     def _publish_state(self, m: Measurement) -> None:
@@ -258,15 +214,15 @@ class PlantNode(common.PiperackNode):
             if self._fresh(key):
                 self.missing[key] = 0
                 self.degraded[key] = False
-                self.applied[key] = (self._wheel_brake(m) if key == WHEEL and is_brake(self.latest[key])
-                                     else self.latest[key].effort)
+                self.applied[key] = (self._wheel_brake(m) if key == WHEEL and is_brake(self._due(key))
+                                     else self._due(key).effort)
             else:
                 self.missing[key] += 1
                 if self.missing[key] > 1 or self.applied[key] is None:
                     self.applied[key] = self._safe(key, m)
                     holds.append(key)
             values[key] = self.applied[key]
-        if WHEEL not in holds and not (self._fresh(WHEEL) and is_brake(self.latest[WHEEL])):
+        if WHEEL not in holds and not (self._fresh(WHEEL) and is_brake(self._due(WHEEL))):
             self.hold_wheel_angle = None
         if holds:
             self.counters['watchdog_holds'] += 1
@@ -293,12 +249,12 @@ class PlantNode(common.PiperackNode):
     def _safe(self, key: str, m: Measurement) -> np.ndarray:
         if key == WHEEL:
             return self._wheel_brake(m)
-        h = rm.nonlinear_effects(self.model, self.model_data, m.arm_position, m.arm_velocity,
+        h = robot_model.nonlinear_effects(self.model, self.model_data, m.arm_position, m.arm_velocity,
                                  float(m.rover_pose[2]))
         return np.clip(h, -self.arm_limit, self.arm_limit)
 
     # -- the loop ----------------------------------------------------------------------------------
-    def run(self, executor: SingleThreadedExecutor) -> None:
+    def run(self, executor: LeanExecutor) -> None:
         self._wait_for_graph(executor)
         self._publish_truth(self.measurement)
         self._handshake(executor)
@@ -323,25 +279,26 @@ class PlantNode(common.PiperackNode):
                                 reason=reason, steps=self.k, **self.counters)
         executor.spin()
 
-    def _wait_for_graph(self, executor: SingleThreadedExecutor) -> None:
+    def _wait_for_graph(self, executor: LeanExecutor) -> None:
         """Until every contract edge from this plant to the run's nodes is discovered and matched."""
-        running = set(self.run_params.nodes) or set(graph.REQUIRED_NODES)
-        edges = [e for e in graph.expected_edges(running) if e[1] == graph.PLANT]
-        publishers = {p.topic_name: p for p in (self.pub_clock, self.pub_joints, self.pub_odom,
-                                                self.pub_wrench, self.pub_truth)}
+        running = set(self.run_params.nodes) or set(interface.REQUIRED_NODES)
+        edges = [e for e in interface.expected_edges(running) if e[1] == interface.PLANT]
+        publishers = {interface.CLOCK: self.pub_clock, interface.JOINT_STATES: self.pub_joints,
+                      interface.ODOM: self.pub_odom, interface.PROBE_WRENCH: self.pub_wrench,
+                      interface.TRUTH: self.pub_truth}
         deadline = time.monotonic() + self.run_params.startup_timeout_s
         self.diagnostics.report('OK', 'waiting for the graph', nodes=','.join(sorted(running)))
         while True:
             missing = []
             for topic, _, sub in edges:
-                subs = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+                subs = {i.node_name for i in self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic))}
                 if sub not in subs or publishers[topic].get_subscription_count() < len(subs):
                     missing.append(f'{topic} -> {sub}')
-            for topic, pub in (('/rover/wheel_torques', graph.MPC), ('/arm/joint_torques', graph.ARM)):
-                if pub in running and pub not in {i.node_name for i in self.get_publishers_info_by_topic(topic)}:
+            for topic, pub in COMMANDS.values():
+                if pub in running and pub not in {w.node for w in self._writers(topic)}:
                     missing.append(f'{pub} -> {topic}')
             if not self.started:
-                missing.append(f'{graph.LAUNCHER} -> /launcher/start')
+                missing.append(f'{interface.LAUNCHER} -> /launcher/start')
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -349,7 +306,7 @@ class PlantNode(common.PiperackNode):
                                    f'{", ".join(missing)}')
             executor.spin_once(timeout_sec=0.05)
 
-    def _handshake(self, executor: SingleThreadedExecutor) -> None:
+    def _handshake(self, executor: LeanExecutor) -> None:
         deadline = time.monotonic() + self.run_params.startup_timeout_s
         while not (self._fresh(WHEEL) and self._fresh(ARM)):
             self._publish_state(self.measurement)
@@ -357,12 +314,11 @@ class PlantNode(common.PiperackNode):
             while time.monotonic() < resend and not (self._fresh(WHEEL) and self._fresh(ARM)):
                 executor.spin_once(timeout_sec=0.01)
             if time.monotonic() > deadline:
-                absent = [t for k, t in ((WHEEL, '/rover/wheel_torques'), (ARM, '/arm/joint_torques'))
-                          if not self._fresh(k)]
+                absent = [self.resolve_topic_name(COMMANDS[k][0]) for k in (WHEEL, ARM) if not self._fresh(k)]
                 raise TimeoutError(f'no step-0 command on {", ".join(absent)} after '
                                    f'{self.run_params.startup_timeout_s:.0f} s')
 
-    def _await_lockstep(self, executor: SingleThreadedExecutor) -> bool:
+    def _await_lockstep(self, executor: LeanExecutor) -> bool:
         start = time.monotonic()
         while not (self._fresh(WHEEL) and self._fresh(ARM)):
             waiting = [k for k in (WHEEL, ARM) if not self._fresh(k)]
@@ -381,7 +337,7 @@ class PlantNode(common.PiperackNode):
             executor.spin_once(timeout_sec=remaining)
         return False
 
-    def _await_realtime(self, executor: SingleThreadedExecutor, due: float) -> bool:
+    def _await_realtime(self, executor: LeanExecutor, due: float) -> bool:
         """Wait for the commands of step k until ``due``; True (a deadline miss) if they are late."""
         while not (self._fresh(WHEEL) and self._fresh(ARM)):
             remaining = due - time.monotonic()
@@ -406,11 +362,7 @@ class PlantNode(common.PiperackNode):
             self.counters['deadline_misses'] += 1
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        return common.spin_node(PlantNode)
-    finally:
-        rclpy.try_shutdown()
+    return common.main_for(PlantNode, args)
 
 
 if __name__ == '__main__':

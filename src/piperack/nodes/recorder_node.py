@@ -27,13 +27,13 @@ import threading
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from piperack.bag.recorder import BagRecorder, SequenceGaps, qos_profile
 from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, spin_node
+from piperack.nodes.executor import LeanExecutor
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
 DEFAULT_TOPICS = r'/(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
@@ -140,7 +140,7 @@ class RecorderNode(PiperackNode):
         self.get_logger().info(f'closed {self.recorder.path}: {written} messages, {self.lost} lost, '
                                f'{self.gaps.total} missing from sequence gaps')
 
-    def run(self, executor: SingleThreadedExecutor) -> None:
+    def run(self, executor: LeanExecutor) -> None:
         """Spin until SIGINT/SIGTERM, then close the bag.  The signals only set a flag (see main()):
         an exception raised inside a checkpoint would leave the MCAP summary half-written."""
         try:

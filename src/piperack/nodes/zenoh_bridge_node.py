@@ -25,6 +25,7 @@ from typing import Any
 import zenoh
 import zenoh.ext
 
+from piperack import interface
 from piperack.bridge.routes import (BridgeConfig, DropQueue, QosKey, RateLimiter, RouteKind, RouteStats,
                                     max_frequency, plugin_token, route_token, topic_to_key)
 from piperack.bridge.session import open_session, session_config
@@ -205,7 +206,7 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             self.unusable: dict[str, str] = {}  # topic -> why it is not forwarded (reported, not fatal)
             self.writes = dict(config.writes_topics)
             self._zenoh_subscribers = []
-            self.diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.diagnostics = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, 10)
             for topic, ros_type in config.writes_topics:
                 self._add_zenoh_to_ros(topic, ros_type)
             self.worker.start()
@@ -331,13 +332,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
+
+    from piperack.nodes.executor import LeanExecutor
 
     rclpy.init(args=argv)
     node = None
     try:
         node = make_node(config, session)
-        executor = SingleThreadedExecutor()
+        executor = LeanExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

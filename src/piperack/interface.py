@@ -1,0 +1,206 @@
+"""The interface contract of a piperack run: node names, topics, QoS and the run parameters.
+
+The bottom layer every other one imports (nodes, launcher, bag tools, bridge, benchmarks), pure: no
+rclpy.  Topic names are RELATIVE (``joint_states``): a node resolves them in its namespace, so a run
+started with ``--namespace robot1`` has every topic under ``/robot1/`` and a run without one under
+``/``.  :data:`TOPICS` is the single source of the interface table: docs/INTERFACES.md and the README
+carry :func:`interface_table` verbatim (a test checks it), the launcher checks the running graph
+against it, and the plant waits for the subscriptions it lists before its first step.  QoS profiles
+are :class:`QosSpec` values here; ``piperack.nodes.common`` turns them into rclpy profiles.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+PLANT = 'plant_node'
+MPC = 'mpc_node'
+ARM = 'arm_controller_node'
+PLANNER = 'planner_node'
+RECORDER = 'recorder_node'
+BRIDGE = 'zenoh_bridge_node'
+LAUNCHER = 'piperack_launcher'
+
+# Node name -> Python module with main(); started in this order, stopped in reverse.
+NODE_MODULES: dict[str, str] = {
+    PLANNER: 'piperack.nodes.planner_node',
+    MPC: 'piperack.nodes.mpc_node',
+    ARM: 'piperack.nodes.arm_controller_node',
+    RECORDER: 'piperack.nodes.recorder_node',
+    BRIDGE: 'piperack.nodes.zenoh_bridge_node',
+    PLANT: 'piperack.nodes.plant_node',
+}
+REQUIRED_NODES = (PLANT, MPC, ARM)
+
+# Topic names (relative), one constant each: a typo is a NameError, not a silent unmatched topic.
+CLOCK = 'clock'
+JOINT_STATES = 'joint_states'
+ODOM = 'rover/odom'
+PROBE_WRENCH = 'probe/wrench'
+TRUTH = 'plant/truth'
+WHEEL_TORQUES = 'rover/wheel_torques'
+STABILIZING_FORCE = 'mpc/stabilizing_force'
+MPC_STATUS = 'mpc/status'
+ARM_TORQUES = 'arm/joint_torques'
+ARM_STATUS = 'arm/status'
+EE_TRAJECTORY = 'planner/ee_trajectory'
+PLANNER_PATH = 'planner/path'
+START = 'launcher/start'
+DIAGNOSTICS = 'diagnostics'
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile as plain data: reliability, durability and KEEP_LAST depth."""
+
+    reliable: bool
+    transient_local: bool
+    depth: int
+
+
+# docs/INTERFACES.md: "reliable", "requests", "latched" and "series".
+RELIABLE = QosSpec(reliable=True, transient_local=False, depth=10)
+LATCHED = QosSpec(reliable=True, transient_local=True, depth=1)
+# The MPC's answers, which the arm controller needs exactly (lockstep: the previous period's): kept by the
+# publisher for late-matching readers, so an answer published before DDS has matched the arm controller's
+# reader (the start-up race of step 0) still reaches it.
+REQUESTS = QosSpec(reliable=True, transient_local=True, depth=10)
+# Subscriptions of the state in the controllers: a short history, so a late reader never works through a
+# backlog of stale steps (realtime mode).  In lockstep at most two periods' samples per topic are ever
+# outstanding (the plant publishes the state of t_(k+1) once it has the answers to t_(k-1)), so nothing
+# is lost.
+STATE = QosSpec(reliable=True, transient_local=False, depth=2)
+# Time series the summary is computed from (plant/truth, mpc/status, arm/status): a deeper history so a
+# briefly busy reader (launcher, recorder) loses no sample.
+SERIES = QosSpec(reliable=True, transient_local=False, depth=200)
+QOS_BY_NAME = {'reliable': RELIABLE, 'requests': REQUESTS, 'latched': LATCHED, 'series': SERIES}
+
+
+def resolve(name: str, namespace: str = '') -> str:
+    """The absolute ROS name of relative topic ``name`` in ``namespace`` (``''`` or ``'/'``: the root;
+    ``'robot1'`` and ``'/robot1'`` alike)."""
+    ns = namespace.strip('/')
+    return f'/{ns}/{name}' if ns else f'/{name}'
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """The ``run`` section (``/**``): how long the run is and how time advances.
+
+    ``lockstep_timeout_s``: wall time the plant waits for the commands of one step before it reports a
+    timeout and applies its watchdog (last command, then safe default).  ``startup_timeout_s``: wall
+    time for the graph to connect.  ``nodes``: the nodes of the run, filled in by the launcher (the
+    plant waits for their subscriptions before step 0).  ``command_delay_periods``: 1 (default) if
+    step k applies the commands answering the state of t_(k-1), 0 if those answering t_k
+    (piperack.runtime.schedule).
+    """
+
+    duration: float
+    mode: Literal['lockstep', 'realtime'] = 'lockstep'
+    lockstep_timeout_s: float = 2.0
+    startup_timeout_s: float = 60.0
+    nodes: tuple[str, ...] = ()
+    command_delay_periods: int = 1
+
+    def validate(self) -> None:
+        if self.duration <= 0.0:
+            raise ValueError(f'duration: must be > 0, got {self.duration}')
+        if self.lockstep_timeout_s <= 0.0 or self.startup_timeout_s <= 0.0:
+            raise ValueError('lockstep_timeout_s and startup_timeout_s must be > 0')
+        if self.command_delay_periods not in (0, 1):
+            raise ValueError(f'command_delay_periods: must be 0 or 1, got {self.command_delay_periods}')
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the contract: relative name, message type, publisher, subscribers, rate, QoS name,
+    content."""
+
+    name: str
+    type: str
+    publisher: str
+    subscribers: tuple[str, ...]
+    rate: str
+    qos: str
+    content: str
+
+    @property
+    def qos_spec(self) -> QosSpec:
+        return QOS_BY_NAME[self.qos]
+
+
+_SERIES = (LAUNCHER, RECORDER)
+TOPICS: tuple[Topic, ...] = (
+    Topic('clock', 'rosgraph_msgs/Clock', PLANT, ('all nodes',),
+          'every control period (100 Hz sim)', 'reliable', 'sim time (every node runs on it)'),
+    Topic('joint_states', 'sensor_msgs/JointState', PLANT, (MPC, ARM, RECORDER), '100 Hz', 'reliable',
+          'names `arm_joint_1..21`, `wheel_1_front`, `wheel_1_rear`, `wheel_2_front`, `wheel_2_rear`; '
+          'position [rad], velocity [rad/s], effort = applied torque [N m]'),
+    Topic('rover/odom', 'nav_msgs/Odometry', PLANT, (MPC, ARM, RECORDER), '100 Hz', 'reliable',
+          'pose of S in W (`world` -> `rover_body`; roll about x), twist in W; measurement noise applied '
+          'here'),
+    Topic('probe/wrench', 'geometry_msgs/WrenchStamped', PLANT, (ARM, RECORDER), '100 Hz', 'reliable',
+          'wrench the pipe exerts on the probe, in `probe_tip`'),
+    Topic('plant/truth', 'std_msgs/Float64MultiArray (labelled)', PLANT, _SERIES, '100 Hz', 'series',
+          'ground truth for metrics, fields below'),
+    Topic('rover/wheel_torques', 'sensor_msgs/JointState', MPC, (PLANT, ARM, RECORDER), '100 Hz', 'requests',
+          'names `wheel_1`, `wheel_2` (equivalent wheels, +y and -y side of S); effort = tau_w1, tau_w2 '
+          '[N m]; velocity = 0 (optional): the brake request, the plant holds the wheels; stamp = the state it '
+          'answers'),
+    Topic('mpc/stabilizing_force', 'geometry_msgs/WrenchStamped', MPC, (ARM, RECORDER), '100 Hz',
+          'requests', 'F_p in `world`: force (0, F_y, F_z) [N] at the CoM, torque.x = moment about the '
+          'pipe axis [N m]'),
+    Topic('mpc/status', 'std_msgs/Float64MultiArray (labelled)', MPC, _SERIES, '100 Hz', 'series',
+          'fields below'),
+    Topic('arm/joint_torques', 'sensor_msgs/JointState', ARM, (PLANT, RECORDER), '100 Hz', 'reliable',
+          'names `arm_joint_1..21`; effort [N m]; stamp = the state it answers'),
+    Topic('arm/status', 'std_msgs/Float64MultiArray (labelled)', ARM, _SERIES, '100 Hz', 'series',
+          'fields below'),
+    Topic('planner/ee_trajectory', 'trajectory_msgs/MultiDOFJointTrajectory', PLANNER, (ARM, RECORDER),
+          'once', 'latched', 'sampled desired E-E pose/twist/acceleration in W, joint name `probe_tip`'),
+    Topic('planner/path', 'nav_msgs/Path', PLANNER, (RECORDER,), 'once', 'latched', 'waypoints in W'),
+    Topic('launcher/start', 'std_msgs/Empty', LAUNCHER, (PLANT,), 'once', 'latched',
+          'the launcher saw the whole graph connected: the plant may take its first step'),
+    Topic('diagnostics', 'diagnostic_msgs/DiagnosticArray', 'every node', (LAUNCHER, RECORDER, BRIDGE),
+          '1 Hz and on change', 'reliable', 'OK / WARN (degraded, safe behaviour) / ERROR, with '
+          'key-values'),
+)
+
+
+def topic(name: str) -> Topic:
+    """The contract entry of topic ``name`` (relative, e.g. ``'joint_states'``)."""
+    for t in TOPICS:
+        if t.name == name:
+            return t
+    raise KeyError(name)
+
+
+OBSERVERS = (RECORDER, BRIDGE)
+
+
+def expected_edges(running: set[str]) -> list[tuple[str, str, str]]:
+    """(topic, publisher, subscriber) pairs that must be connected before the first step when
+    ``running`` nodes run.
+
+    Topics of a node that is not running (the planner in Case 1) and the 'every node'/'all nodes'
+    entries are left out, and so are the observers (recorder, bridge): what they subscribe to is their
+    own allow-list, and the run does not wait for them.
+    """
+    edges = []
+    for t in TOPICS:
+        if t.publisher not in running:
+            continue
+        for sub in t.subscribers:
+            if sub in running and sub != t.publisher and sub not in OBSERVERS:
+                edges.append((t.name, t.publisher, sub))
+    return edges
+
+
+def interface_table() -> str:
+    """The Markdown interface table of docs/INTERFACES.md and the README."""
+    lines = ['| topic | type | publisher | subscribers | rate | QoS | content |',
+             '|---|---|---|---|---|---|---|']
+    for t in TOPICS:
+        subs = ', '.join(t.subscribers)
+        lines.append(f'| `/{t.name}` | {t.type} | {t.publisher} | {subs} | {t.rate} | {t.qos} | {t.content} |')
+    return '\n'.join(lines)

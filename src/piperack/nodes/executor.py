@@ -1,0 +1,157 @@
+"""The nodes' executor: rclpy's single-threaded executor with a lean path for subscriptions and timers.
+
+rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node (subscriptions,
+timers, the parameter services, the QoS event handlers of every publisher and subscription) on every
+``spin_once`` and runs each callback through a task and a coroutine: on these machines about 0.5 ms
+of CPU per message received, more than the controllers' own work per control period
+(docs/PERFORMANCE.md, ``piperack.bench.transport_bench``).
+
+:class:`LeanExecutor` keeps one wait set holding only the subscriptions, the timers and the two
+guard conditions that wake it (its own, SIGINT), rebuilt only when the node's entities change, and
+calls a ready callback directly.  Everything else — services (parameter requests), clients, guard
+conditions of the node, waitables (QoS events) — is served by the base executor's own path at least
+every ``slow_period_s`` of wall time (also while the node is otherwise idle), so no rclpy feature is
+lost; only their latency is bounded by that period instead of immediate.
+
+Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (forever if None
+or negative, not at all if 0) and runs the callbacks that are ready (all of them, in node order,
+subscriptions before timers, where rclpy runs one); a subscription callback taking two arguments
+gets the MessageInfo; an exception in a callback propagates to the caller of ``spin_once``.
+
+A ready subscription is drained (every sample it holds is taken, in order), not taken once: Fast DDS
+signals a reader by its DATA_AVAILABLE status, which a take clears even when more samples remain, so
+a second queued sample would not wake the next wait until yet another one arrives.  With the plant
+one period ahead of the controllers two states can be queued, and the one left behind stalled a
+lockstep run until the plant's timeout (measured: rclpy's own executor shows the same stall).  The
+slow path drains every subscription after the base executor's callbacks for the same reason.
+"""
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+
+from rclpy.executors import (ExternalShutdownException, ShutdownException, SingleThreadedExecutor,
+                             TimeoutException)
+from rclpy.exceptions import InvalidHandle
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+
+SLOW_PERIOD_S = 0.1
+SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst waits one more period
+
+
+class LeanExecutor(SingleThreadedExecutor):
+    def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S) -> None:
+        super().__init__(context=context)
+        self._slow_period_s = slow_period_s
+        self._next_slow = 0.0
+        self._wait_set = None
+        self._entities: tuple = ()
+        self._subscriptions: list[Subscription] = []
+        self._timers: list = []
+
+    # -- the wait set ------------------------------------------------------------------------------
+    def _refresh(self) -> None:
+        """Rebuild the wait set when the nodes' subscriptions or timers changed (rare)."""
+        subs = [s for n in self.get_nodes() for s in n.subscriptions]
+        timers = [t for n in self.get_nodes() for t in n.timers]
+        key = tuple(id(e) for e in subs) + (None,) + tuple(id(e) for e in timers)
+        if self._is_shutdown or (key == self._entities and self._wait_set is not None):
+            return
+        self._subscriptions, self._timers, self._entities = subs, timers, key
+        with self._context.handle:
+            self._wait_set = _rclpy.WaitSet(len(subs), 2, len(timers), 0, 0, 0, self._context.handle)
+
+    def _wait(self, timeout_ns: int) -> tuple[list, list]:
+        """Wait for a subscription or a timer; the ready ones (subscriptions, timers)."""
+        ws, guard, sigint = self._wait_set, self._guard, self._sigint_gc
+        if ws is None or guard is None or sigint is None or self._is_shutdown:
+            raise ShutdownException()
+        # Every handle is held for the wait, as rclpy's executor does: shutdown() or destroy_node() from
+        # another thread then frees them only once this wait is over.
+        with ExitStack() as held:
+            try:
+                for handle in (ws, guard.handle, sigint.handle, *(s.handle for s in self._subscriptions),
+                               *(t.handle for t in self._timers)):
+                    held.enter_context(handle)
+            except InvalidHandle:
+                raise ShutdownException() from None
+            ws.clear_entities()
+            for sub in self._subscriptions:
+                ws.add_subscription(sub.handle)
+            for tmr in self._timers:
+                ws.add_timer(tmr.handle)
+            ws.add_guard_condition(guard.handle)
+            ws.add_guard_condition(sigint.handle)
+            ws.wait(timeout_ns)
+            if self._is_shutdown:
+                raise ShutdownException()
+            if not self._context.ok():
+                raise ExternalShutdownException()
+            ready_subs = set(ws.get_ready_entities('subscription'))
+            ready_timers = set(ws.get_ready_entities('timer'))
+        return ([s for s in self._subscriptions if s.handle.pointer in ready_subs],
+                [t for t in self._timers if t.handle.pointer in ready_timers])
+
+    # -- spinning ----------------------------------------------------------------------------------
+    def _serve_slow(self) -> None:
+        """The base executor's path for services, clients, guards and waitables (and anything else
+        ready): up to SLOW_CALLBACKS callbacks without waiting."""
+        self._next_slow = time.monotonic() + self._slow_period_s
+        for _ in range(SLOW_CALLBACKS):
+            try:
+                handler, _entity, _node = self.wait_for_ready_callbacks(timeout_sec=0.0)
+            except TimeoutException:
+                return
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+        for sub in self._subscriptions:
+            self._drain(sub)
+
+    @staticmethod
+    def _drain(sub: Subscription) -> None:
+        """Take and handle every sample ``sub`` holds (see the module text: why not just one)."""
+        while True:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(taken[0])
+            else:
+                sub.callback(*taken)
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        now = time.monotonic()
+        if now >= self._next_slow:
+            self._serve_slow()
+            now = time.monotonic()
+        self._refresh()
+        until_slow = max(0.0, self._next_slow - now)
+        if timeout_sec is None or timeout_sec < 0:
+            wait_s = until_slow
+        else:
+            wait_s = min(timeout_sec, until_slow)
+        subs, timers = self._wait(int(wait_s * 1e9))
+        for sub in subs:
+            self._drain(sub)
+        for tmr in timers:
+            with tmr.handle:
+                if not tmr.handle.is_timer_ready():
+                    continue
+                tmr.handle.call_timer()
+            tmr.callback()
+
+    def spin(self) -> None:
+        while self._context.ok() and not self._is_shutdown:
+            self.spin_once()
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        """The base executor's shutdown, and the wait set released while the context still exists
+        (freed after the context's shutdown, rcl would finalise it on a dead context)."""
+        done = super().shutdown(timeout_sec)
+        if self._wait_set is not None:
+            self._wait_set.destroy_when_not_in_use()
+            self._wait_set = None
+        return done

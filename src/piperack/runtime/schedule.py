@@ -1,0 +1,26 @@
+"""Which command a plant step applies: the step schedule of lockstep and realtime alike.
+
+A command carries the stamp of the state it answers (docs/INTERFACES.md).  With
+``command_delay_periods`` d = 0 the plant applies, during step k (sim time [t_k, t_k+1)), the commands
+answering the state of t_k: physics waits for the controllers, which wait for the physics.  With
+d = 1 (the default, what a robot does) it applies the commands answering the state of t_(k-1): the
+controllers compute the answer to t_k while the physics of step k runs, so the two overlap on two
+cores, and in realtime the controllers have a whole period for their answer.  Step 0 applies the
+answer to t_0 in both cases (the start handshake waits for it).  docs/SYSTEM.md has the measured
+effect of the delay on the paper's table.
+"""
+from __future__ import annotations
+
+COMMAND_DELAYS = (0, 1)
+
+
+def command_step(k: int, delay_periods: int) -> int:
+    """The step whose state the commands applied in step ``k`` answer."""
+    if delay_periods not in COMMAND_DELAYS:
+        raise ValueError(f'command_delay_periods: must be one of {COMMAND_DELAYS}, got {delay_periods}')
+    return max(k - delay_periods, 0)
+
+
+def command_stamp_ns(k: int, delay_periods: int, period_ns: int) -> int:
+    """The stamp [ns of sim time] of the commands step ``k`` applies."""
+    return command_step(k, delay_periods) * period_ns
