@@ -64,8 +64,106 @@ def test_force_rmse_per_plateau_after_settling_and_overshoot():
     m = metrics.force_metrics(arm)
     assert m['force_rmse_N']['3'] == pytest.approx(0.1, abs=1e-9)
     assert m['force_rmse_N']['6'] == pytest.approx(0.0, abs=1e-12)
-    assert m['force_rmse_N']['9'] is None
+    assert list(m['force_rmse_N']) == ['3', '6']  # 9 N is never reached: no plateau, no key
     assert m['force_overshoot_N'] == pytest.approx(0.4, abs=1e-9)
+
+
+def stepped_force(levels, offsets, ts=0.01, start=1.0, ramp=0.5, hold=2.0):
+    """Linear ramps 0 -> levels[0] -> ... with ``hold`` s plateaus; f_meas = f_des + offsets[k] once
+    plateau k has settled (0.5 s after it is reached), f_des + 1.0 before: the RMSE of plateau k is
+    |offsets[k]| and the overshoot max(1, offsets)."""
+    t = np.arange(0.0, start + len(levels) * (ramp + hold), ts)
+    f_des, f_meas = np.zeros_like(t), np.zeros_like(t)
+    lo = 0.0
+    for k, (level, offset) in enumerate(zip(levels, offsets)):
+        t0 = start + k * (ramp + hold)
+        ramping = (t >= t0) & (t < t0 + ramp)
+        f_des[ramping] = lo + (level - lo) * (t[ramping] - t0) / ramp
+        on = t >= t0 + ramp
+        f_des[on] = level
+        f_meas[on] = level + np.where(t[on] >= t0 + ramp + 0.5, offset, 1.0)
+        lo = level
+    ramping = f_meas == 0.0
+    f_meas[ramping] = f_des[ramping]
+    return {'t': t, 'f_des_N': f_des, 'f_meas_N': f_meas}
+
+
+@pytest.mark.parametrize('levels, keys', [((2.0, 5.0, 8.0), ['2', '5', '8']), ((2.5, 7.0), ['2.5', '7']),
+                                          ((3.0, 6.0, 9.0), ['3', '6', '9'])])
+def test_one_force_rmse_per_level_the_reference_holds(levels, keys):
+    offsets = [0.05 * (k + 1) for k in range(len(levels))]
+    m = metrics.force_metrics(stepped_force(levels, offsets))
+    assert list(m['force_rmse_N']) == keys
+    for key, offset in zip(keys, offsets):
+        assert m['force_rmse_N'][key] == pytest.approx(offset, abs=1e-9)
+    assert m['force_overshoot_N'] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_force_levels_skip_zero_short_holds_and_repeats():
+    t = np.arange(0.0, 10.0, 0.01)
+    f_des = np.zeros_like(t)
+    f_des[(t >= 1.0) & (t < 1.3)] = 4.0          # held 0.3 s < settling time: no plateau
+    f_des[(t >= 2.0) & (t < 4.0)] = 3.0
+    f_des[(t >= 4.0) & (t < 6.0)] = 3.0 + 4e-7   # within the tolerance: the same plateau
+    f_des[(t >= 7.0) & (t < 8.0)] = 3.0          # met again: still one key
+    arm = {'t': t, 'f_des_N': f_des, 'f_meas_N': f_des.copy()}
+    assert metrics.force_levels(arm) == (3.0,)
+    assert list(metrics.force_metrics(arm)['force_rmse_N']) == ['3']
+    # Exactly the settling time is enough: the plateau's last sample is its first settled one.
+    f_des[(t >= 1.0) & (t < 1.505)] = 4.0
+    assert metrics.force_levels(arm) == (4.0, 3.0)
+    assert metrics.force_levels({'t': t, 'f_des_N': np.zeros_like(t)}) == ()
+
+
+@pytest.mark.parametrize('levels', [(3.0, 6.0, 9.0), (2.0, 5.0, 8.0), (2.5, 7.0), (0.1, 0.3, 0.7)])
+def test_levels_from_the_series_are_the_scenarios(levels):
+    """The scenario's force reference, sampled as the arm controller publishes it (100 Hz over the
+    whole Case-2 run), gives back exactly its levels_N."""
+    from piperack.core.force_profile import ForceProfile
+    profile = ForceProfile(levels_N=levels, ramp_start_s=(11.0, 23.0, 37.0)[:len(levels)])
+    t = np.arange(4351) * 0.01
+    f_des = np.array([profile.value(x) for x in t])
+    found = metrics.force_levels({'t': t, 'f_des_N': f_des})
+    assert [metrics.plateau_key(f) for f in found] == [metrics.plateau_key(f) for f in levels]
+    assert found == pytest.approx(levels, abs=1e-12)
+
+
+def test_plateau_keys_are_stable_for_any_float_level():
+    assert [metrics.plateau_key(v) for v in (3.0, 6.0, 9.0, 2.5, 10.0, 0.1 + 0.2, 12.3456789, 7)] == \
+        ['3', '6', '9', '2.5', '10', '0.3', '12.345679', '7']
+
+
+def old_force_metrics(arm, settings=metrics.MetricSettings()):
+    """force_metrics as it was with the paper's fixed 3 / 6 / 9 N plateaus, kept as the reference."""
+    t, f_des, f_meas = arm['t'], arm['f_des_N'], arm['f_meas_N']
+    rmse, overshoot = {}, 0.0
+    for value in (3.0, 6.0, 9.0):
+        on = np.abs(f_des - value) < settings.plateau_tolerance_N
+        settled = np.zeros_like(on)
+        if on.any():
+            settled = on & (t >= t[np.argmax(on)] + settings.force_settle_s)
+        err = f_meas[settled] - f_des[settled]
+        rmse[f'{value:g}'] = float(np.sqrt(np.mean(err ** 2))) if err.size else None
+        if on.any():
+            overshoot = max(overshoot, float(np.max(f_meas[on] - float(f'{value:g}'))))
+    return {'force_rmse_N': rmse, 'force_overshoot_N': overshoot}
+
+
+@pytest.mark.parametrize('seed', [3, 7, 11])
+def test_paper_levels_keep_their_keys_and_values(seed):
+    from piperack.bag.synthetic import synthetic_run
+    arm = synthetic_run(duration_s=8.0, seed=seed).series['/arm/status']
+    new, old = metrics.force_metrics(arm), old_force_metrics(arm)
+    assert list(new['force_rmse_N']) == list(old['force_rmse_N']) == ['3', '6', '9']
+    assert new == old   # the same doubles, not approximately
+    arm = stepped_force((3.0, 6.0, 9.0), (0.02, 0.04, 0.06))
+    assert metrics.force_metrics(arm) == old_force_metrics(arm)
+
+
+def test_other_levels_had_no_rmse_with_the_paper_plateaus():
+    arm = stepped_force((2.0, 5.0, 8.0), (0.1, 0.2, 0.3))
+    assert all(v is None for v in old_force_metrics(arm)['force_rmse_N'].values())
+    assert all(v is not None for v in metrics.force_metrics(arm)['force_rmse_N'].values())
 
 
 def test_ee_metrics_and_timings():

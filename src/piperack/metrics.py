@@ -19,9 +19,6 @@ import numpy as np
 
 Columns = Mapping[str, np.ndarray]
 
-FORCE_PLATEAUS_N = (3.0, 6.0, 9.0)
-
-
 @dataclass(frozen=True)
 class MetricSettings:
     """Thresholds of the metric definitions (docs/BAGS.md).
@@ -29,8 +26,9 @@ class MetricSettings:
     ``steady_window_s``: theta steady state = mean |theta| over the final window (issue 7: 2 s).
     ``theta_limit_rad``: the +-20 deg state bound of eq. (9).  ``tau_limit_Nm``: the +-1 N m wheel box
     of eq. (9).  ``slip_tolerance_mps``: slip speed above which the no-slip constraint (8) counts as
-    failed.  ``force_settle_s``: time after a force plateau is reached before its RMSE counts.
-    ``plateau_tolerance_N``: |f_des - F| below which a sample belongs to plateau F.
+    failed.  ``force_settle_s``: time after a force plateau is reached before its RMSE counts, and the
+    shortest hold of the desired force that makes a plateau.  ``plateau_tolerance_N``: |f_des - F|
+    below which a sample belongs to plateau F.
     """
 
     steady_window_s: float = 2.0
@@ -105,30 +103,60 @@ def constraint_violation_steps(truth: Columns, settings: MetricSettings = Metric
     return bad
 
 
+def plateau_key(level_N: float) -> str:
+    """Key of a force level [N] in ``force_rmse_N``: rounded to 1e-6 N with trailing zeros dropped, so
+    integer levels keep the paper's keys ("3", "6", "9") and others read "2.5", "0.3"."""
+    key = np.format_float_positional(round(float(level_N), 6), trim='-')
+    return '0' if key == '-0' else key
+
+
+def force_levels(arm: Columns, settings: MetricSettings = MetricSettings()) -> tuple[float, ...]:
+    """Levels [N] of the plateaus that the desired force ``f_des_N`` holds, in order of first arrival.
+
+    A plateau is a stretch of consecutive samples within the plateau tolerance of the stretch's first
+    sample that lasts at least the settling time (so its RMSE has samples); its level is the value
+    f_des takes most often there (on a ramped reference: exactly the scenario's level).  0 N is no
+    plateau: it is the reference before and without contact.  A level met again is the same plateau.
+    """
+    t, f_des = arm['t'], arm['f_des_N']
+    tol = settings.plateau_tolerance_N
+    levels: list[float] = []
+    first = 0
+    for k in range(1, f_des.size + 1):
+        if k < f_des.size and abs(f_des[k] - f_des[first]) < tol:
+            continue
+        if t[k - 1] >= t[first] + settings.force_settle_s:
+            values, counts = np.unique(f_des[first:k], return_counts=True)
+            level = float(values[np.argmax(counts)])
+            if abs(level) >= tol and all(abs(level - other) >= tol for other in levels):
+                levels.append(level)
+        first = k
+    return tuple(levels)
+
+
 def force_plateau_masks(arm: Columns, settings: MetricSettings = MetricSettings()
-                        ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Plateau "3", "6", "9" -> (samples on the plateau, samples on it after the settling time)."""
+                        ) -> dict[str, tuple[float, np.ndarray, np.ndarray]]:
+    """Plateau key (:func:`plateau_key`) -> (level [N], samples on the plateau, samples on it after the
+    settling time), for every level of :func:`force_levels`."""
     t, f_des = arm['t'], arm['f_des_N']
     out = {}
-    for value in FORCE_PLATEAUS_N:
+    for value in force_levels(arm, settings):
         on = np.abs(f_des - value) < settings.plateau_tolerance_N
-        settled = np.zeros_like(on)
-        if on.any():
-            settled = on & (t >= t[np.argmax(on)] + settings.force_settle_s)
-        out[f'{value:g}'] = (on, settled)
+        settled = on & (t >= t[np.argmax(on)] + settings.force_settle_s)
+        out[plateau_key(value)] = (value, on, settled)
     return out
 
 
 def force_metrics(arm: Columns, settings: MetricSettings = MetricSettings()) -> dict[str, object]:
-    """force_rmse_N per plateau (after settling) and force_overshoot_N (max f_meas - F on any plateau)."""
+    """force_rmse_N [N] per plateau the run holds (after settling) and force_overshoot_N [N] (max
+    f_meas - F on any plateau F, >= 0)."""
     f_meas, f_des = arm['f_meas_N'], arm['f_des_N']
     rmse: dict[str, float | None] = {}
     overshoot = 0.0
-    for key, (on, settled) in force_plateau_masks(arm, settings).items():
+    for key, (level, on, settled) in force_plateau_masks(arm, settings).items():
         err = f_meas[settled] - f_des[settled]
         rmse[key] = float(np.sqrt(np.mean(err ** 2))) if err.size else None
-        if on.any():
-            overshoot = max(overshoot, float(np.max(f_meas[on] - float(key))))
+        overshoot = max(overshoot, float(np.max(f_meas[on] - level)))
     return {'force_rmse_N': rmse, 'force_overshoot_N': overshoot}
 
 

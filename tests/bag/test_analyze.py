@@ -42,6 +42,26 @@ def test_metrics_from_bag_equal_metrics_from_memory(tmp_path):
     assert from_bag == memory  # exactly: the same doubles travel through CDR
 
 
+@pytest.mark.parametrize('levels, keys', [((2.0, 5.0, 8.0), ['2', '5', '8']), ((2.5, 7.0), ['2.5', '7'])])
+def test_bag_of_other_force_levels_gives_one_rmse_per_level(tmp_path, levels, keys):
+    run = synthetic.synthetic_run(duration_s=8.0, seed=3, force_levels_N=levels)
+    with BagRecorder(tmp_path / 'bag', record_wall_clock=False) as rec:
+        for _, topic, typ, data in synthetic.serialized(run):
+            rec.add_topic(topic, typ, [RELIABLE])
+            rec.write(topic, data)
+    s = run.series
+    memory = metrics.summarize(s['/plant/truth'], s['/mpc/status'], s['/arm/status'])
+    data = analyze.read_bag(tmp_path / 'bag')
+    from_bag = analyze.bag_metrics(data)
+    assert list(from_bag['force_rmse_N']) == list(memory['force_rmse_N']) == keys
+    assert all(0.0 < v < 0.3 for v in from_bag['force_rmse_N'].values())
+    for key in ('scenario', 'overrides', 'seed'):
+        from_bag.pop(key)
+    assert from_bag == memory
+    report = analyze.write_report(data, from_bag, tmp_path, has_plan=False).read_text()
+    assert f'desired ramps {", ".join(keys)} N' in report
+
+
 def test_sample_bag_reproduces_stored_metrics_and_writes_every_figure(tmp_path):
     expected = json.loads((SAMPLE.parent / 'case2_excerpt.metrics.json').read_text())
     assert cli.main(['analyze', str(SAMPLE), '--out', str(tmp_path)]) == 0

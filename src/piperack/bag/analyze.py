@@ -277,11 +277,12 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
         lines.append(f'| {key} | {_fmt(value)} | {PAPER.get(key, "")} | {TARGETS.get(key, "")} |')
     lines += ['', '## Messages in the bag', '', '| topic | messages |', '|---|---|']
     lines += [f'| `{t}` | {n} |' for t, n in sorted(data.counts.items())]
+    levels = list(result.get('force_rmse_N') or {})
     captions = {
         'fig7_8_mpc.png': 'MPC state, inputs with their bounds (dashed) and the linearised constraints '
                           'f_n1 > 0, f_n2..4 < 0 (as the paper\'s Fig. 7/8).',
-        'fig9_force.png': 'Contact force of the probe on pipe 2: measured vs desired ramps 3, 6, 9 N '
-                          '(as Fig. 9).',
+        'fig9_force.png': 'Contact force of the probe on pipe 2: measured vs desired'
+                          + (f' ramps {", ".join(levels)} N' if levels else '') + ' (as Fig. 9).',
         'ee_path.png': 'Probe-tip path in the sagittal plane' + (
             ' over the planner\'s wavefront potential.' if has_plan else '; no plan.json came with the bag, so the path is shown alone.'),
         'arm_snapshots.png': 'The arm at evenly spaced times, from /joint_states and /rover/odom through '

@@ -59,12 +59,14 @@ def labelled(values: dict[str, float]):
     return msg
 
 
-def _force_reference(t: np.ndarray, start: float) -> np.ndarray:
-    """Ramps 0 -> 3 -> 6 -> 9 N, 0.5 s each, with 1.5 s plateaus."""
+def _force_reference(t: np.ndarray, start: float, levels_N=(3.0, 6.0, 9.0)) -> np.ndarray:
+    """Linear ramps 0 -> levels_N[0] -> levels_N[1] ... [N], 0.5 s each, with 1.5 s plateaus."""
     f = np.zeros_like(t)
-    for k, level in enumerate((3.0, 6.0, 9.0)):
+    lo = 0.0
+    for k, level in enumerate(levels_N):
         t0 = start + 2.0 * k
-        f = np.where(t >= t0, np.clip(level - 3.0 + 3.0 * (t - t0) / 0.5, level - 3.0, level), f)
+        f = np.where(t >= t0, np.clip(lo + (level - lo) * (t - t0) / 0.5, min(lo, level), max(lo, level)), f)
+        lo = level
     return f
 
 
@@ -79,9 +81,10 @@ def _along(waypoints: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def synthetic_run(duration_s: float = 8.0, seed: int = 7, rate_hz: float = 100.0, slow_every: int = 10,
-                  waypoints_yz=DEFAULT_WAYPOINTS_YZ) -> SyntheticRun:
-    """Deterministic Case-2-shaped run; the probe follows ``waypoints_yz`` (the plan's, in W) in 1.8 s;
-    /joint_states, /rover/odom and the command topics at ``rate_hz / slow_every``."""
+                  waypoints_yz=DEFAULT_WAYPOINTS_YZ, force_levels_N=(3.0, 6.0, 9.0)) -> SyntheticRun:
+    """Deterministic Case-2-shaped run; the probe follows ``waypoints_yz`` (the plan's, in W) in 1.8 s
+    and presses with the plateaus ``force_levels_N`` [N] from t = 2 s, one every 2 s; /joint_states,
+    /rover/odom and the command topics at ``rate_hz / slow_every``."""
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz))
     ts = 1.0 / rate_hz
@@ -93,7 +96,7 @@ def synthetic_run(duration_s: float = 8.0, seed: int = 7, rate_hz: float = 100.0
     s = np.clip(t / 1.8, 0.0, 1.0)
     ee_des = _along(waypoints, 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
     ee = ee_des + 0.002 * np.exp(-t)[:, None] * rng.standard_normal((n, 2))
-    f_des = _force_reference(t, 2.0)
+    f_des = _force_reference(t, 2.0, force_levels_N)
     f_meas = np.zeros(n)
     for k in range(1, n):
         f_meas[k] = f_meas[k - 1] + ts / 0.08 * (f_des[k] - f_meas[k - 1])
