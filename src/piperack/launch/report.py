@@ -6,6 +6,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+# force_rmse_N has one entry per force level the run held, and the levels are the scenario's: its row
+# below is a template that the table repeats for each level.
+FORCE_RMSE = 'force_rmse_N'
+
 # summary key -> (label, the paper's number or statement, the bound the project checks)
 PAPER: tuple[tuple[str, str, str, str], ...] = (
     ('theta_initial_rad', 'theta initial [rad]', '-0.1745', ''),
@@ -18,9 +22,7 @@ PAPER: tuple[tuple[str, str, str, str], ...] = (
     ('ee_pose_reached_error_m', 'probe pose error before pressing [m]', '', '< 0.005 (Case 2)'),
     ('ee_final_position_error_m', 'probe final position error (pressed) [m]', '', ''),
     ('ee_tracking_rmse_m', 'E-E tracking RMSE [m]', '', ''),
-    ('force_rmse_N.3', 'force RMSE on 3 N [N]', 'tracked (Fig. 9)', '< 0.3'),
-    ('force_rmse_N.6', 'force RMSE on 6 N [N]', 'tracked (Fig. 9)', '< 0.3'),
-    ('force_rmse_N.9', 'force RMSE on 9 N [N]', 'tracked (Fig. 9)', '< 0.3'),
+    (FORCE_RMSE, "force RMSE on the scenario's {} N level [N]", 'tracked (Fig. 9)', '< 0.3'),
     ('force_overshoot_N', 'force overshoot [N]', 'none (Fig. 9)', '< 10 % of plateau'),
     ('min_obstacle_distance_m', 'min arm-pipe distance [m]', 'd0 = 0.03', '>= 0.03'),
     ('min_self_distance_m', 'min self distance [m]', '', ''),
@@ -59,9 +61,23 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+def _rows(summary: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    rows = []
+    for key, label, paper, bound in PAPER:
+        if key != FORCE_RMSE:
+            rows.append((label, _fmt(lookup(summary, key)), paper, bound))
+            continue
+        # Level keys such as '2.5' hold a dot, so they are read directly, not through lookup().
+        per_level = summary.get(FORCE_RMSE) or {}
+        if not per_level:
+            rows.append(("force RMSE on the scenario's levels (none held) [N]", '-', paper, bound))
+        rows += [(label.format(level), _fmt(value), paper, bound) for level, value in per_level.items()]
+    return rows
+
+
 def table(summary: dict[str, Any]) -> str:
     rows = [('metric', 'this run', 'paper', 'bound')]
-    rows += [(label, _fmt(lookup(summary, key)), paper, bound) for key, label, paper, bound in PAPER]
+    rows += _rows(summary)
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     lines = [f'scenario {summary.get("scenario")}  overrides {summary.get("overrides") or "{}"}  '
              f'mode {summary.get("mode")}  seed {summary.get("seed")}']

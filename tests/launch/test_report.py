@@ -1,0 +1,23 @@
+"""The launcher's summary table: one force-RMSE row per force level the run held."""
+from piperack.launch import report
+
+
+def force_rows(summary):
+    return [line for line in report.table(summary).splitlines() if line.startswith('force RMSE')]
+
+
+def test_one_row_per_level_of_the_scenario():
+    rows = force_rows({'force_rmse_N': {'2': 0.04, '5': 0.05, '8.25': 0.061}})
+    assert len(rows) == 3
+    for row, level, value in zip(rows, ('2', '5', '8.25'), ('0.04', '0.05', '0.061')):
+        assert row.split()[:7] == ['force', 'RMSE', 'on', 'the', "scenario's", level, 'N']
+        assert f' {value} ' in row and 'tracked (Fig. 9)' in row and row.endswith('< 0.3')
+
+
+def test_paper_levels_keep_their_rows_and_a_run_without_levels_keeps_one():
+    rows = force_rows({'force_rmse_N': {'3': 0.041, '6': 0.0397, '9': 0.0428}})
+    assert len(rows) == 3
+    for row, level, value in zip(rows, ('3', '6', '9'), ('0.041', '0.0397', '0.0428')):
+        assert f"force RMSE on the scenario's {level} N level [N]" in row and f' {value} ' in row
+    (row,) = force_rows({'force_rmse_N': {}})
+    assert 'none held' in row and 'tracked (Fig. 9)' in row
