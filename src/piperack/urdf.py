@@ -35,11 +35,6 @@ TINY_MASS = 1.0e-4
 TINY_INERTIA = 1.0e-8
 
 
-def wheel_joint_names() -> list[str]:
-    """Wheel joints in URDF order: side 1 (+y) front, rear; side 2 (-y) front, rear."""
-    return [f'wheel_{s}_{p}' for s in WHEEL_SIDES for p in WHEEL_POSITIONS]
-
-
 def arm_joint_names(n_joints: int) -> list[str]:
     return [f'arm_joint_{i}' for i in range(1, n_joints + 1)]
 

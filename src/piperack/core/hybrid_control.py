@@ -232,13 +232,6 @@ class HybridController:
         """The pipe centres in S for the rover pose T_W_S: R^T (c - p)."""
         return (self.pipe_centers - T_ws.translation) @ T_ws.rotation
 
-    def reference_in_rover_frame(self, ref: TrajectorySample, roll: float, roll_rate: float,
-                                 pipe_center: np.ndarray) -> TrajectorySample:
-        """A world-frame reference seen from S: pose and twist rotated into S, minus S's own rotation
-        about the support pipe axis at ``roll_rate`` (velocity level; the rover's angular acceleration
-        is not measured and not fed forward)."""
-        return self._reference_in(ref, rover_pose(self.rover, self.rack, roll), roll_rate, pipe_center)
-
     @staticmethod
     def _reference_in(ref: TrajectorySample, T_ws: pin.SE3, roll_rate: float, pipe_center: np.ndarray
                       ) -> TrajectorySample:

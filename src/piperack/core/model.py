@@ -62,10 +62,6 @@ class RobotModel:
         """Whole robot mass m [kg] (rover + arm)."""
         return self.rover_mass + self.arm_mass
 
-    def link_frames(self) -> list[int]:
-        """Frame ids of the arm's links, in chain order (arm_link_1 ... arm_link_n)."""
-        return [self.arm.getFrameId(f'arm_link_{i}') for i in range(1, self.n + 1)]
-
 
 @dataclass
 class ModelData:

@@ -348,11 +348,6 @@ class MpcController:
                      verbose=False)
         return solver
 
-    @property
-    def terminal_P(self) -> np.ndarray:
-        """The current P (unscaled) of the terminal ingredients."""
-        return self._P_terminal.copy()
-
     def _refresh_terminal(self, alpha: float, beta: tuple[float, float, float], geo: RoverPipeGeometry) -> None:
         key = (alpha,) + beta
         old = self._terminal_key
