@@ -155,6 +155,20 @@ def test_step_is_deterministic_and_reports_diagnostics(robot):
     assert d.cond_J > 1.0 and d.damping == 0.0 and np.isfinite(d.min_self_distance)
 
 
+def test_step_leaves_the_shared_model_untouched():
+    # Several users share one RobotModel (the node's gravity-compensation hold, the truth's clearances):
+    # the step's gravity of the roll goes into the controller's own copy of the arm model, both ways.
+    m = rm.load_robot_model()
+    q, dq, ref = _step_inputs(m)
+    args = (HybridState(), q, dq, 0.3, 0.1, ref, 2.0, StabilizationRequest(0.5), np.zeros(6))
+    before = m.arm.gravity.linear.copy()
+    a = HybridController(m, RoverParams(), RackParams()).step(*args)
+    assert np.array_equal(m.arm.gravity.linear, before)
+    m.arm.gravity.linear = np.array([1.0, 2.0, 3.0])        # someone else's gravity in the shared model
+    b = HybridController(m, RoverParams(), RackParams()).step(*args)
+    assert np.array_equal(a.tau, b.tau) and np.array_equal(a.ddq, b.ddq) and a.diagnostics == b.diagnostics
+
+
 def test_anti_windup_freezes_the_integral_on_saturation_and_resets_it_off_contact(robot):
     m = robot
     q, dq, ref = _step_inputs(m)

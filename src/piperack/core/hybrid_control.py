@@ -173,7 +173,10 @@ class HybridController:
     def __init__(self, robot: RobotModel, rover: RoverParams, rack: RackParams,
                  params: HybridParams = HybridParams(), posture: ArmReference | None = None):
         self.robot, self.rover, self.rack, self.params = robot, rover, rack, params
-        self.arm = robot.arm
+        # The step writes the roll's gravity into the model it calls Pinocchio with (Pinocchio reads
+        # gravity from the model, not the data): a private copy, so the shared RobotModel.arm, which
+        # other users of the same RobotModel read, never changes under them.
+        self.arm = pin.Model(robot.arm)
         self.data = create_data(robot).arm
         self.set_posture_reference(posture)
         self.skeleton = build_skeleton(self.arm, params.avoidance)
@@ -255,7 +258,7 @@ class HybridController:
         ee = self.robot.ee_frame
         roll = self.filtered_roll(state, roll, roll_rate)
         T_ws = rover_pose(self.rover, self.rack, roll)
-        arm.gravity.linear = T_ws.rotation.T @ self.gravity_w      # gravity_in_rover_frame(roll)
+        arm.gravity.linear = T_ws.rotation.T @ self.gravity_w      # g_S of this roll, in the private copy
         pipes = self._pipes_in(T_ws)
 
         # Kinematics: J' q' from the frame acceleration at q'' = 0 (before RNEA overwrites data.a).
