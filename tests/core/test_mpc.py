@@ -111,19 +111,34 @@ def test_non_finite_input_returns_last_safe_command(case1):
     assert ctrl.step(np.array([0.0]), geo_at(0.0)).status.startswith('error')  # wrong shape: no exception
 
 
-def test_solver_is_built_once_and_updated_in_place(case1):
+def test_solver_is_built_once_and_updated_in_place(case1, monkeypatch):
+    # Counted through OSQP's own interface: one setup for the whole run, then one update per step.
+    calls = {'setup': 0, 'update': 0}
+
+    class CountingOSQP(mpc.osqp.OSQP):
+        def setup(self, *args, **kwargs):
+            calls['setup'] += 1
+            return super().setup(*args, **kwargs)
+
+        def update(self, *args, **kwargs):
+            calls['update'] += 1
+            return super().update(*args, **kwargs)
+
+    monkeypatch.setattr(mpc.osqp, 'OSQP', CountingOSQP)
     true, geo_at = case1
     ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
-    ctrl.step(X0, geo_at(X0[0]))
-    solver = ctrl._solver
+    first = ctrl.step(X0, geo_at(X0[0]))
+    assert first.ok and calls['setup'] == 1
     x = X0.copy()
     iterations = []
     for _ in range(20):
+        before = calls['update']
         cmd = ctrl.step(x, geo_at(x[0]))
+        assert cmd.ok and calls['update'] > before
         iterations.append(cmd.iterations)
         x = rd.plant_step(true, geo_at(x[0]), x, np.array(cmd.u), 0.01)
-    assert ctrl._solver is solver
-    assert min(iterations) <= 25  # warm start: far fewer iterations than the cold first solve
+    assert calls['setup'] == 1
+    assert min(iterations) <= 25 < first.iterations  # warm start: far fewer iterations than the cold first solve
 
 
 def test_status_names_active_and_softened_constraints(case1):
@@ -172,17 +187,18 @@ def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1
     # -3 N m about the pipe axis (the 9 N probe contact's order), unknown to the controller.  Without the
     # observer the regulator settles where its cheap-state cost balances the wheels: theta ~ -0.04..-0.07.
     true, geo_at = case1
-    runs = {}
+    runs, ctrls = {}, {}
     for c in (0.0, 0.05):
         params = mpc.MpcParams(mass_scale=mass_scale, disturbance_filter=c)
-        ctrl = mpc.MpcController(params, true)
-        runs[c] = mpc.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
+        ctrls[c] = mpc.MpcController(params, true)
+        runs[c] = mpc.closed_loop(ctrls[c].step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
                                   moment=-3.0)
         assert all(s == 'ok' for s in runs[c].statuses)
         assert np.all(runs[c].F_n[:, 1:] < TOL)      # (7), (8) held in the plant's truth throughout
     assert abs(runs[0.0].x[-1, 0]) > 0.03
     assert np.all(np.abs(runs[0.05].x[-100:, 0]) < 1e-5)
-    assert ctrl.disturbance == pytest.approx(-3.0, abs=1e-3)
+    assert ctrls[0.0].disturbance == 0.0                          # the observer off estimates nothing
+    assert ctrls[0.05].disturbance == pytest.approx(-3.0, abs=1e-3)  # the observer's estimate of the moment
     # the wheels carry the moment: 2 (R_p / R_w) tau = 3 N m at theta = 0
     ratio = true.pipe_radius / true.wheel_radius
     assert ratio * (runs[0.05].u[-1, 1] + runs[0.05].u[-1, 2]) + geo_at(0.0).L * runs[0.05].u[-1, 0] \

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
 from piperack.core import config
+from piperack.launch import run as launch_run
 from system_helpers import piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -89,4 +89,8 @@ def test_nominal_scenario_differs_only_in_noise_and_model_mass():
     assert differ == {'/**.scenario.name', '/**.mpc.mass_scale', 'plant_node.plant.noise.theta'}
     assert robust['/**.mpc.mass_scale'] == 1.5 and nominal['/**.mpc.mass_scale'] == 1.0
     assert robust['plant_node.plant.noise.theta'] == 0.01 and nominal['plant_node.plant.noise.theta'] == 0.0
-    assert yaml.safe_load(scenario('case2_nominal.yaml').read_text())  # valid YAML on its own
+    # and each file is a whole scenario on its own: `piperack run` builds every node's sections from it
+    # strictly and the values two nodes share agree (a ConfigError otherwise), for the same nodes
+    nodes = {name: launch_run.prepare(launch_run.RunOptions(scenario(name))).nodes
+             for name in ('case2_inspection.yaml', 'case2_nominal.yaml')}
+    assert nodes['case2_nominal.yaml'] == nodes['case2_inspection.yaml']
