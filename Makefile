@@ -22,3 +22,8 @@ bench: setup
 
 clean:
 	rm -rf $(VENV) build install log
+
+# Generated reports are an explicit step: the fault suite writes docs/RELIABILITY.md only here.
+.PHONY: report
+report: setup
+	@PIPERACK_RELIABILITY_REPORT=docs/RELIABILITY.md $(PY) -m pytest tests/faults $(PYTEST_ARGS)
