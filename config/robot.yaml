@@ -1,4 +1,4 @@
-# Robot and pipe-rack description (numbers: REFERENCE.md). Source of urdf/piperack.urdf and
+# Robot and pipe-rack description (numbers and sources: docs/ROBOT.md). Source of urdf/piperack.urdf and
 # urdf/pipe_rack.urdf: regenerate with `piperack urdf` after any change (a test checks they agree).
 # Units: m, kg, kg m^2 (about the part's CoM), rad, N m. Positions of rover parts in the rover frame S.
 /**:

@@ -18,7 +18,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(90)]
 
 RATE_HZ = 100.0
 DURATION_S = 7.0
-RESUME_DEADLINE_S = 2.0  # the requirement
+RESUME_DEADLINE_S = 2.0  # the requirement: telemetry flows again within 2 s of the router's return
 
 
 def start_router(processes, endpoint, env, name):

@@ -12,7 +12,7 @@ CASE1 = resources.config_path('case1_stabilization.yaml')
 
 def test_start_bounds_of_case1():
     b = assist_cmd.start_bounds(CASE1, [])
-    # REFERENCE.md measured 0.4966 N m per side in PyBullet; the model's M g L sin / (2 R_p / R_w):
+    # the static holding torque per side at the Case-1 start, M g L sin / (2 R_p / R_w) (docs/ROBOT.md):
     assert b['tau_hold_Nm'] == pytest.approx(0.4966, rel=0.01)
     assert b['I_pipe_kgm2'] == pytest.approx(0.793, abs=0.002)
     # holding the E-E pose leaves the arm a fraction of its free internal motion

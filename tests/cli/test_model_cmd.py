@@ -1,4 +1,4 @@
-"""`piperack model` prints the model summary (issue: Foundation, "Must show")."""
+"""`piperack model` prints the model summary: joints, masses, reach and the Case-1 start-pose geometry."""
 import json
 import subprocess
 import sys

@@ -57,8 +57,8 @@ def test_theta_sign_and_roll_for_theta_roundtrip(setup):
 
 
 def test_start_pose_against_reference(setup):
-    """Case-1 start pose (rest configuration, theta = -0.1745): REFERENCE.md gives L ~ 0.204-0.209 with
-    the CoM recomputed online (0.2017 with a 0.7 kg arm at theta = 0) and slip bounds of eq. (8) of
+    """Case-1 start pose (rest configuration, theta = -0.1745; docs/ROBOT.md): the authors' code gives
+    L ~ 0.204-0.209 with the CoM recomputed online (0.2017 with a 0.7 kg arm at theta = 0) and slip bounds of eq. (8) of
     about 2.1 and 1.9 N m, above the +-1 N m box.  Our reading of theta_s (docs/CONVENTIONS.md) gives
     1.67 and 1.87 N m: same ordering of magnitude and still above the box, within 20 %."""
     rover, pipe, m, data = setup

@@ -29,8 +29,9 @@ def test_model_matches_reference_numbers(robot):
 
 
 def test_first_inspection_configuration_matches_reference(robot):
-    """REFERENCE.md: joint 2 = pi/2 of the rest configuration puts the E-E at (0.0529, -0.3467, 0.0320)
-    in S; our probe tip is 0.02 m beyond that point along the probe axis."""
+    """The authors' first inspection configuration (docs/ROBOT.md): joint 2 = pi/2 of the rest
+    configuration puts the E-E at (0.0529, -0.3467, 0.0320) in S; our probe tip is 0.02 m beyond that
+    point along the probe axis."""
     m, data = robot
     q = np.array(REST_CONFIGURATION)
     q[1] = math.pi / 2

@@ -65,7 +65,7 @@ def test_point_mass_form_is_eq_6(setup):
 
 
 def test_urdf_inertia_and_fall_rate_match_the_physics_plant(setup):
-    # REFERENCE.md "Plant modelling facts": I_pipe = 0.765 kg m^2, free fall theta_ddot(0) = -5.09 rad/s^2
+    # Measured plant facts (docs/ROBOT.md): I_pipe = 0.765 kg m^2, free fall theta_ddot(0) = -5.09 rad/s^2
     # simulated (arm straight), against -8.44 from the point-mass model (6).
     model, geo_at = _case(setup, np.zeros(21))
     geo = geo_at(CASE1_THETA0)

@@ -46,7 +46,7 @@ def test_screw_axes_are_unit_revolute_screws(robot):
     assert np.allclose(np.linalg.norm(w, axis=1), 1.0)
     # [v; w] of a revolute joint: v = -w x b, so v is orthogonal to w.
     assert np.allclose(np.einsum('ij,ij->i', chain.screws[:, :3], w), 0.0, atol=1e-12)
-    # Table of REFERENCE.md: turret about z, tilt about x, modules about z, wrist about y (at home).
+    # The authors' joint axes (docs/ROBOT.md): turret about z, tilt about x, modules about z, wrist about y (at home).
     assert np.allclose(w[0], [0, 0, 1]) and np.allclose(w[1], [1, 0, 0])
     assert np.allclose(w[2:-1], [0, 0, 1]) and np.allclose(w[-1], [0, 1, 0])
 

@@ -19,7 +19,7 @@ GROUP = 'stale data'
 CASE1 = scenario('case1_stabilization.yaml')
 START_S, DURATION_S = 0.3, 1.2
 LOSSES = (0.1, 0.2, 0.4, 0.6)
-TOLERATED_AT_LEAST = 0.2  # the issue's example: 20 % random loss
+TOLERATED_AT_LEAST = 0.2  # the requirement: no fall with up to 20 % of the states lost at random
 COMMON = ('--set', f'state_faults.start={START_S}', '--set', 'state_faults.seed=3')
 SHORT_WAIT = ('--set', 'run.lockstep_timeout_s=0.05')
 CONTROLLER_WARN = 'WARN: no fresh state for more than 5 control periods'

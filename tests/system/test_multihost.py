@@ -1,4 +1,4 @@
-"""Multi-host deployment on three network namespaces (issue: deployment beyond one machine).
+"""Multi-host deployment on three network namespaces (the nodes spread over more than one machine).
 
 plant host (plant_node, recorder) and controller host (mpc, arm controller, Zenoh bridge and router)
 exchange ROS 2 traffic over the robot network only; the monitoring host sees telemetry through Zenoh

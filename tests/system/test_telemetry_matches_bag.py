@@ -1,5 +1,5 @@
 """During a running scenario, a remote Zenoh client decodes the same values as the recorded bag
-(issue: Zenoh bridge, "Must show"): Case 1 with the bridge and the recorder, `piperack telemetry --json`
+(the Zenoh bridge's end-to-end check): Case 1 with the bridge and the recorder, `piperack telemetry --json`
 as a separate process, every telemetry sample of /joint_states, /rover/odom and /probe/wrench found in
 the bag by its header stamp with identical values."""
 from __future__ import annotations

@@ -25,7 +25,7 @@ from piperack.core import model as rm
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 
-# Holding gains (REFERENCE.md: a PD of 15 N m/rad, 2 N m s/rad recovers theta0 without slip).
+# Holding gains: a PD of 15 N m/rad, 2 N m s/rad holds theta0 without slip (docs/ROBOT.md, measured plant facts).
 KP, KD = 15.0, 2.0
 
 

@@ -1,6 +1,6 @@
 """The figures of the benchmark suite and docs/PERFORMANCE.md, generated from the suite's JSON.
 
-:data:`FIGURES` is the table of issue 12: each figure names the benchmark it reads, the reference
+:data:`FIGURES` is the table of performance targets: each figure names the benchmark it reads, the reference
 measured in the same run and the target; :func:`figure_rows` evaluates them on a suite result (a
 figure whose benchmark did not run says so), :func:`text_table` prints them and :func:`performance_md`
 writes the whole document (targets, scaling, physics trade-off, system breakdown, profiles, and for

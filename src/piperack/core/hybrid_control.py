@@ -53,7 +53,7 @@ CONFIG_NODE = 'arm_controller_node'
 
 @dataclass(frozen=True)
 class HybridParams:
-    """Gains and thresholds of Section 7 (paper values by default; Sec. 8 and REFERENCE.md)."""
+    """Gains and thresholds of Section 7 (paper values by default: Sec. 8; sources in docs/ROBOT.md)."""
 
     period: float = 0.01                 # control period Ts [s] (integrates the force error)
     k_p: float = 270.0                   # K_P = k_p I6 [1/s^2]

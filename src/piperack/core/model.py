@@ -27,7 +27,7 @@ ROVER_JOINTS = ('rover_y', 'rover_z', 'rover_roll')
 WHEEL_JOINTS = ('wheel_1_front', 'wheel_1_rear', 'wheel_2_front', 'wheel_2_rear')
 EE_FRAME = 'probe_tip'
 
-# The arm's rest configuration "wrapped around the rover" (REFERENCE.md), rad, arm_joint_1..21.
+# The arm's rest configuration "wrapped around the rover" (the authors' code; docs/ROBOT.md), rad, arm_joint_1..21.
 REST_CONFIGURATION = (1.617292, 0.0, -1.048558, -0.685437, -0.685600, -0.187654, 0.145120, 0.819120,
                       0.684239, 0.673976, 0.611773, 0.476894, 0.103673, 0.145142, -0.093410, 0.414690,
                       0.041469, 0.031206, -0.031206, 0.146241, 0.0)

@@ -1,4 +1,4 @@
-"""Physical description of the robot and the pipe rack (REFERENCE.md numbers), as typed dataclasses.
+"""Physical description of the robot and the pipe rack (numbers and their sources: docs/ROBOT.md), as typed dataclasses.
 
 Frames (see docs/CONVENTIONS.md): world W has the pipes along +x and gravity along -z; the sagittal plane
 is world y-z.  S is the rover body frame (the arm base).  All lengths in metres, masses in kg,

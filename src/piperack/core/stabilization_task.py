@@ -22,8 +22,8 @@ pipe's axis (the line along x through the pipe centre o) positive about +x [N m]
   keeps its posture's moment (sigma' -> 0) when the MPC asks for nothing.  The task acceleration is
   solved in the null space of the E-E task (:mod:`redundancy`).
 - reaction and wheels: moving mass that sits above the pipe axis towards the uphill side needs an
-  uphill acceleration whose reaction first tips the rover further (the cart-table effect; REFERENCE.md
-  "Plant modelling facts").  The reaction the task's acceleration produces, delta rho = -A_o q''_2, is
+  uphill acceleration whose reaction first tips the rover further (the cart-table effect; docs/ROBOT.md,
+  "Measured plant facts").  The reaction the task's acceleration produces, delta rho = -A_o q''_2, is
   predicted and the task acceleration scaled down so that |delta rho| never exceeds the wheels'
   remaining authority H = (R_p / R_w) sum_k (tau_max - |tau_wk|) at the MPC's current wheel torques.
 - contact assist (off by default): with the probe pressing on pipe 2, the MPC's moment is realised

@@ -1,6 +1,6 @@
 """The PyBullet world: the pipe rack and the robot from the committed URDFs, set up for torque control.
 
-Modelling decisions (measured, REFERENCE.md "Plant modelling facts"; docs/PLANT.md):
+Modelling decisions (measured: docs/PLANT.md; the plant facts they rest on: docs/ROBOT.md):
 - pipes collide as long capsules, wheels as spheres of the wheel radius: smooth single-point contacts;
 - ``enableConeFriction=0`` (pyramid friction, exact Coulomb limit), restitution 0, rolling and spinning
   friction 0; PyBullet multiplies the two bodies' coefficients, so the pipes get 1.0 and the wheels mu;
