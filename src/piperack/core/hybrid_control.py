@@ -53,7 +53,7 @@ CONFIG_NODE = 'arm_controller_node'
 
 @dataclass(frozen=True)
 class HybridParams:
-    """Gains and thresholds of Section 7 (paper values by default; Sec. 8 and REFERENCE.md)."""
+    """Gains and thresholds of Section 7 (paper values by default: Sec. 8; sources in docs/ROBOT.md)."""
 
     period: float = 0.01                 # control period Ts [s] (integrates the force error)
     k_p: float = 270.0                   # K_P = k_p I6 [1/s^2]
@@ -173,7 +173,10 @@ class HybridController:
     def __init__(self, robot: RobotModel, rover: RoverParams, rack: RackParams,
                  params: HybridParams = HybridParams(), posture: ArmReference | None = None):
         self.robot, self.rover, self.rack, self.params = robot, rover, rack, params
-        self.arm = robot.arm
+        # The step writes the roll's gravity into the model it calls Pinocchio with (Pinocchio reads
+        # gravity from the model, not the data): a private copy, so the shared RobotModel.arm, which
+        # other users of the same RobotModel read, never changes under them.
+        self.arm = pin.Model(robot.arm)
         self.data = create_data(robot).arm
         self.set_posture_reference(posture)
         self.skeleton = build_skeleton(self.arm, params.avoidance)
@@ -232,13 +235,6 @@ class HybridController:
         """The pipe centres in S for the rover pose T_W_S: R^T (c - p)."""
         return (self.pipe_centers - T_ws.translation) @ T_ws.rotation
 
-    def reference_in_rover_frame(self, ref: TrajectorySample, roll: float, roll_rate: float,
-                                 pipe_center: np.ndarray) -> TrajectorySample:
-        """A world-frame reference seen from S: pose and twist rotated into S, minus S's own rotation
-        about the support pipe axis at ``roll_rate`` (velocity level; the rover's angular acceleration
-        is not measured and not fed forward)."""
-        return self._reference_in(ref, rover_pose(self.rover, self.rack, roll), roll_rate, pipe_center)
-
     @staticmethod
     def _reference_in(ref: TrajectorySample, T_ws: pin.SE3, roll_rate: float, pipe_center: np.ndarray
                       ) -> TrajectorySample:
@@ -262,7 +258,7 @@ class HybridController:
         ee = self.robot.ee_frame
         roll = self.filtered_roll(state, roll, roll_rate)
         T_ws = rover_pose(self.rover, self.rack, roll)
-        arm.gravity.linear = T_ws.rotation.T @ self.gravity_w      # gravity_in_rover_frame(roll)
+        arm.gravity.linear = T_ws.rotation.T @ self.gravity_w      # g_S of this roll, in the private copy
         pipes = self._pipes_in(T_ws)
 
         # Kinematics: J' q' from the frame acceleration at q'' = 0 (before RNEA overwrites data.a).
