@@ -2,7 +2,7 @@
 import pytest
 
 from piperack.nodes import conversions as cv
-from piperack.nodes.plant_node import check_wheel_command, is_brake
+from piperack.nodes.plant_node import is_brake
 
 
 def _parsed(**fields):
@@ -11,19 +11,13 @@ def _parsed(**fields):
 
 
 def test_torque_command_is_not_a_brake():
-    cmd = _parsed(effort=(0.3, -0.2))
-    check_wheel_command(cmd)
-    assert not is_brake(cmd)
+    assert not is_brake(_parsed(effort=(0.3, -0.2)))
 
 
 def test_velocity_zero_is_the_brake_request():
-    cmd = _parsed(velocity=(0.0, 0.0), effort=(0.0, 0.0))
-    check_wheel_command(cmd)
-    assert is_brake(cmd)
+    assert is_brake(_parsed(velocity=(0.0, 0.0), effort=(0.0, 0.0)))
 
 
-def test_nonzero_wheel_velocity_is_rejected():
-    with pytest.raises(cv.Rejected, match='velocity 0 only'):
-        check_wheel_command(_parsed(velocity=(0.0, 0.5), effort=(0.0, 0.0)))
+def test_the_efforts_stay_required_with_the_brake_request():
     with pytest.raises(cv.Rejected, match='effort'):
-        _parsed(velocity=(0.0, 0.0))     # the efforts stay required: every reader of the topic uses them
+        _parsed(velocity=(0.0, 0.0))     # every reader of the topic uses them

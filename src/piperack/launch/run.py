@@ -36,7 +36,7 @@ from piperack.interface import RunParams
 from piperack.launch import report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
-from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env
+from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env, realtime_placement
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -241,7 +241,10 @@ def run(options: RunOptions) -> RunResult:
     rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     monitor = Monitor()
     monitor.start()
-    supervisor = Supervisor(run_dir, env)
+    realtime = params.mode == 'realtime' and params.realtime_priority
+    supervisor = Supervisor(run_dir, env, interface.REALTIME_PRIORITIES if realtime else None,
+                            realtime_placement(local_nodes, interface.PLANT, os.sched_getaffinity(0))
+                            if realtime else None)
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
@@ -256,6 +259,8 @@ def run(options: RunOptions) -> RunResult:
         write_nodes(supervisor, run_dir)
         where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
         say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
+        for node, policy in supervisor.scheduling.items():
+            say(f'{node}: {policy}')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
         if interface.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
             monitor.start_run()
@@ -279,6 +284,7 @@ def run(options: RunOptions) -> RunResult:
         signal.signal(signal.SIGINT, previous)
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     stepping = cpu_marks.get('stepping', {})
+    summary['scheduling'] = dict(supervisor.scheduling)
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
     save_series(rows, run_dir / SERIES_FILE)

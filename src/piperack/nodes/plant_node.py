@@ -26,7 +26,7 @@ stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm 
 - ``state_faults`` (piperack.sim.state_faults, off by default): the fault suite's dropped, delayed or
   reordered state messages to the controllers, counted in ``state_faults_injected``.
 
-Start: the plant waits until every subscription of the contract (piperack.launch.graph) for the
+Start: the plant waits until every subscription of the contract (piperack.interface) for the
 run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
 the whole graph connected), publishes /plant/truth of step 0 once, and re-sends the step-0
 measurement every 0.25 s until the step-0 commands arrive (discovery is asynchronous).  End: at

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from piperack import interface
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_interfaces_md_and_readme_carry_the_generated_table():
@@ -24,8 +24,8 @@ def test_every_topic_has_a_known_publisher_and_subscribers():
 
 def test_expected_edges_follow_the_running_nodes():
     case1 = set(interface.expected_edges({interface.PLANT, interface.MPC, interface.ARM, interface.LAUNCHER}))
-    assert ('/joint_states', interface.PLANT, interface.MPC) in case1
-    assert ('/rover/wheel_torques', interface.MPC, interface.ARM) in case1
+    assert (interface.JOINT_STATES, interface.PLANT, interface.MPC) in case1
+    assert (interface.WHEEL_TORQUES, interface.MPC, interface.ARM) in case1
     assert not any(interface.PLANNER in e for e in case1)
     with_recorder = interface.expected_edges({interface.PLANT, interface.MPC, interface.ARM, interface.RECORDER})
     assert not any(e[2] == interface.RECORDER for e in with_recorder)  # observers are not waited for
