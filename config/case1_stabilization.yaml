@@ -35,6 +35,7 @@ plant_node:
     use_sim_time: true
     plant:
       initial_theta: -0.1745
+      initial_theta_dot: 0.0             # [rad/s]: the rover starts at rest
       wheel_torque_limit: 1.0
       noise:
         seed: 0

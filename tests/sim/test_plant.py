@@ -259,3 +259,13 @@ def test_initial_pose_stands_on_the_support_pipe(robot_model):
     assert all(w.in_contact for w in m.truth.wheels)
     assert sum(w.normal_force for w in m.truth.wheels) > 0.5 * robot_model.total_mass * rm.GRAVITY
     assert not m.truth.body_contacts and not m.truth.arm_contacts and not m.done
+
+
+def test_initial_rate_rolls_without_slip(robot_model):
+    prm = PlantParams(noise=QUIET, initial_theta=-0.1, initial_theta_dot=0.4)
+    with Plant(prm, model=robot_model) as plant:
+        m0 = plant.measure()
+        m = plant.step(zero())
+    assert m0.truth.theta_dot == pytest.approx(0.4, abs=1e-3)
+    assert all(w.in_contact and abs(w.slip) < 1e-4 for w in m.truth.wheels)
+    assert m.truth.theta > m0.truth.theta   # moving towards the top as started

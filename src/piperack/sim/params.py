@@ -70,6 +70,7 @@ class PlantParams:
     wheel_torque_limit: float = 1.0        # per equivalent wheel, eq. (9) [N m]
     arm_torque_limit: float = 10.0         # per arm joint [N m]
     initial_theta: float = CASE1_THETA0    # CoM angle about the support pipe at reset [rad]
+    initial_theta_dot: float = 0.0         # its rate at reset, rolling on the pipe without slip [rad/s]
     initial_arm_configuration: tuple[float, ...] = REST_CONFIGURATION
     hold_rover: bool = False               # lock rover joints and wheels (arm-only experiments)
     gui: bool = False

@@ -103,6 +103,17 @@ class Measurement:
         }
 
 
+def rolling_rates(radial: np.ndarray, theta_dot: float, pipe_to_wheel_ratio: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Rover (y', z' [m/s], roll' [rad/s]) and wheel joint rates [rad/s] of the rover rolling about the
+    support pipe without slip at ``theta_dot``, its origin at ``radial`` (y, z) [m] from the pipe axis.
+
+    With the arm at rest the CoM is fixed in S, so theta' = roll'.  The contact point is at rest: the
+    wheel turns at theta' (R_p + R_w) / R_w in the world, theta' R_p / R_w relative to the rover."""
+    rover_rate = np.array([-radial[1] * theta_dot, radial[0] * theta_dot, theta_dot])
+    return rover_rate, np.full(4, pipe_to_wheel_ratio * theta_dot)
+
+
 class Plant:
     """The lockstep plant.  ``reset()`` rebuilds the world, so episodes are reproducible bit for bit."""
 
@@ -143,7 +154,9 @@ class Plant:
         # and the second one catches the rover with a double-weight impulse.
         radial = origin - self._support
         y, z = origin - sim_world.RESTING_PENETRATION * radial / np.linalg.norm(radial)
-        sim_world.place(self.world, np.array([y, z, roll]), np.zeros(4), q_arm)
+        rover_rate, wheel_rate = rolling_rates(np.array([y, z]) - self._support, prm.initial_theta_dot,
+                                               pipe.radius / rover.wheel_radius)
+        sim_world.place(self.world, np.array([y, z, roll]), np.zeros(4), q_arm, rover_rate, wheel_rate)
         self._noise.reset(prm.noise.seed if seed is None else seed)
         self.t = 0.0
         self._steps = 0

@@ -146,12 +146,18 @@ def _set_motors(world: World, params: PlantParams) -> None:
                                 forces=[params.joint_friction] * len(arm), **kw)
 
 
-def place(world: World, rover: np.ndarray, wheels: np.ndarray, arm: np.ndarray) -> None:
-    """Set joint positions (rover y, z, roll; wheel angles; arm joints) with zero velocities."""
+def place(world: World, rover: np.ndarray, wheels: np.ndarray, arm: np.ndarray,
+          rover_rate: np.ndarray | None = None, wheel_rate: np.ndarray | None = None) -> None:
+    """Set joint positions (rover y, z, roll; wheel angles; arm joints) and velocities (rover y', z'
+    [m/s], roll' [rad/s]; wheel rates [rad/s]; zero when not given, and always zero for the arm)."""
     kw = dict(physicsClientId=world.client)
-    for idx, vals in ((world.rover_joints, rover), (world.wheel_joints, wheels), (world.arm_joints, arm)):
-        for j, v in zip(idx, vals):
-            p.resetJointState(world.robot, j, float(v), 0.0, **kw)
+    rates = (np.zeros(len(world.rover_joints)) if rover_rate is None else rover_rate,
+             np.zeros(len(world.wheel_joints)) if wheel_rate is None else wheel_rate,
+             np.zeros(len(world.arm_joints)))
+    for idx, vals, dvals in zip((world.rover_joints, world.wheel_joints, world.arm_joints), (rover, wheels, arm),
+                                rates):
+        for j, v, dv in zip(idx, vals, dvals):
+            p.resetJointState(world.robot, j, float(v), float(dv), **kw)
 
 
 def disconnect(world: World) -> None:
