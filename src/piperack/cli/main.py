@@ -13,6 +13,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'bench': ('piperack.bench.suite', 'run the benchmarks and write JSON'),
     'main': ('piperack.cli.main_job', 'the main job of `make run`'),
     'run': ('piperack.cli.run_cmd', 'run a scenario: every node its own process, summary.json'),
+    'sweep': ('piperack.cli.sweep_cmd', 'many seeded in-process runs over a grid or Monte Carlo, on Dask: table and report'),
     'assist': ('piperack.cli.assist_cmd', 'wheel torque needed to hold the rover, with and without the arm\'s help'),
     'analyze': ('piperack.cli.analyze_cmd', 'metrics, the paper\'s figures and a report from a bag'),
     'replay': ('piperack.cli.replay_cmd', 'republish a bag onto ROS topics with /clock'),

@@ -80,10 +80,11 @@ def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration
     return effective, scn.validate(effective)
 
 
-def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
-                  ) -> InProcessResult:
+def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: float | None = None,
+                  time_limit_s: float | None = None) -> InProcessResult:
     """Run ``scenario`` (with ``--set``-style ``overrides``, and ``duration`` [s] of sim time) in this
-    process, in lockstep, as the nodes would."""
+    process, in lockstep, as the nodes would.  ``time_limit_s``: wall time [s] after which the run stops
+    with a TimeoutError (checked once per control period; None: no limit)."""
     effective, built = effective_scenario(scenario, overrides, duration)
     plant_params = built[graph.PLANT]['plant']
     mpc_params = built[graph.MPC]['mpc']
@@ -138,6 +139,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
         k = 0
         while k < n_steps and not m.done:
+            if time_limit_s is not None and clock() - t_start > time_limit_s:
+                raise TimeoutError(f'wall time limit of {time_limit_s:g} s reached at sim time '
+                                   f'{k * plant_params.control_period:.2f} s')
             ns = k * period_ns
             t = cv.ns_to_seconds(ns)
             y, z, roll = m.rover_pose
