@@ -89,24 +89,29 @@ def connect(workers: int, address: str | None) -> tuple[Client, LocalCluster | N
     return Client(cluster), cluster
 
 
+def run_on(client: Client, tasks: Iterable[CaseTask], on_row: Callable[[Row], None]) -> None:
+    """Run every task through ``client``; ``on_row`` gets each row as its case finishes (in this process)."""
+    futures = {client.submit(run_case, task, pure=False, key=f'piperack-case-{task.index}-{task.key}-'
+                             f'{time.time_ns()}'): task for task in tasks}
+    for future in as_completed(futures):
+        task = futures.pop(future)
+        try:
+            row = future.result()
+        except Exception as exc:  # noqa: BLE001 - the worker died or the engine failed the task
+            row = lost_row(task, exc)
+        on_row(row)
+        future.release()
+
+
 def run_tasks(tasks: Iterable[CaseTask], workers: int, address: str | None,
               on_row: Callable[[Row], None]) -> None:
-    """Run every task on the engine; ``on_row`` gets each row as its case finishes (in this process)."""
+    """Run every task on a local cluster of ``workers`` processes, or on the scheduler at ``address``."""
     tasks = list(tasks)
     if not tasks:
         return
     client, cluster = connect(workers, address)
     try:
-        futures = {client.submit(run_case, task, pure=False, key=f'piperack-case-{task.index}-{task.key}'
-                                 f'-{time.time_ns()}'): task for task in tasks}
-        for future in as_completed(futures):
-            task = futures.pop(future)
-            try:
-                row = future.result()
-            except Exception as exc:  # noqa: BLE001 - the worker died or the engine failed the task
-                row = lost_row(task, exc)
-            on_row(row)
-            future.release()
+        run_on(client, tasks, on_row)
     finally:
         client.close()
         if cluster is not None:

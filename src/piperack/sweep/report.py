@@ -156,12 +156,12 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
         (c, label) for c, label in MAP_METRICS if rows.has(c)]
     metrics += [(c, f'force RMSE on the {c.rsplit("_", 1)[1]} N plateau [N]') for c in rows.columns
                 if c.startswith('force_rmse_N_') and rows.has(c)]
-    ok = np.array([s == STATUS_OK for s in rows.get('status')])
     held = np.array(rows.get('held'), dtype=float)
     out = []
     xe, ye = _edges(x.values), _edges(y.values)
     for column, label in metrics:
-        values = held if column == 'held' else np.where(ok, rows.numeric(column), np.nan)
+        # A fallen run's error and slip measure the fall: the maps show them for the held runs only.
+        values = held if column == 'held' else np.where(held > 0.5, rows.numeric(column), np.nan)
         ncol = min(3, len(panels))
         nrow = math.ceil(len(panels) / ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.9 * nrow), squeeze=False,
@@ -189,7 +189,7 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
         for ax in list(axes.flat)[len(panels):]:
             ax.set_visible(False)
         if mesh is not None:
-            fig.colorbar(mesh, ax=axes, label=label, shrink=0.8)
+            fig.colorbar(mesh, ax=axes, label=label if column == 'held' else f'{label}, held runs', shrink=0.8)
         path = figdir / f'map_{column}.png'
         fig.savefig(path, dpi=110)
         plt.close(fig)

@@ -2,7 +2,8 @@
 
 A spec (YAML, docs/SWEEP.md) names a base scenario and axes.  An axis sets one value on one or more
 ``--set`` keys (several keys when two sections must agree, e.g. ``plant.initial_theta`` and
-``scenario.initial_theta``) and takes its values from a grid ``{from, to, n}``, a list, or a seeded
+``scenario.initial_theta``; ``as_list: true`` sets each as a one-element list, for list-valued keys such
+as ``scenario.force_reference.levels_N``) and takes its values from a grid ``{from, to, n}``, a list, or a seeded
 random draw ``{uniform: [a, b]}``, ``{normal: [mean, sd]}``, ``{integers: [low, high]}`` (inclusive).
 
 The cases are the Cartesian product of the grid and list axes (first axis slowest) times ``samples``
@@ -52,6 +53,7 @@ class Axis:
     kind: AxisKind
     values: tuple[Any, ...] = ()            # grid and list axes
     params: tuple[float, float] = (0.0, 0.0)   # random axes: (a, b), (mean, sd) or (low, high)
+    as_list: bool = False                   # the keys take the one-element list [value]
 
     @property
     def random(self) -> bool:
@@ -145,7 +147,8 @@ class SweepSpec:
         if self.duration is not None:
             out.append(f'run.duration={_format(self.duration)}')
         for axis in self.axes:
-            out += [f'{key}={_format(values[axis.name])}' for key in axis.keys]
+            value = [values[axis.name]] if axis.as_list else values[axis.name]
+            out += [f'{key}={_format(value)}' for key in axis.keys]
         return tuple(out)
 
     def fingerprint(self) -> str:
@@ -198,6 +201,9 @@ def _axis(path: Path, name: str, raw: Any) -> Axis:
     raw = dict(raw)
     keys: Any = raw.pop('keys', None)
     key = raw.pop('key', None)
+    as_list = raw.pop('as_list', False)
+    if not isinstance(as_list, bool):
+        raise _err(path, f'{where}.as_list', f'expected true or false, got {as_list!r}')
     if keys is not None and key is not None:
         raise _err(path, where, 'give "key" or "keys", not both')
     if keys is None:
@@ -208,7 +214,7 @@ def _axis(path: Path, name: str, raw: Any) -> Axis:
         raise _err(path, f'{where}.keys', f'expected a non-empty list of --set keys, got {keys!r}')
     unknown = sorted(set(raw) - AXIS_VALUE_KEYS)
     if unknown:
-        raise _err(path, f'{where}.{unknown[0]}', f'unknown key (an axis has key/keys and one of: '
+        raise _err(path, f'{where}.{unknown[0]}', f'unknown key (an axis has key/keys, as_list and one of: '
                    f'{{from, to, n}}, values, uniform, normal, integers)')
     kinds = [k for k in ('values', 'uniform', 'normal', 'integers') if k in raw]
     if {'from', 'to', 'n'} & set(raw):
@@ -228,16 +234,17 @@ def _axis(path: Path, name: str, raw: Any) -> Axis:
         if n == 1 and lo != hi:
             raise _err(path, f'{where}.n', f'n = 1 needs from = to (got {lo} .. {hi})')
         values = tuple(_round(v) for v in np.linspace(lo, hi, n))
-        return Axis(name, tuple(keys), 'grid', values)
+        return Axis(name, tuple(keys), 'grid', values, as_list=as_list)
     if kind == 'values':
         values = raw['values']
         if not isinstance(values, (list, tuple)) or not values:
             raise _err(path, f'{where}.values', f'empty axis: expected at least one value, got {values!r}')
-        if any(isinstance(v, Mapping) for v in values):
-            raise _err(path, f'{where}.values', 'values are YAML scalars or lists, not mappings')
         if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
             raise _err(path, f'{where}.values', f'repeated values in {values!r}')
-        return Axis(name, tuple(keys), 'list', tuple(_round(v) if isinstance(v, float) else v for v in values))
+        if any(isinstance(v, (list, tuple)) for v in values):
+            raise _err(path, f'{where}.values', 'values are scalars (as_list: true sets each as a one-element list)')
+        return Axis(name, tuple(keys), 'list', tuple(_round(v) if isinstance(v, float) else v for v in values),
+                    as_list=as_list)
     a, b = _pair(path, f'{where}.{kind}', raw[kind])
     if kind == 'uniform' and not a < b:
         raise _err(path, f'{where}.uniform', f'expected a < b, got [{a:g}, {b:g}]')
@@ -245,7 +252,7 @@ def _axis(path: Path, name: str, raw: Any) -> Axis:
         raise _err(path, f'{where}.normal', f'expected [mean, sd] with sd > 0, got [{a:g}, {b:g}]')
     if kind == 'integers' and (a != int(a) or b != int(b) or a > b):
         raise _err(path, f'{where}.integers', f'expected integers low <= high, got [{a:g}, {b:g}]')
-    return Axis(name, tuple(keys), kind, params=(a, b))
+    return Axis(name, tuple(keys), kind, params=(a, b), as_list=as_list)
 
 
 def _report(path: Path, raw: Any, axes: Sequence[Axis]) -> ReportSpec:
