@@ -15,4 +15,5 @@ def test_case2_in_one_process_short():
     assert abs(r.sim_s - 0.1) < 1e-9
     # The arm tracks the plan's first samples: E-E error stays small over 0.1 s.
     assert s['ee_tracking_rmse_m'] < 0.05
-    assert r.series['mpc']['t'].size == 10 and r.series['truth']['t'].size == 11
+    # As the nodes: both controllers answer every state the plant publishes, the last one included.
+    assert r.series['mpc']['t'].size == r.series['arm']['t'].size == r.series['truth']['t'].size == 11

@@ -5,7 +5,7 @@ from piperack.sweep.loopback import loopback_cluster
 from piperack.sweep.runner import run_sweep
 from piperack.sweep.spec import load_spec
 
-from conftest import comparable
+from sweep_support import comparable
 
 
 def test_a_cluster_gives_the_local_table(local_sweep, tiny_spec, tmp_path):

@@ -1,6 +1,8 @@
 """Report statistics and layouts: Wilson interval, curves for one axis, Monte Carlo rates."""
 from __future__ import annotations
 
+import math
+
 import pyarrow as pa
 import pytest
 
@@ -9,10 +11,10 @@ from piperack.sweep.spec import parse_spec
 
 
 def test_wilson_interval():
-    assert wilson(0, 0) != wilson(0, 0)                      # NaN for no cases
+    assert all(math.isnan(v) for v in wilson(0, 0))          # no cases: no interval
     lo, hi = wilson(8, 10)
     assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
-    assert wilson(10, 10)[1] == 1.0 and wilson(0, 10)[0] == 0.0
+    assert wilson(10, 10)[1] == pytest.approx(1.0) and wilson(0, 10)[0] == pytest.approx(0.0)
 
 
 def rows(spec, fell):

@@ -11,7 +11,7 @@ from piperack.sweep.case import flatten
 from piperack.sweep.spec import load_spec
 from piperack.sweep.store import StoreError
 
-from conftest import TIMING_COLUMNS
+from sweep_support import TIMING_COLUMNS
 
 
 def test_local_sweep_has_a_row_per_case_with_inputs_and_metrics(local_sweep):

@@ -9,7 +9,7 @@ import time
 
 import pyarrow.parquet as pq
 
-from conftest import ROOT, comparable
+from sweep_support import ROOT, comparable
 
 KILL_TIMEOUT_S = 90.0
 

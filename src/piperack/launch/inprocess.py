@@ -17,7 +17,9 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
   held in S);
 - plant_node: ``Plant.step`` with both commands, then the truth fields with the avoidance skeleton's
-  clearances at the true rover pose.
+  clearances at the true rover pose;
+- the last state (the end of the run or the fall) is answered by both controllers as the nodes answer
+  it (one /mpc/status and /arm/status row per /plant/truth row), and the plant steps no more.
 
 What is left out is the transport only: no messages, no executor, no watchdogs (in lockstep nothing
 is ever late).  The time series have the columns of /plant/truth, /mpc/status and /arm/status that
@@ -138,7 +140,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         held: TrajectorySample | None = None
         request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
         k = 0
-        while k < n_steps and not m.done:
+        while True:
             if time_limit_s is not None and clock() - t_start > time_limit_s:
                 raise TimeoutError(f'wall time limit of {time_limit_s:g} s reached at sim time '
                                    f'{k * plant_params.control_period:.2f} s')
@@ -187,6 +189,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
                                 'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
             request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))
+            if k >= n_steps or m.done:   # the nodes answer the last state too; the plant steps no more
+                break
 
             t4 = clock()
             m = plant.step(PlantCommand(float(tau1), float(tau2), np.asarray(out.tau, dtype=float)))
@@ -205,4 +209,4 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     summary.update({'scenario': effective.path.name, 'overrides': effective.overrides,
                     'physics_rate_hz': plant_params.physics_rate,
                     'solver_iterations': plant_params.solver_iterations})
-    return InProcessResult(summary, wall, sim, {k: v[:len(rows['mpc'])] for k, v in parts.items()}, series)
+    return InProcessResult(summary, wall, sim, {name: v[:k] for name, v in parts.items()}, series)

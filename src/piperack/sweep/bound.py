@@ -3,11 +3,11 @@
 With the arm folded and at rest the MPC's model is I(L) theta'' = m g L sin(theta) + (R_p/R_w)(tau_w1 +
 tau_w2), |tau_wj| <= tau_max (eq. 9).  The largest restoring moment is M = 2 (R_p/R_w) tau_max; it holds
 the rover statically up to theta* = asin(M / (m g L)).  A state is recoverable when braking with M
-stops the rover before theta* (the stable manifold of the saddle at theta*):
+stops the rover before theta* (the stable manifold of the saddle at theta*, the same for -theta*):
 
-    1/2 I theta'^2 <= M (theta* - |theta|) - m g L (cos|theta| - cos theta*)  for theta' moving outwards,
+    theta' <= sign(theta* - theta) sqrt(2/I (M (theta* - theta) - m g L (cos theta - cos theta*)))
 
-and any inward-moving state inside theta* is recoverable.  The slip constraint (8) and the |theta| <=
+for every theta (signed): the set lies between the two saddles' stable manifolds.  The slip constraint (8) and the |theta| <=
 20 deg state bound of eq. (9) can only shrink this set: it is an upper bound of what any controller with
 these wheels recovers.
 """
@@ -41,31 +41,27 @@ class TorqueBound:
         """Largest restoring moment of the wheels [N m]."""
         return self.gravity_moment * math.sin(self.hold_angle_rad)
 
-    def max_outward_rate(self, theta: np.ndarray) -> np.ndarray:
-        """Largest |theta'| [rad/s] moving away from 0 from which the rover is recovered (NaN beyond
-        theta*, where no outward motion is recoverable)."""
-        a = np.abs(np.asarray(theta, dtype=float))
+    def _braking_energy(self, theta: np.ndarray) -> np.ndarray:
+        """2/I of the energy braking with -M removes before theta* [rad^2/s^2]: from
+        I theta'' = m g L sin(theta) - M, (1/2) I theta'^2 = M (theta* - theta) - m g L (cos theta - cos theta*)."""
         star = self.hold_angle_rad
-        energy = self.moment * (star - a) - self.gravity_moment * (np.cos(a) - math.cos(star))
-        return np.where(a <= star, np.sqrt(np.maximum(2.0 * energy / self.inertia, 0.0)), np.nan)
+        e = self.moment * (star - theta) - self.gravity_moment * (np.cos(theta) - math.cos(star))
+        return np.maximum(2.0 * e / self.inertia, 0.0)
 
-    def min_inward_rate(self, theta: np.ndarray) -> np.ndarray:
-        """Smallest |theta'| [rad/s] moving towards 0 that recovers the rover from beyond theta*
-        (0 inside theta*)."""
-        a = np.abs(np.asarray(theta, dtype=float))
-        star = self.hold_angle_rad
-        energy = self.gravity_moment * (np.cos(star) - np.cos(a)) - self.moment * (a - star)
-        return np.where(a > star, np.sqrt(np.maximum(2.0 * energy / self.inertia, 0.0)), 0.0)
+    def upper_rate(self, theta: np.ndarray) -> np.ndarray:
+        """The largest theta' [rad/s] recoverable at theta [rad]: the stable manifold of the saddle at
+        +theta* (positive below theta*, negative beyond it: there the rover must already move back)."""
+        theta = np.asarray(theta, dtype=float)
+        return np.where(theta <= self.hold_angle_rad, 1.0, -1.0) * np.sqrt(self._braking_energy(theta))
+
+    def lower_rate(self, theta: np.ndarray) -> np.ndarray:
+        """The smallest recoverable theta' [rad/s] at theta (the mirror image of :meth:`upper_rate`)."""
+        return -self.upper_rate(-np.asarray(theta, dtype=float))
 
     def recoverable(self, theta: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
         """True where (theta [rad], theta' [rad/s]) lies inside the bound."""
         theta, theta_dot = np.broadcast_arrays(np.asarray(theta, float), np.asarray(theta_dot, float))
-        outward = theta * theta_dot > 0.0
-        rate = np.abs(theta_dot)
-        inside = np.abs(theta) <= self.hold_angle_rad
-        ok_out = inside & (rate <= np.nan_to_num(self.max_outward_rate(theta), nan=-1.0))
-        ok_in = rate >= self.min_inward_rate(theta)
-        return np.where(outward, ok_out, ok_in)
+        return (self.lower_rate(theta) <= theta_dot) & (theta_dot <= self.upper_rate(theta))
 
 
 @lru_cache(maxsize=None)
