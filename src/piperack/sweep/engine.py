@@ -30,7 +30,7 @@ class Progress:
     """One line of progress: cases done, held / fell / failed, rate and the estimated time left."""
 
     total: int
-    already: int = 0                      # finished before this session (--resume)
+    already: int = 0                      # finished before this call (--resume)
     stream: TextIO = sys.stderr
     min_interval_s: float = 5.0           # between plain lines when not on a terminal
     counts: dict[str, int] = field(default_factory=lambda: {'held': 0, 'fell': 0, 'failed': 0})
