@@ -18,7 +18,9 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   held in S);
 - plant_node: ``Plant.step`` with the commands of the step ``run.command_delay_periods`` earlier
   (piperack.runtime.schedule: the answer to t_(k-1) by default, to t_0 at step 0), then the truth
-  fields with the avoidance skeleton's clearances at the true rover pose.
+  fields with the avoidance skeleton's clearances at the true rover pose;
+- the last state (the end of the run or the fall) is answered by both controllers as the nodes answer
+  it (one /mpc/status and /arm/status row per /plant/truth row), and the plant steps no more.
 
 What is left out is the transport only: no messages, no executor, no watchdogs (in lockstep nothing
 is ever late).  The time series have the columns of /plant/truth, /mpc/status and /arm/status that
@@ -82,10 +84,11 @@ def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration
     return effective, scn.validate(effective)
 
 
-def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
-                  ) -> InProcessResult:
+def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: float | None = None,
+                  time_limit_s: float | None = None) -> InProcessResult:
     """Run ``scenario`` (with ``--set``-style ``overrides``, and ``duration`` [s] of sim time) in this
-    process, in lockstep, as the nodes would."""
+    process, in lockstep, as the nodes would.  ``time_limit_s``: wall time [s] after which the run stops
+    with a TimeoutError (checked once per control period; None: no limit)."""
     effective, built = effective_scenario(scenario, overrides, duration)
     plant_params = built[interface.PLANT]['plant']
     mpc_params = built[interface.MPC]['mpc']
@@ -141,7 +144,10 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         request_prev = (0.0, (0.0, 0.0))          # the MPC's (moment L u1, wheel torques) of t_(k-1)
         answers: dict[int, PlantCommand] = {}     # step -> the commands answering its state
         k = 0
-        while k < n_steps and not m.done:
+        while True:
+            if time_limit_s is not None and clock() - t_start > time_limit_s:
+                raise TimeoutError(f'wall time limit of {time_limit_s:g} s reached at sim time '
+                                   f'{k * plant_params.control_period:.2f} s')
             ns = k * period_ns
             t = cv.ns_to_seconds(ns)
             y, z, roll = m.rover_pose
@@ -187,6 +193,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
                                 'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
             request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))
+            if k >= n_steps or m.done:   # the nodes answer the last state too; the plant steps no more
+                break
 
             answers[k] = PlantCommand(float(tau1), float(tau2), np.asarray(out.tau, dtype=float))
             applied = answers[command_step(k, delay)]
@@ -208,4 +216,4 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     summary.update({'scenario': effective.path.name, 'overrides': effective.overrides,
                     'physics_rate_hz': plant_params.physics_rate,
                     'solver_iterations': plant_params.solver_iterations})
-    return InProcessResult(summary, wall, sim, {k: v[:len(rows['mpc'])] for k, v in parts.items()}, series)
+    return InProcessResult(summary, wall, sim, {name: v[:k] for name, v in parts.items()}, series)
