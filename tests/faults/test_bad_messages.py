@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from piperack.interface import RunParams
+from piperack.runtime.schedule import command_step
+
 from fault_helpers import LiveRun, domain, steps
 from system_helpers import ROOT, scenario
 
@@ -51,11 +54,14 @@ def _inject(tmp_path, slot: int, kinds: str):
 
 
 def _only_genuine_wheel_commands(run) -> bool:
-    """Every wheel torque the plant applied is the MPC's answer of that step (clipped to the limit)."""
+    """Every wheel torque the plant applied is the MPC's answer to the state that step applies (the
+    schedule's: one period before it by default), clipped to the limit."""
     truth, mpc = run.series['truth'], run.series['mpc']
+    delay = RunParams(duration=1.0).command_delay_periods
     answer = {int(k): (u1, u2) for k, u1, u2 in zip(steps(mpc['t']), mpc['u_tau1'], mpc['u_tau2'])}
     for k, a1, a2 in zip(steps(truth['t'][1:]) - 1, truth['tau_w1_applied'][1:], truth['tau_w2_applied'][1:]):
-        if k not in answer or not np.allclose((a1, a2), np.clip(answer[k], -1.0, 1.0), rtol=0.0, atol=1e-12):
+        j = command_step(int(k), delay)
+        if j not in answer or not np.allclose((a1, a2), np.clip(answer[j], -1.0, 1.0), rtol=0.0, atol=1e-12):
             return False
     return True
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 Result = dict[str, Any]
@@ -256,6 +257,40 @@ def _section(results: Result, name: str, title: str) -> tuple[list[str], dict | 
     return (out + [f'({name} benchmark not run)', ''], None) if r is None else (out, r)
 
 
+def _cpu_budget(results: Result) -> list[str]:
+    """Per-node CPU per control step (this tree, and a reference tree measured beside it)."""
+    out, r = _section(results, 'cpu_budget', 'CPU budget of a control period (Case 2, lockstep, per node)')
+    if r is None:
+        return out
+    trees = r['trees']
+    keys = list(trees)
+    nodes = sorted({n for t in trees.values() for n in t['cpu_ms_per_step']} - {'total'}) + ['total']
+    out += [f'Process CPU (user + system, all threads) per control step [ms], from /proc, start-up removed '
+            f'(runs of {r["durations_s"][0]:g} s and {r["durations_s"][1]:g} s of sim time, their difference); '
+            'one 10 ms period of two cores is 20 ms.  Columns: ' +
+            '; '.join(f'`{k}` = {Path(trees[k]["tree"]).name}' for k in keys) + '.', '']
+    header = ['process'] + [f'{k} [ms/step]' for k in keys] + (['reference / this'] if 'reference' in trees else [])
+    rows = []
+    for n in nodes:
+        vals = [trees[k]['cpu_ms_per_step'].get(n) for k in keys]
+        row = [n] + [_fmt(v) for v in vals]
+        if 'reference' in trees:
+            a, b = trees['this']['cpu_ms_per_step'].get(n), trees['reference']['cpu_ms_per_step'].get(n)
+            row.append(_ratio(b / a if a and b else None))
+        rows.append(row)
+    rows.append(['real-time factor of the long run'] +
+                [_fmt(trees[k]['long_run_real_time_factor']) for k in keys] + ([''] if 'reference' in trees else []))
+    out += _md_table(header, rows) + ['']
+    t = results.get('transport')
+    if t is not None:
+        out += ['Cost of one message received (JointState of 26 joints, 500 Hz, two processes; '
+                '`piperack.bench.transport_bench`):', '']
+        out += _md_table(['executor', 'CPU per message [ms]', 'x single-threaded'],
+                         [[k, _fmt(v['cpu_ms_per_msg_median']), _ratio(v['ratio_to_single_threaded'])]
+                          for k, v in t['kinds'].items()]) + ['']
+    return out
+
+
 def _scaling(results: Result) -> list[str]:
     out, s = _section(results, 'scaling', 'Scaling')
     if s is None:
@@ -408,7 +443,7 @@ def performance_md(suite: Result, source: str) -> str:
         out += ['### Missed targets: where the time goes, what would close the gap', '']
         out += [f'- **{r["figure"]}** ({r["ours"]}; target {r["target"]}): {f.gap or "see the profiles below."}'
                 for r, f in missed] + ['']
-    out += _system(results) + _scaling(results) + _physics(results) + _optimisations(results) + _profiles(results)
+    out += _system(results) + _cpu_budget(results) + _scaling(results) + _physics(results) + _optimisations(results) + _profiles(results)
     errors = suite.get('errors', {})
     if errors:
         out += ['## Benchmarks that failed in this run', ''] + [f'- {k}: {v}' for k, v in errors.items()] + ['']

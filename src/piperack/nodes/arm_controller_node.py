@@ -177,9 +177,12 @@ class ArmControllerNode(common.PiperackNode):
             return
         while (ns := self.inputs.due(self.answered_ns, oldest_first=self.lockstep)) is not None:
             previous = ns - self.period_ns
-            if self.lockstep and self.with_mpc and ns > 0 and not (previous in self.moments
-                                                                   and previous in self.wheel_torques):
+            missing = not (previous in self.moments and previous in self.wheel_torques)
+            if self.lockstep and self.with_mpc and ns > 0 and missing \
+                    and max(self.wheel_torques, default=-1) < previous:
                 return  # the MPC's answer to the previous step is still in flight
+            # (an MPC that has answered a later period never answers that one: it was restarted, and
+            # the request of that period is zero, as at step 0)
             got = self.inputs.take(ns)
             self._step(ns, got[JOINTS], got[ODOM], got[WRENCH])
 
@@ -196,7 +199,8 @@ class ArmControllerNode(common.PiperackNode):
         else:
             older = [s for s in self.moments if s < ns and s in self.wheel_torques]
             stamp = max(older) if older else -1
-        if stamp < 0 or stamp < ns - WATCHDOG_PERIODS * self.period_ns or stamp not in self.moments:
+        if (stamp < 0 or stamp < ns - WATCHDOG_PERIODS * self.period_ns or stamp not in self.moments
+                or stamp not in self.wheel_torques):
             moment, wheels = 0.0, (0.0, 0.0)
         else:
             moment, wheels = self.moments[stamp], self.wheel_torques[stamp]

@@ -143,8 +143,9 @@ class PiperackNode(Node):
             post_callback=lambda jump: callback(clock.now().nanoseconds))
 
     def reject(self, topic: str, reason: str) -> None:
-        """A malformed message was dropped: say so (WARN), never apply it."""
-        self.diagnostics.report('WARN', f'rejected {topic}: {reason}', topic=topic, reason=reason)
+        """A malformed message was dropped: say so (WARN, the topic's full name), never apply it."""
+        name = self.resolve_topic_name(topic)
+        self.diagnostics.report('WARN', f'rejected {name}: {reason}', topic=name, reason=reason)
 
 
 def spin_node(factory: Callable[[], PiperackNode]) -> int:
