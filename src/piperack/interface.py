@@ -31,9 +31,6 @@ NODE_MODULES: dict[str, str] = {
     PLANT: 'piperack.nodes.plant_node',
 }
 REQUIRED_NODES = (PLANT, MPC, ARM)
-# SCHED_FIFO priorities of a realtime run: the plant, which owns the period (it also gets a CPU of its
-# own: piperack.launch.supervisor.realtime_placement); every other node keeps the normal policy.
-REALTIME_PRIORITIES = {PLANT: 60}
 
 # Topic names (relative), one constant each: a typo is a NameError, not a silent unmatched topic.
 CLOCK = 'clock'
@@ -95,9 +92,7 @@ class RunParams:
     time for the graph to connect.  ``nodes``: the nodes of the run, filled in by the launcher (the
     plant waits for their subscriptions before step 0).  ``command_delay_periods``: 1 (default) if
     step k applies the commands answering the state of t_(k-1), 0 if those answering t_k
-    (piperack.runtime.schedule).  ``realtime_priority``: in realtime mode the launcher runs the plant
-    and the two controllers under SCHED_FIFO (:data:`REALTIME_PRIORITIES`) where the machine allows it,
-    so the recorder, the bridge or another program never delays a control period.
+    (piperack.runtime.schedule).
     """
 
     duration: float
@@ -106,7 +101,6 @@ class RunParams:
     startup_timeout_s: float = 60.0
     nodes: tuple[str, ...] = ()
     command_delay_periods: int = 1
-    realtime_priority: bool = True
 
     def validate(self) -> None:
         if self.duration <= 0.0:

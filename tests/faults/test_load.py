@@ -30,11 +30,17 @@ def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_h
     s = result.summary
     counted = isinstance(s.get('deadline_misses'), int) and 0 <= s['deadline_misses'] <= s['steps']
     reported = 'deadline misses' in result.stdout
-    ok = result.returncode == 0 and counted and reported and s['steps'] == 101 and cpu_hog.poll() is None
+    # A run that missed more than 0.5 % of its periods says so loudly (and only then).
+    behind = counted and s['deadline_misses'] > 0.005 * s['steps']
+    loud = ('REAL TIME NOT KEPT' in result.stdout and 'REAL TIME NOT KEPT' in s.get('realtime_verdict', '')
+            if behind else 'realtime_verdict' not in s)
+    ok = (result.returncode == 0 and counted and reported and loud and s['steps'] == 101
+          and cpu_hog.poll() is None)
     reliability(GROUP, 'realtime mode (Case 1, 1 s) with a CPU hog saturating a core',
-                'deadline misses counted and reported, no crash',
+                'deadline misses counted and reported, a run behind real time said so loudly, no crash',
                 f'exit {result.returncode}; {s.get("deadline_misses")} deadline misses in {s.get("steps")} steps '
-                f'(summary.json and the printed table: {reported}); real-time factor '
+                f'(summary.json and the printed table: {reported}; the verdict line when behind: {loud}); '
+                f'real-time factor '
                 f'{s.get("real_time_factor", float("nan")):.2f}; fell: {s.get("fell")}',
                 'n/a (late commands: last command for 1 period, then the safe default)', 'none', ok)
     assert ok, result.stdout + result.stderr

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from piperack.bench.timing import bench_main
 from piperack import resources
-from piperack.cli.model_cmd import CASE1_THETA0, REST_CONFIGURATION
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from piperack import resources
-from piperack.bench.plant_bench import HoldPolicy
+from piperack.sim.policies import HoldPolicy
 from piperack.bench.timing import bench_main, machine
 from piperack.launch.inprocess import run_inprocess
 from piperack.sim.params import PlantParams

@@ -12,7 +12,7 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
   state's arm configuration;
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
   (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan decoded
-  through the same ``conversions.SampledTrajectory`` as the node, its whole-arm reference
+  through the same ``conversions.DecodedTrajectory`` as the node, its whole-arm reference
   (``arm_reference.plan_posture``, built at the first step) as E-E and posture reference,
   f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
   held in S);

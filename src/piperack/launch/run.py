@@ -36,7 +36,7 @@ from piperack.interface import RunParams
 from piperack.launch import report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
-from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env, realtime_placement
+from piperack.launch.supervisor import Supervisor, describe_exit, isolated_env
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -241,10 +241,7 @@ def run(options: RunOptions) -> RunResult:
     rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     monitor = Monitor()
     monitor.start()
-    realtime = params.mode == 'realtime' and params.realtime_priority
-    supervisor = Supervisor(run_dir, env, interface.REALTIME_PRIORITIES if realtime else None,
-                            realtime_placement(local_nodes, interface.PLANT, os.sched_getaffinity(0))
-                            if realtime else None)
+    supervisor = Supervisor(run_dir, env)
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
@@ -259,8 +256,6 @@ def run(options: RunOptions) -> RunResult:
         write_nodes(supervisor, run_dir)
         where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
         say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
-        for node, policy in supervisor.scheduling.items():
-            say(f'{node}: {policy}')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
         if interface.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
             monitor.start_run()
@@ -284,12 +279,31 @@ def run(options: RunOptions) -> RunResult:
         signal.signal(signal.SIGINT, previous)
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     stepping = cpu_marks.get('stepping', {})
-    summary['scheduling'] = dict(supervisor.scheduling)
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
+    verdict = realtime_verdict(summary)
+    if verdict:
+        summary['realtime_verdict'] = verdict
+        say(verdict)
     save_series(rows, run_dir / SERIES_FILE)
     report.write(summary, run_dir / 'summary.json')
     return RunResult(run_dir, summary, code, message)
+
+
+# Share of missed periods above which a realtime run did not keep real time (its results are not
+# those of the control law at its rate: the plant held commands or waited).
+REALTIME_MISS_LIMIT = 0.005
+
+
+def realtime_verdict(summary: dict[str, Any]) -> str | None:
+    """The loud line of a realtime run that missed more than REALTIME_MISS_LIMIT of its deadlines."""
+    misses, steps = summary.get('deadline_misses'), summary.get('steps')
+    if summary.get('mode') != 'realtime' or not misses or not steps or misses <= REALTIME_MISS_LIMIT * steps:
+        return None
+    return (f'REAL TIME NOT KEPT: {misses} of {steps} periods ({100 * misses / steps:.1f} %) missed their '
+            f'deadline (limit {100 * REALTIME_MISS_LIMIT:g} %); CPU per period: '
+            f'{summary.get("cpu_ms_per_step", {}).get("total", float("nan")):.1f} ms of the machine\'s '
+            f'{10.0 * os.cpu_count():.0f} ms. The numbers above are not the control law at its rate.')
 
 
 def _deployment(options: RunOptions, nodes: list[str]) -> Deployment | None:

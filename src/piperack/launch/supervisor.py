@@ -75,63 +75,20 @@ class NodeProcess:
             return []
 
 
-def set_realtime_priority(pid: int, priority: int) -> str:
-    """Put process ``pid`` under SCHED_FIFO at ``priority`` (1..99); the threads it creates later (its
-    DDS threads) inherit it.  Returns what the process runs under: the policy, or why it is not
-    possible here (no CAP_SYS_NICE, no such scheduler) — the run goes on with the normal policy."""
-    try:
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError) as exc:
-        return f'normal (SCHED_FIFO refused: {exc})'
-    return f'SCHED_FIFO {priority}'
-
-
-def place(pid: int, cpus: set[int]) -> str:
-    """Bind process ``pid`` (and the threads it creates later) to ``cpus``; what it runs on."""
-    try:
-        os.sched_setaffinity(pid, cpus)
-    except (OSError, AttributeError) as exc:
-        return f'any CPU (affinity refused: {exc})'
-    return 'CPU ' + ','.join(str(c) for c in sorted(cpus))
-
-
-def realtime_placement(nodes: list[str], owner: str, cpus: set[int]) -> dict[str, set[int]]:
-    """CPU sets of a realtime run: ``owner`` (the plant) alone on the first CPU, every other node on
-    the rest; nothing on a one-CPU machine."""
-    if len(cpus) < 2:
-        return {}
-    first = min(cpus)
-    return {n: ({first} if n == owner else cpus - {first}) for n in nodes}
-
-
 class Supervisor:
-    def __init__(self, run_dir: Path, env: dict[str, str], priorities: dict[str, int] | None = None,
-                 cpus: dict[str, set[int]] | None = None) -> None:
+    def __init__(self, run_dir: Path, env: dict[str, str]) -> None:
         self.run_dir = run_dir
         self.env = env
         self.processes: list[NodeProcess] = []
-        # Node -> SCHED_FIFO priority (realtime runs); the policy each got, by node.
-        self.priorities = dict(priorities or {})
-        self.cpus = dict(cpus or {})
-        self.scheduling: dict[str, str] = {}
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
     def start(self, name: str, module: str, params_file: Path) -> NodeProcess:
-        """Start node ``name``; a node with a priority gets it at once, while its interpreter starts
-        (single-threaded: every thread it makes later inherits the policy)."""
         log_path = self.run_dir / 'logs' / f'{name}.log'
         log = log_path.open('wb')
         cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
                '--params-file', str(params_file)]
         popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                  env=self.env, cwd=self.run_dir, start_new_session=True)
-        policy = []
-        if name in self.priorities:
-            policy.append(set_realtime_priority(popen.pid, self.priorities[name]))
-        if name in self.cpus:
-            policy.append(place(popen.pid, self.cpus[name]))
-        if policy:
-            self.scheduling[name] = ', '.join(policy)
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc

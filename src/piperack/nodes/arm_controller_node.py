@@ -95,7 +95,7 @@ class ArmControllerNode(common.PiperackNode):
         # answer step k before this controller has taken step k, so one slot is not enough).
         self.moments: dict[int, float] = {}
         self.wheel_torques: dict[int, tuple[float, float]] = {}
-        self.trajectory: cv.SampledTrajectory | None = None
+        self.trajectory: cv.DecodedTrajectory | None = None
         self.hold_reference: TrajectorySample | None = None
         self.posture = None   # ArmReference of the plan, built at the first step
         self.answered_ns = -1

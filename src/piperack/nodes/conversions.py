@@ -237,8 +237,9 @@ def _vec6(tw: Twist) -> list[float]:
 
 
 @dataclass(frozen=True)
-class SampledTrajectory:
-    """A decoded trajectory message: samples at times ``t`` (strictly increasing) [s].
+class DecodedTrajectory:
+    """A decoded trajectory message: samples at times ``t`` (strictly increasing) [s], interpolated
+    between them (the control-grid transport with exact samples is core.time_law.SampledTrajectory).
 
     :meth:`sample` interpolates between samples (linearly for position, twist and acceleration, along
     the geodesic for the rotation) and holds the first/last sample outside the sampled span.
@@ -276,7 +277,7 @@ class SampledTrajectory:
                                 self.frame)
 
 
-def parse_trajectory(msg: MultiDOFJointTrajectory) -> SampledTrajectory:
+def parse_trajectory(msg: MultiDOFJointTrajectory) -> DecodedTrajectory:
     frames = {v: k for k, v in _SAMPLE_FRAMES.items()}
     if msg.header.frame_id not in frames:
         raise Rejected(f'trajectory frame {msg.header.frame_id!r}, expected one of {sorted(frames)}')
@@ -304,7 +305,7 @@ def parse_trajectory(msg: MultiDOFJointTrajectory) -> SampledTrajectory:
         acc[k] = _finite(np.array(_vec6(point.accelerations[0])), f'trajectory point {k} acceleration')
     if n > 1 and np.any(np.diff(t) <= 0.0):
         raise Rejected('trajectory times are not strictly increasing')
-    return SampledTrajectory(frames[msg.header.frame_id], t, pos, rot, vel, acc)
+    return DecodedTrajectory(frames[msg.header.frame_id], t, pos, rot, vel, acc)
 
 
 # ---------------------------------------------------------------- labelled arrays, diagnostics

@@ -55,7 +55,7 @@ from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
 from piperack.runtime.gate import CommandRefused, OriginRule, Writer, check_command
-from piperack.runtime.schedule import command_stamp_ns
+from piperack.runtime.schedule import DeadlineMonitor, command_stamp_ns
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
@@ -121,6 +121,7 @@ class PlantNode(common.PiperackNode):
         if self.state_faults.active:
             self.counters['state_faults_injected'] = 0
         self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan}  # of the step just taken
+        self.deadlines = DeadlineMonitor()
         self.published_at = time.monotonic()
         self.k = 0
         self.measurement = self.plant.measure()
@@ -270,7 +271,7 @@ class PlantNode(common.PiperackNode):
             self.measurement = self.plant.step(self._command())
             self.timing['plant_step_ms'] = 1e3 * (time.monotonic() - t_step)
             if realtime:
-                self._pace(due, late)
+                self._judge_realtime(self._pace(due, late) or late)
             self.k += 1
             self._publish_state(self.measurement)
             self._publish_truth(self.measurement)
@@ -352,14 +353,30 @@ class PlantNode(common.PiperackNode):
             executor.spin_once(timeout_sec=remaining)
         return False
 
-    def _pace(self, due: float, missed: bool) -> None:
-        """Publish step k+1 no earlier than its wall-clock time; finishing the step after it is a miss.
-        The schedule stays anchored at the start (no catch-up: sim time never jumps)."""
+    def _pace(self, due: float, missed: bool) -> bool:
+        """Publish step k+1 no earlier than its wall-clock time; finishing the step after it is a miss
+        (True).  The schedule stays anchored at the start (no catch-up: sim time never jumps)."""
         remaining = due - time.monotonic()
         if remaining > 0.0:
             time.sleep(remaining)
-        elif not missed:
+            return False
+        if not missed:
             self.counters['deadline_misses'] += 1
+        return True
+
+    def _judge_realtime(self, missed: bool) -> None:
+        """Say loudly (ERROR on /diagnostics) when the run falls behind real time, and when it keeps it
+        again (piperack.runtime.schedule.DeadlineMonitor)."""
+        if not self.deadlines.record(missed):
+            return
+        if self.deadlines.behind:
+            self.diagnostics.report('ERROR', f'behind real time: {100 * self.deadlines.ratio:.0f} % of the last '
+                                    f'{self.deadlines.window} periods missed their deadline (the machine cannot '
+                                    'run this graph at its rate; use lockstep for results)', step=self.k,
+                                    deadline_misses=self.counters['deadline_misses'])
+        else:
+            self.diagnostics.report('OK', 'keeping real time again', step=self.k,
+                                    deadline_misses=self.counters['deadline_misses'])
 
 def main(args: list[str] | None = None) -> int:
     return common.main_for(PlantNode, args)

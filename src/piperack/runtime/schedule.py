@@ -24,3 +24,36 @@ def command_step(k: int, delay_periods: int) -> int:
 def command_stamp_ns(k: int, delay_periods: int, period_ns: int) -> int:
     """The stamp [ns of sim time] of the commands step ``k`` applies."""
     return command_step(k, delay_periods) * period_ns
+
+
+MISS_WINDOW = 100          # periods the realtime verdict looks back over (1 s at 100 Hz)
+BEHIND_ABOVE = 0.05        # miss ratio in the window that makes a run "behind real time"
+KEPT_BELOW = 0.01          # ... and the ratio below which it keeps real time again
+
+
+class DeadlineMonitor:
+    """The realtime verdict over the last MISS_WINDOW periods (judged once the window is full):
+    behind real time once more than BEHIND_ABOVE of them missed their deadline, keeping it again below
+    KEPT_BELOW (hysteresis, so a verdict does not flicker)."""
+
+    def __init__(self, window: int = MISS_WINDOW) -> None:
+        self.window = window
+        self._flags: list[bool] = []
+        self.behind = False
+
+    @property
+    def ratio(self) -> float:
+        return sum(self._flags) / len(self._flags) if self._flags else 0.0
+
+    def record(self, missed: bool) -> bool:
+        """Add one period; True when the verdict changed."""
+        self._flags.append(missed)
+        if len(self._flags) > self.window:
+            del self._flags[0]
+        before = self.behind
+        if len(self._flags) == self.window:   # a start-up hiccup alone is no verdict
+            if not self.behind and self.ratio > BEHIND_ABOVE:
+                self.behind = True
+            elif self.behind and self.ratio < KEPT_BELOW:
+                self.behind = False
+        return self.behind != before
