@@ -76,6 +76,26 @@ SERIES = QosSpec(reliable=True, transient_local=False, depth=200)
 QOS_BY_NAME = {'reliable': RELIABLE, 'requests': REQUESTS, 'latched': LATCHED, 'series': SERIES}
 
 
+def check_namespace(namespace: str) -> str:
+    """The run's namespace as ROS spells it: ``''`` (the root) or ``'/robot1'`` (``robot1`` is taken as
+    ``/robot1``); ValueError for anything that is not a ROS name."""
+    ns = namespace.strip('/')
+    if not ns:
+        return ''
+    for part in ns.split('/'):
+        if not part or not (part[0].isalpha() or part[0] == '_') or not all(c.isalnum() or c == '_' for c in part):
+            raise ValueError(f'namespace {namespace!r}: each part must be a ROS name (letters, digits, _; '
+                             f'not starting with a digit), e.g. robot1 or site_a/robot1')
+    return '/' + ns
+
+
+def relative(full_name: str, namespace: str) -> str | None:
+    """The contract name of full topic name ``full_name`` in ``namespace`` (``/robot1/joint_states`` in
+    ``/robot1`` -> ``joint_states``), or None if the topic is not under it."""
+    prefix = check_namespace(namespace) + '/'
+    return full_name[len(prefix):] if full_name.startswith(prefix) else None
+
+
 def resolve(name: str, namespace: str = '') -> str:
     """The absolute ROS name of relative topic ``name`` in ``namespace`` (``''`` or ``'/'``: the root;
     ``'robot1'`` and ``'/robot1'`` alike)."""

@@ -44,11 +44,20 @@ class BagData:
     path_yz: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     counts: dict[str, int] = field(default_factory=dict)
     custom: dict[str, str] = field(default_factory=dict)
+    namespace: str = ''   # the run's namespace ('' or '/robot1'); the series are keyed by contract name
 
 
 def _roll(q) -> float:
     """Roll about x of a quaternion (the rover only rolls about the pipe axis)."""
     return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+
+
+def bag_namespace(topics: list[str]) -> str:
+    """The namespace a bag was recorded under: the prefix of its /plant/truth (``''`` for the root)."""
+    for t in topics:
+        if t == TRUTH or t.endswith(TRUTH):
+            return t[:-len(TRUTH)]
+    return ''
 
 
 def read_bag(bag_dir: str | Path) -> BagData:
@@ -60,18 +69,22 @@ def read_bag(bag_dir: str | Path) -> BagData:
     odom: list[tuple[float, float, float, float]] = []
     with AnyReader([Path(bag_dir)], default_typestore=TYPESTORE) as reader:
         out.counts = {c.topic: c.msgcount for c in reader.connections}
-        wanted = [c for c in reader.connections if c.topic in (*LABELLED, JOINT_STATES, ODOM, PATH)]
+        ns = bag_namespace([c.topic for c in reader.connections])
+        out.namespace = ns
+        contract = {ns + t: t for t in (*LABELLED, JOINT_STATES, ODOM, PATH)}
+        wanted = [c for c in reader.connections if c.topic in contract]
         for conn, stamp, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             t_rx = stamp * 1e-9
-            if conn.topic in LABELLED:
+            topic = contract[conn.topic]
+            if topic in LABELLED:
                 sample = labels.as_mapping(msg.layout.dim[0].label if msg.layout.dim else '', msg.data)
                 sample.setdefault('t', t_rx)
-                rows[conn.topic].append(sample)
-            elif conn.topic == JOINT_STATES:
+                rows[topic].append(sample)
+            elif topic == JOINT_STATES:
                 joints.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                list(msg.name), list(msg.position)))
-            elif conn.topic == ODOM:
+            elif topic == ODOM:
                 p = msg.pose.pose
                 odom.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                              p.position.y, p.position.z, _roll(p.orientation)))

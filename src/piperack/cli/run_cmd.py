@@ -32,6 +32,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument('--restart', action='append', default=[], metavar='NODE',
                     help='start NODE again when it dies mid-run (mpc_node, arm_controller_node, planner_node, '
                     'zenoh_bridge_node; repeatable)')
+    ap.add_argument('--namespace', default='', metavar='NS',
+                    help='run every node and topic under /NS (e.g. robot1: /robot1/joint_states)')
     ap.add_argument('--quiet', action='store_true', help='no progress output')
     return ap
 
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
-                         restart=tuple(args.restart),
+                         restart=tuple(args.restart), namespace=args.namespace,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     return execute(options, 'piperack run')

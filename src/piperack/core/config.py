@@ -32,7 +32,8 @@ class ConfigError(ValueError):
 
 
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read a ROS 2 parameter YAML file into ``{node_name: parameters}``.
+    """Read a ROS 2 parameter YAML file into ``{node_name: parameters}`` (a block keyed by a node's full
+    name, ``/robot1/mpc_node``, is the node ``mpc_node``'s).
 
     Raises ConfigError if the file is missing, is not YAML, or is not in ``node: ros__parameters:`` form.
     """
@@ -54,7 +55,9 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
         params = body['ros__parameters'] or {}
         if not isinstance(params, dict):
             raise ConfigError(f'{path}: "{node}.ros__parameters" must be a mapping')
-        nodes[str(node)] = params
+        name = str(node)
+        # A node block may be keyed by the node's full name (/robot1/mpc_node: a namespaced run).
+        nodes[name.rsplit('/', 1)[-1] if name.startswith('/') and name != SHARED_NODE else name] = params
     return nodes
 
 

@@ -71,6 +71,7 @@ class RunOptions:
     progress: Callable[..., None] | None = None   # (sim t, duration, real-time factor, final)
     say: Callable[[str], None] = print
     restart: tuple[str, ...] = ()                 # nodes restarted when they die mid-run (--restart)
+    namespace: str = ''                           # every topic of the run under /<namespace>/ (--namespace)
 
 
 @dataclass
@@ -214,12 +215,16 @@ def run(options: RunOptions) -> RunResult:
     """Run the scenario; raises ConfigError for a bad scenario/override, otherwise returns a result."""
     scenario = prepare(options)
     restartable = check_restart(tuple(options.restart), scenario.nodes)
+    try:
+        namespace = interface.check_namespace(options.namespace)
+    except ValueError as exc:
+        raise ConfigError(f'--namespace: {exc}') from None
     params = scenario.run_params()
     run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     deployment = _deployment(options, scenario.nodes)
     local_nodes = [n for n in scenario.nodes if deployment is None or deployment.host_of(n) == options.host]
-    params_file = scenario.write(run_dir / 'scenario.yaml')
+    params_file = scenario.write(run_dir / 'scenario.yaml', namespace)
     if deployment is not None:
         domain = deployment.domain_id
         env = {**isolated_env(domain, run_dir), **dds_environment(deployment, options.host, run_dir)}
@@ -239,9 +244,9 @@ def run(options: RunOptions) -> RunResult:
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    monitor = Monitor()
+    monitor = Monitor(namespace)
     monitor.start()
-    supervisor = Supervisor(run_dir, env)
+    supervisor = Supervisor(run_dir, env, namespace)
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
@@ -255,7 +260,8 @@ def run(options: RunOptions) -> RunResult:
             supervisor.start(node, interface.NODE_MODULES[node], params_file)
         write_nodes(supervisor, run_dir)
         where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
-        say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}, nodes: {", ".join(local_nodes)})')
+        under = f', namespace {namespace}' if namespace else ''
+        say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}{under}, nodes: {", ".join(local_nodes)})')
         _wait_connected(monitor, supervisor, set(scenario.nodes), params.startup_timeout_s, interrupted, say)
         if interface.PLANT in local_nodes:  # only the plant's own launcher starts the run: it must see step 0
             monitor.start_run()

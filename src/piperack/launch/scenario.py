@@ -67,14 +67,17 @@ class Scenario:
                               f'(e.g. run: {{duration: 30.0}})')
         return config.build(RunParams, params[RUN_SECTION], f'{self.path}: {RUN_SECTION}')
 
-    def text(self) -> str:
-        """The effective scenario as a ROS 2 parameter file."""
-        body = {name: {'ros__parameters': config.to_dict(params)} for name, params in self.blocks.items()}
+    def text(self, namespace: str = '') -> str:
+        """The effective scenario as a ROS 2 parameter file; under ``namespace`` (``/robot1``) the node
+        blocks are keyed by the nodes' full names, as rcl matches them (``/**`` stays as it is)."""
+        def key(name: str) -> str:
+            return f'{namespace}/{name}' if namespace and name != SHARED_NODE else name
+        body = {key(name): {'ros__parameters': config.to_dict(params)} for name, params in self.blocks.items()}
         return yaml.safe_dump(body, sort_keys=False, default_flow_style=None)
 
-    def write(self, path: Path) -> Path:
+    def write(self, path: Path, namespace: str = '') -> Path:
         path.write_text(f'# effective scenario: {self.path.name} with overrides {self.overrides}\n'
-                        + self.text())
+                        + self.text(namespace))
         return path
 
 

@@ -76,9 +76,10 @@ class NodeProcess:
 
 
 class Supervisor:
-    def __init__(self, run_dir: Path, env: dict[str, str]) -> None:
+    def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '') -> None:
         self.run_dir = run_dir
         self.env = env
+        self.namespace = namespace   # '' or '/robot1' (piperack.interface.check_namespace)
         self.processes: list[NodeProcess] = []
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
@@ -87,6 +88,9 @@ class Supervisor:
         log = log_path.open('wb')
         cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
                '--params-file', str(params_file)]
+        if self.namespace:
+            # Every contract topic is relative; rclpy's TimeSource subscribes to the absolute /clock.
+            cmd += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
         popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                  env=self.env, cwd=self.run_dir, start_new_session=True)
         proc = NodeProcess(name, popen, log_path, log)

@@ -2,8 +2,9 @@
 
 Parameters (ROS 2, ``recorder_node: ros__parameters``):
   ``bag_path`` (str, required): the bag directory to create; an existing path is refused.
-  ``topics`` (str): regular expression of the topic names to record (``re.fullmatch``); default every
-  contract topic of docs/INTERFACES.md, /clock and /diagnostics.
+  ``topics`` (str): regular expression of the topic names to record, relative to the node's namespace
+  (``re.fullmatch`` on ``joint_states`` for ``/robot1/joint_states`` in ``/robot1``); default every
+  contract topic of docs/INTERFACES.md, clock and diagnostics.
   ``discovery_period_s`` (float, 0.5): how often the graph is searched for new topics (wall time).
   ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
 
@@ -32,11 +33,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from piperack.bag.recorder import BagRecorder, SequenceGaps, qos_profile
 from piperack.core.config import ConfigError
+from piperack import interface
 from piperack.nodes.common import PiperackNode, spin_node
 from piperack.nodes.executor import LeanExecutor
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
-DEFAULT_TOPICS = r'/(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
+# Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
+DEFAULT_TOPICS = r'(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
 SUBSCRIPTION_DEPTH = 1000
 
 
@@ -88,7 +91,8 @@ class RecorderNode(PiperackNode):
             if topic in self._single_publisher and self.count_publishers(topic) > 1:
                 self._single_publisher.discard(topic)
                 self.gaps.forget(topic)
-            if topic in self._recorded or not self._pattern.fullmatch(topic):
+            name = interface.relative(topic, self.get_namespace())
+            if topic in self._recorded or name is None or not self._pattern.fullmatch(name):
                 continue
             infos, offered = self._offered(topic)
             if not infos:
