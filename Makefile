@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 SCENARIO ?= config/case2_inspection.yaml
 PYTEST_ARGS ?=
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test test-fast lint bench clean
 
 setup:
 	@bash scripts/setup_env.sh
@@ -13,9 +13,20 @@ setup:
 run: setup
 	@$(VENV)/bin/piperack main
 
-test: setup
+test: setup lint
 	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
+
+# The inner loop: unit tests only (no ROS processes, nothing slow).
+test-fast: setup
+	@$(PY) -m pytest -m "not ros and not slow" $(PYTEST_ARGS)
+
+# ruff (pyflakes, pycodestyle, import order; pyproject.toml), mypy on the pure layers, and the layer
+# contract of import-linter (core <- sim/bag/bridge <- nodes <- launch <- cli; bench above all).
+lint: setup
+	@$(VENV)/bin/ruff check src tests
+	@$(VENV)/bin/mypy
+	@$(VENV)/bin/lint-imports
 
 bench: setup
 	@$(VENV)/bin/piperack bench --out bench/results/full.json --doc docs/PERFORMANCE.md

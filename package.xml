@@ -22,6 +22,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- From PyPI (no rosdep keys): pybullet, osqp, rosbags, eclipse-zenoh, casadi, distributed, pyarrow;
+       setup.cfg install_requires and requirements.lock list them. -->
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -2,7 +2,6 @@
 stamps, recorded QoS and message definitions, no overwrite, and checkpoints readable without close()."""
 import shutil
 from collections import Counter
-from pathlib import Path
 
 import pytest
 import yaml

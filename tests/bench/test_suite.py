@@ -62,7 +62,8 @@ def test_scaling_rows_tiny():
 def _row(rate, it, rtf, theta):
     metrics = {k: 0.0 for k in physics_bench.TOLERANCES}
     metrics['theta_ss_error_rad'] = theta
-    return {'physics_rate_hz': rate, 'solver_iterations': it, 'real_time_factor': rtf, 'plant_step_median_ms': 10.0 / rtf,
+    return {'physics_rate_hz': rate, 'solver_iterations': it, 'real_time_factor': rtf,
+            'plant_step_median_ms': 10.0 / rtf,
             'metrics': metrics}
 
 

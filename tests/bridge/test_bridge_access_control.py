@@ -5,9 +5,10 @@ from __future__ import annotations
 import threading
 
 import pytest
-from bridge_helpers import PYTHON, REPO, free_port, wait_for
 
 from piperack.bridge.session import open_session, session_config
+
+from bridge_helpers import PYTHON, REPO, free_port, wait_for
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -5,11 +5,12 @@ import threading
 import time
 
 import pytest
-from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 from rosbags.typesys import Stores, get_typestore
 
 from piperack.bridge.synthetic import fields
 from piperack.bridge.telemetry import TelemetryClient
+
+from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(60)]
 

@@ -3,9 +3,21 @@ from __future__ import annotations
 
 import pytest
 
-from piperack.bridge.routes import (BridgeConfig, DropQueue, QosKey, RateLimiter, TopicFilter, check_endpoint,
-                                    max_frequency, parse_rate_limits, parse_route_token,
-                                    parse_zenoh_to_ros, plugin_token, route_token, topic_to_key)
+from piperack.bridge.routes import (
+    BridgeConfig,
+    DropQueue,
+    QosKey,
+    RateLimiter,
+    TopicFilter,
+    check_endpoint,
+    max_frequency,
+    parse_rate_limits,
+    parse_route_token,
+    parse_zenoh_to_ros,
+    plugin_token,
+    route_token,
+    topic_to_key,
+)
 from piperack.core.config import ConfigError, build
 
 ZID = 'a54fa8e81d5f4c2e3d439072b586b7ff'

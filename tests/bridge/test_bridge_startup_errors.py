@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 
 import pytest
+
 from bridge_helpers import PYTHON, REPO, bridge_args, ros_env, write_bridge_params
 
 pytestmark = pytest.mark.timeout(60)

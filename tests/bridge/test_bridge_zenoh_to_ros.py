@@ -6,10 +6,11 @@ import json
 import textwrap
 
 import pytest
-from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 from rosbags.typesys import Stores, get_typestore
 
 from piperack.bridge.routes import QosKey, route_token
+
+from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(90)]
 

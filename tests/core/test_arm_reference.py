@@ -8,14 +8,21 @@ import pinocchio as pin
 import pytest
 
 from piperack import resources
-from piperack.core import model as rm
 from piperack.core import config
-from piperack.core.arm_reference import (ArmReferenceError, ArmReferenceParams, balanced_rover, build_arm_reference,
-                                         build_for_balanced_rover, constraint_names, contact_travel)
+from piperack.core import model as rm
+from piperack.core.arm_reference import (
+    ArmReferenceError,
+    ArmReferenceParams,
+    balanced_rover,
+    build_arm_reference,
+    build_for_balanced_rover,
+    constraint_names,
+    contact_travel,
+)
 from piperack.core.avoidance import AvoidanceParams, build_skeleton, clearances
 from piperack.core.case2 import plan_case2
-from piperack.core.params import PipeParams
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
+from piperack.core.params import PipeParams
 from piperack.core.stabilization_task import StabilizationRequest
 
 SCENARIO = resources.config_path('case2_inspection.yaml')

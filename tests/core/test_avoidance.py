@@ -4,9 +4,17 @@ import pinocchio as pin
 import pytest
 
 from piperack.core import model as rm
-from piperack.core.avoidance import (AvoidanceParams, avoidance_torques, build_skeleton, clearances, pipe_amplitude,
-                                     point_jacobians_transpose, segment_points, segment_segment,
-                                     self_amplitude)
+from piperack.core.avoidance import (
+    AvoidanceParams,
+    avoidance_torques,
+    build_skeleton,
+    clearances,
+    pipe_amplitude,
+    point_jacobians_transpose,
+    segment_points,
+    segment_segment,
+    self_amplitude,
+)
 from piperack.core.config import ConfigError, build
 
 P = AvoidanceParams()

@@ -160,7 +160,8 @@ def test_limits_mode_respects_speed_limit(model):
 
 def test_eight_connected_and_extra_obstacle_blocking_the_gap(model):
     gap = {'planner.extra_obstacles.gap_plug.shape': 'rectangle',
-           'planner.extra_obstacles.gap_plug.lower': [-1.6, 1.9], 'planner.extra_obstacles.gap_plug.upper': [-1.35, 2.1],
+           'planner.extra_obstacles.gap_plug.lower': [-1.6, 1.9],
+           'planner.extra_obstacles.gap_plug.upper': [-1.35, 2.1],
            'planner.grid.connectivity': 8}
     p = plan_case2(SCENARIO, gap, model=model)
     assert any(o.name == 'gap_plug' for o in p.obstacles)

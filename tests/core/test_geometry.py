@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from piperack import resources
-from piperack.core.model import REST_CONFIGURATION
 from piperack.core import geometry as geo
 from piperack.core import model as rm
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core.params import load_description
 
 

@@ -9,17 +9,29 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import cho_factor, cho_solve
 
+from piperack.core import model as rm
 from piperack.core.arm_reference import ArmReference, rover_pose
 from piperack.core.avoidance import avoidance_torques
-from piperack.core.model import REST_CONFIGURATION
-from piperack.core import model as rm
 from piperack.core.config import ConfigError
-from piperack.core.hybrid_control import (HybridController, HybridParams, HybridState, cosine_step,
-                                          load_hybrid_params, selection_matrix)
+from piperack.core.hybrid_control import (
+    HybridController,
+    HybridParams,
+    HybridState,
+    cosine_step,
+    load_hybrid_params,
+    selection_matrix,
+)
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core.params import RackParams, RoverParams
-from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
-                                              contact_force_change, pressing_lever, stabilization_acceleration)
+from piperack.core.redundancy import damped_task_inverse, null_space_projector
+from piperack.core.stabilization_task import (
+    StabilizationParams,
+    StabilizationRequest,
+    arm_moment,
+    contact_force_change,
+    pressing_lever,
+    stabilization_acceleration,
+)
 from piperack.core.trajectory import TrajectorySample
 
 CONTROL_DT = 0.01
@@ -486,7 +498,7 @@ def _short_posture(m, q0, ticks=40, period=0.01):
         T = rm.ee_pose(m, data, qk)
         pos.append(T.translation.copy())
         rot.append(T.rotation.copy())
-    zeros3, zeros6 = np.zeros((ticks + 1, 3)), np.zeros((ticks + 1, 6))
+    zeros6 = np.zeros((ticks + 1, 6))
     return ArmReference(0.0, period, q, dq, pin.SE3.Identity(), np.array(pos), np.array(rot), zeros6,
                         np.array(com), np.array(com_rate), np.array(pos), np.array(rot), zeros6, 1e9, 1e9, 0.0,
                         0.05, 0.05, 0.0, 0.0, 0.0, 0.0)

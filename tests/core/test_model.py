@@ -5,8 +5,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
+from piperack.core.model import REST_CONFIGURATION
 
 
 @pytest.fixture(scope='module')

@@ -225,7 +225,8 @@ def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
         params = mpc.MpcParams(disturbance_filter=0.05, theta_filter=c)
         ctrl = mpc.MpcController(params, true)
         rng = np.random.default_rng(5)
-        noisy = lambda x, geo: ctrl.step(x + np.array([0.01 * rng.standard_normal(), 0.0]), geo)
+        def noisy(x, geo, ctrl=ctrl, rng=rng):
+            return ctrl.step(x + np.array([0.01 * rng.standard_normal(), 0.0]), geo)
         run = mpc.closed_loop(noisy, true, geo_at, np.zeros(2), 800, params.sample_time, params.mu, moment=-3.0)
         spread[c] = (np.std(run.u[-400:, 1]), np.std(run.x[-400:, 0]), abs(np.mean(run.x[-400:, 0])))
     print('wheel torque / theta std, filtered over raw:', spread[0.05][0] / spread[1.0][0],
@@ -257,7 +258,8 @@ def test_moment_beyond_the_wheels_is_held_with_f_p_and_not_without(case1):
     # A moment ramped to -3 N m over 2 s (as a probe's force ramp) against wheels of 0.3 N m
     # (2 R_p / R_w 0.3 = 2.35 N m): only F_p can make up the rest.
     true, geo_at = case1
-    ramp = lambda t: -3.0 * min(max((t - 0.5) / 2.0, 0.0), 1.0)
+    def ramp(t):
+        return -3.0 * min(max((t - 0.5) / 2.0, 0.0), 1.0)
     runs = {}
     for use in (True, False):
         params = mpc.MpcParams(wheel_torque_limit=0.3, disturbance_filter=0.2, use_arm_force=use)

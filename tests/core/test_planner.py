@@ -3,12 +3,27 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 from scipy import ndimage
 
-from piperack.core.planner import (BLOCKED, UNREACHED, Circle, GridConfig, ObstacleConfig, PlannerConfig,
-                                   PlanningError, Rectangle, build_grid_map, descend, plan_path,
-                                   polyline_length, segment_clearance, shortcut, wavefront)
+from piperack.core.planner import (
+    BLOCKED,
+    UNREACHED,
+    Circle,
+    GridConfig,
+    ObstacleConfig,
+    PlannerConfig,
+    PlanningError,
+    Rectangle,
+    build_grid_map,
+    descend,
+    plan_path,
+    polyline_length,
+    segment_clearance,
+    shortcut,
+    wavefront,
+)
 
 PIPES = (Circle((-1.23, 2.0276), 0.1368, 'support_pipe'), Circle((-1.71, 2.0276), 0.1368, 'inspected_pipe'))
 PAPER = PlannerConfig()
@@ -141,7 +156,8 @@ def test_obstacle_config_builds_shapes():
 
 coord = st.floats(0.05, 0.95)
 circles = st.lists(st.tuples(coord, coord, st.floats(0.03, 0.15)), min_size=3, max_size=10)
-rects = st.lists(st.tuples(st.floats(0.0, 0.9), coord, st.floats(0.1, 1.0), st.floats(0.02, 0.08)), min_size=1, max_size=4)
+rects = st.lists(st.tuples(st.floats(0.0, 0.9), coord, st.floats(0.1, 1.0), st.floats(0.02, 0.08)),
+                 min_size=1, max_size=4)
 FIELD = GridConfig(origin=(0.0, 0.0), size=(1.0, 1.0), resolution=0.05)
 
 

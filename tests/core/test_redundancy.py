@@ -3,8 +3,13 @@ import numpy as np
 import pytest
 
 from piperack.core import model as rm
-from piperack.core.redundancy import (augmented_jacobian, damped_task_inverse, null_space_projector,
-                                      solve_in_null_space, weighted_pseudo_inverse)
+from piperack.core.redundancy import (
+    augmented_jacobian,
+    damped_task_inverse,
+    null_space_projector,
+    solve_in_null_space,
+    weighted_pseudo_inverse,
+)
 
 
 @pytest.fixture(scope='module')

@@ -1,5 +1,4 @@
 """Priority 2 (Sec. 7.2): the paper's term vanishes, ours moves the arm and reproduces RNEA's reaction."""
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -10,9 +9,15 @@ from piperack.core.arm_reference import rover_pose
 from piperack.core.hybrid_control import HybridController, selection_matrix
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import (StabilizationParams, StabilizationRequest, arm_moment,
-                                              contact_force_change, pressing_lever,
-                                              paper_stabilizing_term, stabilization_acceleration)
+from piperack.core.stabilization_task import (
+    StabilizationParams,
+    StabilizationRequest,
+    arm_moment,
+    contact_force_change,
+    paper_stabilizing_term,
+    pressing_lever,
+    stabilization_acceleration,
+)
 
 ROLL = -0.1
 

@@ -6,11 +6,20 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from piperack.core.time_law import (MotionLimits, PoseTrajectory, SampledTrajectory, Segment, quintic,
-                                    sample_uniformly, samples_from_arrays, samples_to_arrays,
-                                    segment_duration)
+from piperack.core.time_law import (
+    MotionLimits,
+    PoseTrajectory,
+    SampledTrajectory,
+    Segment,
+    quintic,
+    sample_uniformly,
+    samples_from_arrays,
+    samples_to_arrays,
+    segment_duration,
+)
 
 H = 1e-6
 

@@ -15,8 +15,9 @@ import time
 import numpy as np
 import pytest
 
-from bridge_helpers import Processes, client_session, free_port, wait_for
 from piperack.bridge.session import open_session, session_config
+
+from bridge_helpers import Processes, client_session, free_port, wait_for
 from fault_helpers import LiveRun
 from system_helpers import ROOT, scenario
 
@@ -110,7 +111,8 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
                 f'killed (sim ~{down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
                 'of the router)',
                 'the ROS side never stalls; nothing injected into the ROS graph',
-                f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); series bit-identical to the undisturbed run: '
+                f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); '
+                f'series bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
     assert ok and all(refused), (during, run.returncode, identical, stalls, s['commands_rejected'], refused)

@@ -46,7 +46,7 @@ def test_arm_controller_at_a_singularity_is_damped(tmp_path, reliability):
     straight = '[' + ', '.join(['0.0'] * 21) + ']'
     result = run(scenario('case1_stabilization.yaml'), tmp_path / 'run', 9, '--duration', '1',
                  '--set', f'plant.initial_arm_configuration={straight}', '--set', 'plant.hold_rover=true')
-    s, arm = result.summary, result.series['arm']
+    arm = result.series['arm']
     damped = int(np.sum(arm['damping'] > 0.0))
     cond = arm['cond_J']
     exception = 'Traceback' in result.stdout + result.stderr or '[arm_controller_node] ERROR' in result.stdout

@@ -7,12 +7,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from piperack import resources
 from piperack.cli.model_cmd import REST_CONFIGURATION
 from piperack.core import geometry
 from piperack.core import model as rm
 from piperack.core.params import load_description
 from piperack.core.trajectory import TrajectorySample
-from piperack import resources
 from piperack.nodes import conversions as cv
 
 NAMES = ('a', 'b', 'c')

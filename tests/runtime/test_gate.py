@@ -4,8 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from piperack.runtime.gate import (SEQUENCE_GAP, UNKNOWN_NODE, CommandRefused, OriginRule, Writer,
-                                   check_command)
+from piperack.runtime.gate import SEQUENCE_GAP, UNKNOWN_NODE, CommandRefused, OriginRule, Writer, check_command
 
 MPC = 'mpc_node'
 OLD, NEW, FOREIGN = (1,), (2,), (3,)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from piperack.core import config
+
 from system_helpers import piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -11,6 +11,7 @@ import pytest
 
 from piperack.core import config
 from piperack.launch import run as launch_run
+
 from system_helpers import piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

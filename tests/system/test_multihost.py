@@ -18,8 +18,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from netns import MONITOR_NET, ROBOT_NET, Topology, unavailable_reason
 from piperack import resources
+
+from netns import MONITOR_NET, ROBOT_NET, Topology, unavailable_reason
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[2]

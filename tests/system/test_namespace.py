@@ -7,6 +7,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from piperack.bag.analyze import bag_metrics, read_bag
+
 from system_helpers import piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

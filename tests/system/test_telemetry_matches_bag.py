@@ -9,13 +9,13 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from piperack.bridge.telemetry import to_plain
+
 from system_helpers import ROOT, command, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

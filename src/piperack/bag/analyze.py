@@ -247,6 +247,7 @@ def plot_snapshots(data: BagData, path: Path, count: int = 6) -> None:
     """Snapshots of the arm and the rover in the sagittal plane at evenly spaced times."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
+
     from piperack.core import model as rm
     fig, ax = plt.subplots(figsize=(7, 6))
     for pipe, _ in _pipes():
@@ -297,7 +298,8 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
         'fig9_force.png': 'Contact force of the probe on pipe 2: measured vs desired'
                           + (f' ramps {", ".join(levels)} N' if levels else '') + ' (as Fig. 9).',
         'ee_path.png': 'Probe-tip path in the sagittal plane' + (
-            ' over the planner\'s wavefront potential.' if has_plan else '; no plan.json came with the bag, so the path is shown alone.'),
+            ' over the planner\'s wavefront potential.' if has_plan
+            else '; no plan.json came with the bag, so the path is shown alone.'),
         'arm_snapshots.png': 'The arm at evenly spaced times, from /joint_states and /rover/odom through '
                              'the robot model\'s forward kinematics.'}
     lines += ['', '## Figures', '']

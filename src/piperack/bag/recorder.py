@@ -15,6 +15,7 @@ stream is also flushed: a SIGKILL loses less than the last second of data.
 """
 from __future__ import annotations
 
+import importlib
 import io
 import os
 import time
@@ -31,6 +32,12 @@ BAG_VERSION = 9
 # message (100 Hz streams) or the node's next poll (0.1 s timer), so a kill loses < 1 s with margin.
 CHECKPOINT_PERIOD_NS = 500_000_000
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def message_class(msgtype: str):
+    """The Python message class of ``pkg/msg/Name`` (the ROS interface packages' generated module)."""
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def qos_profile(history: int, depth: int, reliability: int, durability: int, *, deadline_ns: int = 0,

@@ -16,8 +16,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import QosDurability, QosReliability
 
-from piperack.bag.recorder import TYPESTORE
-from piperack.nodes.recorder_node import message_class
+from piperack.bag.recorder import TYPESTORE, message_class
 
 CLOCK = '/clock'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'

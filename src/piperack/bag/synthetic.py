@@ -149,7 +149,8 @@ def synthetic_run(duration_s: float = 8.0, seed: int = 7, rate_hz: float = 100.0
             roll = float(truth['roll'][k])
             h = 0.2611
             pose = T['geometry_msgs/msg/Pose'](
-                position=T['geometry_msgs/msg/Point'](x=0.0, y=-1.23 - h * math.sin(roll), z=2.0276 + h * math.cos(roll)),
+                position=T['geometry_msgs/msg/Point'](x=0.0, y=-1.23 - h * math.sin(roll),
+                                                      z=2.0276 + h * math.cos(roll)),
                 orientation=T['geometry_msgs/msg/Quaternion'](x=math.sin(roll / 2), y=0.0, z=0.0, w=math.cos(roll / 2)))
             cov = np.zeros(36)
             messages.append((t_ns, '/rover/odom', 'nav_msgs/msg/Odometry', T['nav_msgs/msg/Odometry'](
@@ -167,7 +168,8 @@ def synthetic_run(duration_s: float = 8.0, seed: int = 7, rate_hz: float = 100.0
                                                torque=vec(x=0.0, y=0.0, z=0.0))
             messages.append((t_ns, '/mpc/stabilizing_force', 'geometry_msgs/msg/WrenchStamped',
                              T['geometry_msgs/msg/WrenchStamped'](header=_header(t_ns, 'world'), wrench=fp)))
-            messages.append((t_ns, '/rover/wheel_torques', 'sensor_msgs/msg/JointState', T['sensor_msgs/msg/JointState'](
+            messages.append((t_ns, '/rover/wheel_torques', 'sensor_msgs/msg/JointState',
+                             T['sensor_msgs/msg/JointState'](
                 header=_header(t_ns, 'rover_body'), name=['wheel_1', 'wheel_2'], position=np.zeros(0),
                 velocity=np.zeros(0), effort=np.array([tau[k], tau[k]]))))
             messages.append((t_ns, '/arm/joint_torques', 'sensor_msgs/msg/JointState', T['sensor_msgs/msg/JointState'](

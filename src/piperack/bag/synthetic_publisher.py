@@ -18,7 +18,7 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piperack.bag import synthetic
-from piperack.nodes.recorder_node import message_class
+from piperack.bag.recorder import message_class
 
 LATCHED_TOPICS = ('/planner/path', '/planner/ee_trajectory')
 

@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 from piperack.bench.timing import bench_main, machine, stats_us, time_calls
-from piperack.core.model import REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core.hybrid_control import HybridController, HybridState
+from piperack.core.model import REST_CONFIGURATION
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample

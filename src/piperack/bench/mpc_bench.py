@@ -14,12 +14,12 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from piperack.bench.timing import bench_main
 from piperack import resources
-from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
+from piperack.bench.timing import bench_main
 from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core.params import load_description
 
 

@@ -23,11 +23,11 @@ import time
 import numpy as np
 
 from piperack import resources
-from piperack.sim.policies import HoldPolicy
 from piperack.bench.timing import bench_main, machine
 from piperack.launch.inprocess import run_inprocess
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Plant
+from piperack.sim.policies import HoldPolicy
 
 RATES_HZ = (500.0, 1000.0, 2000.0)
 # The unfold and path (11 s), the first force ramp (11-13 s) and 3 s of its 3 N plateau: every kind of

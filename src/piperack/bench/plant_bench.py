@@ -26,6 +26,7 @@ from piperack.sim.params import PlantParams
 from piperack.sim.plant import Plant
 from piperack.sim.policies import HoldPolicy
 
+
 def _time_plant(plant: Plant, policy: HoldPolicy, periods: int) -> np.ndarray:
     out = np.empty(periods)
     m = plant.reset()

@@ -47,7 +47,8 @@ def _in_process_rates(messages, repeats: int) -> dict[str, float]:
             writer.close()
             out['rosbags_writer_msgs_per_s'].append(len(messages) / (time.perf_counter() - t0))
             elapsed = {}
-            for name, period in (('bag_recorder_msgs_per_s', None), ('bag_recorder_one_checkpoint_msgs_per_s', 2 ** 62)):
+            for name, period in (('bag_recorder_msgs_per_s', None),
+                                 ('bag_recorder_one_checkpoint_msgs_per_s', 2 ** 62)):
                 t0 = time.perf_counter()
                 kw = {} if period is None else {'checkpoint_period_ns': period}
                 with BagRecorder(Path(tmp) / f'{name}{r}', **kw) as rec:

@@ -128,7 +128,8 @@ def _recorder_rate(r: Result) -> Row:
 
 
 def _model(r: Result) -> Row:
-    return Row(f'{_ms(r["model_step"]["median_us"] / 1e3, 4)}', f'Pinocchio raw {_ms(r["pinocchio_raw"]["median_us"] / 1e3, 4)}',
+    return Row(f'{_ms(r["model_step"]["median_us"] / 1e3, 4)}',
+               f'Pinocchio raw {_ms(r["pinocchio_raw"]["median_us"] / 1e3, 4)}',
                r['ratio_median'], None)
 
 
@@ -380,7 +381,8 @@ def _system(results: Result) -> list[str]:
         out += [f'The same scenario as processes, the plant\'s view per period: it waits '
                 f'{wait["median"]:.2f} ms median (p99 {wait["p99"]:.2f} ms) from publishing the state to '
                 f'having both commands and steps the physics in {step["median"]:.2f} ms median; in one '
-                f'process MPC + arm controller take {i["parts"]["mpc"]["median_ms"] + i["parts"]["arm_controller"]["median_ms"]:.2f} ms.', '']
+                f'process MPC + arm controller take '
+                f'{i["parts"]["mpc"]["median_ms"] + i["parts"]["arm_controller"]["median_ms"]:.2f} ms.', '']
     out += ['Same scenario, processes vs one process (same effective scenario and seed; the runs differ '
             'only by the transport, so differences here are what the message path changes):', '']
     out += _md_table(['metric', 'processes', 'in-process'],
@@ -443,7 +445,8 @@ def performance_md(suite: Result, source: str) -> str:
         out += ['### Missed targets: where the time goes, what would close the gap', '']
         out += [f'- **{r["figure"]}** ({r["ours"]}; target {r["target"]}): {f.gap or "see the profiles below."}'
                 for r, f in missed] + ['']
-    out += _system(results) + _cpu_budget(results) + _scaling(results) + _physics(results) + _optimisations(results) + _profiles(results)
+    out += (_system(results) + _cpu_budget(results) + _scaling(results) + _physics(results)
+            + _optimisations(results) + _profiles(results))
     errors = suite.get('errors', {})
     if errors:
         out += ['## Benchmarks that failed in this run', ''] + [f'- {k}: {v}' for k, v in errors.items()] + ['']

@@ -1,11 +1,11 @@
 """Timing helpers shared by the benchmarks: percentiles in microseconds and the machine description."""
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import platform
 import time
-import argparse
-import json
 from pathlib import Path
 from typing import Callable
 

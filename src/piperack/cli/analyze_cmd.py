@@ -1,4 +1,7 @@
-"""`piperack analyze BAG_DIR [--out DIR] [--plan PLAN.json]`: metrics.json, the paper's figures and report.md from a bag."""
+"""`piperack analyze BAG_DIR [--out DIR] [--plan PLAN.json]`: metrics.json, the paper's figures and report.md.
+
+All from one bag.
+"""
 from __future__ import annotations
 
 import argparse

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from piperack import resources
+from piperack import interface, resources
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import rover_pose
@@ -29,7 +29,6 @@ from piperack.core.geometry import roll_for_theta
 from piperack.core.internal_motion import internal_angle_jacobian, max_internal_angle_rate
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import arm_moment
-from piperack import interface
 from piperack.launch.inprocess import effective_scenario, run_inprocess
 
 

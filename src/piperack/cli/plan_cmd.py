@@ -23,7 +23,8 @@ def draw_potential_map(plan: Case2Plan, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle as CirclePatch, Rectangle as RectanglePatch
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Rectangle as RectanglePatch
 
     planned = plan.path
     grid = planned.grid

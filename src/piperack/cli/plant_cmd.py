@@ -11,9 +11,9 @@ import json
 from pathlib import Path
 
 from piperack import resources
-from piperack.sim.policies import HoldPolicy
 from piperack.sim.params import load_plant_params
 from piperack.sim.plant import Plant, PlantCommand
+from piperack.sim.policies import HoldPolicy
 from piperack.sim.realtime import run_realtime
 
 

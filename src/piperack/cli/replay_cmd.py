@@ -17,6 +17,7 @@ def main(argv: list[str]) -> int:
                     help='seconds to keep the publishers alive at the end (latched topics, last samples)')
     args = ap.parse_args(argv)
     import rclpy
+
     from piperack.bag.replay import replay
     rclpy.init()
     node = rclpy.create_node('piperack_replay')

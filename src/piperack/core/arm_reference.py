@@ -88,8 +88,9 @@ def contact_travel(pose: pin.SE3, pipe: PipeParams) -> float:
     a, b, c = float(u @ u), float(p @ u), float(p @ p) - pipe.radius ** 2
     disc = b * b - a * c
     if a < 1e-12 or disc < 0.0 or -b - math.sqrt(max(disc, 0.0)) < 0.0:
-        raise ArmReferenceError(f'contact stage: the probe axis at the end of the plan (tip y={pose.translation[1]:.4f}, '
-                                f'z={pose.translation[2]:.4f} m) does not point at the inspected pipe from outside')
+        raise ArmReferenceError(f'contact stage: the probe axis at the end of the plan '
+                                f'(tip y={pose.translation[1]:.4f}, z={pose.translation[2]:.4f} m) does not point at '
+                                'the inspected pipe from outside')
     return (-b - math.sqrt(disc)) / a
 
 
@@ -136,7 +137,8 @@ class ArmReferenceParams:
     limit_weight: float = 1.0e-2         # w_l [m^2/rad^2]
     limit_speed: float = 0.3             # inward joint speed it asks for at the limit [rad/s]
     rover_settle_s: float = 3.0          # balanced rover: theta_0 -> 0 in this time (build_for_rover) [s]
-    contact_s: float = 0.0               # contact stage after the plan: probe onto the inspected pipe in this time; 0 = none [s]
+    # Contact stage after the plan: the probe onto the inspected pipe in this time; 0 = none [s].
+    contact_s: float = 0.0
     contact_safe_distance: float = 0.032  # d_safe of the link - inspected pipe rows in the contact stage [m]
     tolerance: float = 1.0e-5            # OSQP eps_abs = eps_rel (constraints in m, scaled by Ts)
     position_tolerance: float = 0.01     # largest allowed |p_ref - p_plan| on the way [m]
@@ -444,7 +446,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         x = np.clip(np.asarray(res.x, dtype=float), lo[:n] / dt, hi[:n] / dt)
         ax = G[:n + len(order)] @ x
         slack = 10.0 * params.tolerance
-        binding = [_bound_name(row_names[i], i, hi[i] - ax[i] < slack, v_max, dq_prev, a_max, ax[i] / dt, dt)
+        binding = [_bound_name(row_names[i], int(i), hi[i] - ax[i] < slack, v_max, dq_prev, a_max, ax[i] / dt, dt)
                    for i in np.flatnonzero((ax - lo[:len(ax)] < slack) | (hi[:len(ax)] - ax < slack))]
         dqs[k] = x
         V_b = J @ x

@@ -38,13 +38,20 @@ from typing import Any, Literal, Mapping
 import numpy as np
 import pinocchio as pin
 
-from piperack.core import config
-from piperack.core import geometry
+from piperack.core import config, geometry
 from piperack.core import model as rm
 from piperack.core.force_profile import ForceProfile
 from piperack.core.params import Description, load_description
-from piperack.core.planner import (Circle, Obstacle, PlannedPath, PlannerConfig, PlanningError, plan_path,
-                                   polyline_length, segment_clearance)
+from piperack.core.planner import (
+    Circle,
+    Obstacle,
+    PlannedPath,
+    PlannerConfig,
+    PlanningError,
+    plan_path,
+    polyline_length,
+    segment_clearance,
+)
 from piperack.core.time_law import MotionLimits, PoseTrajectory, sample_uniformly, segment_duration
 from piperack.core.trajectory import TrajectorySample
 

@@ -128,7 +128,7 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
         if value not in args:
             raise ConfigError(f'{where}: {value!r} is not one of {list(args)}')
         return value
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             raise ConfigError(f'{where}: expected a mapping for {tp.__name__}, got {type(value).__name__}')
         return build(tp, value, where)
@@ -175,7 +175,7 @@ def build(cls: type[T], data: Mapping[str, Any], where: str = '') -> T:
     is re-raised as ConfigError with the location.
     """
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    fields = {f.name: f for f in dataclasses.fields(typing.cast(Any, cls)) if f.init}
     unknown = sorted(set(data) - set(fields))
     sep = '.' if where and not where.endswith(': ') else ''
     if unknown:

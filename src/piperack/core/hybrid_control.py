@@ -41,9 +41,15 @@ from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_
 from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
-from piperack.core.stabilization_task import (ArmMoment, StabilizationParams, StabilizationRequest, arm_moment,
-                                              contact_force_change, pressing_lever,
-                                              stabilization_acceleration)
+from piperack.core.stabilization_task import (
+    ArmMoment,
+    StabilizationParams,
+    StabilizationRequest,
+    arm_moment,
+    contact_force_change,
+    pressing_lever,
+    stabilization_acceleration,
+)
 from piperack.core.trajectory import TrajectorySample
 
 FORCE_AXIS = 2  # z linear of B in [v; w] order: the probing direction
@@ -218,6 +224,8 @@ class HybridController:
         is no disturbance for the task to damp, and sigma cannot drift off sigma_ref through the
         posture task, which lies below it; the MPC's request keeps its meaning (a rate of sigma)."""
         stab, p = self.params.stabilization, self.params
+        if self.posture is None:
+            raise RuntimeError('the weight-shift task follows the posture reference: set it first')
         c, dc, ddc = self.posture.com_sample(t)
         G = self.robot.arm_mass * self.arm.gravity.linear
         r = c - pipe_center

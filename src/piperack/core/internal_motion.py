@@ -61,7 +61,7 @@ def max_internal_angle_rate(e: np.ndarray, J: np.ndarray | None, v_max: np.ndarr
     task J q' = 0 (``J`` None: the arm free)."""
     bounds = list(zip(-np.asarray(v_max, dtype=float), np.asarray(v_max, dtype=float)))
     A_eq = None if J is None else np.asarray(J, dtype=float)
-    b_eq = None if J is None else np.zeros(A_eq.shape[0])
+    b_eq = None if A_eq is None else np.zeros(A_eq.shape[0])
     # The feasible set is symmetric (q' -> -q'), so max e q' is also max |e q'|: one LP.
     res = linprog(-np.asarray(e, dtype=float), A_eq=A_eq, b_eq=b_eq, bounds=bounds, method='highs')
     if res.status != 0:

@@ -92,6 +92,7 @@ def load_robot_model(urdf_path: str | Path | None = None) -> RobotModel:
 
 
 def create_data(model: RobotModel) -> ModelData:
+    """A fresh Pinocchio data workspace for ``model`` (one per user: the calls mutate it)."""
     return ModelData(arm=model.arm.createData())
 
 

@@ -471,7 +471,7 @@ class MpcController:
             solver.update(Ax=self._Ax, l=self._l, u=self._uq)
             if p.disturbance_filter > 0.0:
                 solver.update(q=self._q)
-        if self._z_prev is not None:
+        if self._z_prev is not None and self._y_prev is not None:
             solver.warm_start(x=self._z_prev[self._x_shift], y=self._y_prev[self._y_shift])
         res = solver.solve(raise_error=False)
         info = res.info

@@ -107,7 +107,8 @@ class NmpcReference:
                               softened=(), slack_max=math.nan, solve_time_s=time.perf_counter() - t0,
                               iterations=int(stats['iter_count']), F_n=(math.nan,) * 4,
                               tau_bound=(math.nan, math.nan))
-        u0 = tuple(float(min(max(v, -h), h)) for v, h in zip(u_all[0], self._u_hi))
+        lo_hi = [float(min(max(v, -h), h)) for v, h in zip(u_all[0], self._u_hi)]
+        u0 = (lo_hi[0], lo_hi[1], lo_hi[2])
         truth = rd.evaluate_constraints(cc, float(x[0]), np.array(u0))
         softened = tuple(f for f, sv in zip(SOFT_FAMILIES, s) if sv > prm.active_tol)
         self.last_safe = u0

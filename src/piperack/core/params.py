@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from piperack.core import config
 
@@ -129,5 +130,5 @@ class Description:
 def load_description(path: str | Path) -> Description:
     """Load the robot and rack description from a ROS 2 parameter file (shared ``/**`` block)."""
     params = config.node_parameters(path, config.SHARED_NODE)
-    subset = {k: params[k] for k in ('robot', 'rack') if k in params}
+    subset: dict[str, Any] = {k: params[k] for k in ('robot', 'rack') if k in params}
     return config.build(Description, subset, f'{path}: ')

@@ -314,6 +314,7 @@ def shortcut(points: Sequence[np.ndarray], obstacles: Sequence[Obstacle], inflat
 
 
 def polyline_length(points: Sequence[np.ndarray]) -> float:
+    """Length [m] of the polyline through ``points``."""
     return float(sum(np.linalg.norm(np.asarray(b) - np.asarray(a)) for a, b in zip(points, points[1:])))
 
 

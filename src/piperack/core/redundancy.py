@@ -61,9 +61,9 @@ def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_dampin
     if sigma[0] >= eps:                  # ascending: no direction is damped, Lambda = (J B^-1 J^T)^-1
         Lam = (V / s) @ V.T
         return TaskInverse(Lam, BJt @ Lam, condition, 0.0)
-    mu2 = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0)   # eps > sigma_min >= 0
-    Lam = (V / (s + mu2)) @ V.T
-    return TaskInverse(Lam, BJt @ Lam, condition, float(mu2.max()))
+    damping = np.where(sigma < eps, max_damping * (1.0 - (sigma / eps) ** 2), 0.0)   # eps > sigma_min >= 0
+    Lam = (V / (s + damping)) @ V.T
+    return TaskInverse(Lam, BJt @ Lam, condition, float(damping.max()))
 
 
 def _damped_scalar(m: float, eps: float, max_damping: float) -> tuple[float, float, float]:

@@ -154,9 +154,10 @@ def pressing_lever(tip: np.ndarray, probe_z: np.ndarray, pipe_center: np.ndarray
 def contact_force_change(moment: float, lever: float, f_des: float, params: StabilizationParams) -> float:
     """Delta f [N] of the contact assist: the change of the pressing force whose moment on the rover is
     the MPC's request M* = L u1 (Delta f = M* / ell), kept within |Delta f| <= contact_max_change, and
-    never lowering the force below contact_min_force (a reference already below it is left as it is).  With the probe in contact this is u_stab = B^-1 J^T P F_p of
-    Sec. 7.2 read literally: a force along the force-controlled axis of P that the pipe pushes back,
-    an external moment on the robot (docs/STABILIZATION.md, "Contact assist")."""
+    never lowering the force below contact_min_force (a reference already below it is left as it is).
+    With the probe in contact this is u_stab = B^-1 J^T P F_p of Sec. 7.2 read literally: a force along
+    the force-controlled axis of P that the pipe pushes back, an external moment on the robot
+    (docs/STABILIZATION.md, "Contact assist")."""
     if abs(lever) < params.min_lever:
         return 0.0
     low = max(params.contact_min_force - f_des, -params.contact_max_change)

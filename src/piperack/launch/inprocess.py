@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from piperack import metrics, resources
+from piperack import interface, metrics, resources
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
@@ -48,11 +48,10 @@ from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
-from piperack import interface
 from piperack.launch import run as launch_run
-from piperack.runtime.schedule import command_step
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
+from piperack.runtime.schedule import command_step
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
 
@@ -189,7 +188,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             state = out.state
             d = out.diagnostics
             p_des = desired_position_in_world(ref, rover, rack, odom.roll)
-            rows['arm'].append({'t': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas, 'f_assist_N': d.f_assist,
+            rows['arm'].append({'t': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas,
+                                'f_assist_N': d.f_assist,
                                 'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
             request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))

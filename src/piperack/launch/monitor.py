@@ -119,7 +119,8 @@ class Monitor(Node):
         for topic, pub, sub in interface.expected_edges(running | {interface.LAUNCHER}):
             if pub == interface.LAUNCHER:
                 continue
-            if sub == interface.LAUNCHER and topic in topics and self.series_subs[topics[topic]].get_publisher_count() < 1:
+            if (sub == interface.LAUNCHER and topic in topics
+                    and self.series_subs[topics[topic]].get_publisher_count() < 1):
                 missing.append((topic, pub, sub))
                 continue
             if pub not in names or sub not in names:

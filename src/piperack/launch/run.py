@@ -27,11 +27,10 @@ from typing import Any, Callable
 import numpy as np
 import rclpy
 
-from piperack import metrics
+from piperack import interface, metrics
 from piperack.core import config
 from piperack.core.config import ConfigError
 from piperack.deploy.spec import Deployment, dds_environment, load_deployment
-from piperack import interface
 from piperack.interface import RunParams
 from piperack.launch import report
 from piperack.launch import scenario as scn
@@ -356,8 +355,8 @@ def _check_domain_free(monitor, domain: int) -> None:
     """Refuse a ROS domain another run is using (its nodes would answer ours)."""
     time.sleep(DISCOVERY_S)
     names = monitor.get_node_names()
-    foreign = sorted({n for n in names if n in interface.NODE_MODULES} | ({interface.LAUNCHER} if names.count(interface.LAUNCHER) > 1
-                                                                       else set()))
+    launchers = {interface.LAUNCHER} if names.count(interface.LAUNCHER) > 1 else set()
+    foreign = sorted({n for n in names if n in interface.NODE_MODULES} | launchers)
     if foreign:
         raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use by another run (found {", ".join(foreign)}); '
                         f'choose another with --domain-id')

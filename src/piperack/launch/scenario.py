@@ -26,9 +26,9 @@ from typing import Any, Mapping
 
 import yaml
 
+from piperack import interface
 from piperack.core import config
 from piperack.core.config import SHARED_NODE, ConfigError
-from piperack import interface
 from piperack.interface import RunParams
 
 RUN_SECTION = 'run'

@@ -42,8 +42,12 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import interface, resources
 from piperack.core import model as robot_model
-from piperack.core.arm_reference import (ArmReference, ArmReferenceParams, desired_position_in_world,
-                                         hold_reference, plan_posture)
+from piperack.core.arm_reference import (
+    ArmReferenceParams,
+    desired_position_in_world,
+    hold_reference,
+    plan_posture,
+)
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
 from piperack.core.mpc import MpcParams

@@ -30,9 +30,8 @@ from __future__ import annotations
 import time
 from contextlib import ExitStack
 
-from rclpy.executors import (ExternalShutdownException, ShutdownException, SingleThreadedExecutor,
-                             TimeoutException)
 from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 

@@ -13,8 +13,8 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from piperack.core.case2 import PlannerNodeConfig, ScenarioConfig, plan_case2
 from piperack import interface
+from piperack.core.case2 import PlannerNodeConfig, ScenarioConfig, plan_case2
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 

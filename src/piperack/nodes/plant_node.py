@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped

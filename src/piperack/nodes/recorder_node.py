@@ -19,7 +19,6 @@ writer overwriting unacknowledged samples raises no event).  SIGINT/SIGTERM clos
 """
 from __future__ import annotations
 
-import importlib
 import json
 import re
 import signal
@@ -31,9 +30,9 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from piperack.bag.recorder import BagRecorder, SequenceGaps, qos_profile
-from piperack.core.config import ConfigError
 from piperack import interface
+from piperack.bag.recorder import BagRecorder, SequenceGaps, message_class, qos_profile
+from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, spin_node
 from piperack.nodes.executor import LeanExecutor
 
@@ -41,12 +40,6 @@ from piperack.nodes.executor import LeanExecutor
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
 DEFAULT_TOPICS = r'(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
 SUBSCRIPTION_DEPTH = 1000
-
-
-def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Name``."""
-    package, _, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def _ns(duration) -> int:

@@ -26,8 +26,18 @@ import zenoh
 import zenoh.ext
 
 from piperack import interface
-from piperack.bridge.routes import (BridgeConfig, DropQueue, QosKey, RateLimiter, RouteKind, RouteStats,
-                                    max_frequency, plugin_token, route_token, topic_to_key)
+from piperack.bridge.routes import (
+    BridgeConfig,
+    DropQueue,
+    QosKey,
+    RateLimiter,
+    RouteKind,
+    RouteStats,
+    max_frequency,
+    plugin_token,
+    route_token,
+    topic_to_key,
+)
 from piperack.bridge.session import open_session, session_config
 from piperack.core.config import ConfigError, build, merge, node_parameters
 

@@ -90,12 +90,12 @@ class OriginRule:
         foreign = [w for w in writers if w.node not in (self.expected_node, UNKNOWN_NODE)]
         unnamed = [w for w in writers if w.node == UNKNOWN_NODE]
         fresh = [w for w in writers if w.node == self.expected_node and w.gid not in self.seen]
-        if fresh and seq <= SEQUENCE_GAP:
-            return self._follow(seq, writers)          # a restart: the new writer is the stream
-        if not foreign and not unnamed:
-            return self._follow(seq, writers)          # samples lost: the stream's writer is alone
-        if self.next_seq < seq <= self.next_seq + SEQUENCE_GAP:
-            return self._follow(seq, writers)          # samples lost beside another publisher
+        restart = bool(fresh) and seq <= SEQUENCE_GAP          # the new writer is the stream
+        alone = not foreign and not unnamed                    # samples lost: the stream's writer is alone
+        skipped = self.next_seq < seq <= self.next_seq + SEQUENCE_GAP   # lost beside another publisher
+        if restart or alone or skipped:
+            self._follow(seq, writers)
+            return None
         if unnamed and not foreign:
             return (f'publication sequence {seq} does not continue the stream of {self.expected_node} '
                     f'(next {self.next_seq}) and {len(unnamed)} publisher(s) on the topic are not named by '
@@ -106,7 +106,6 @@ class OriginRule:
     def _follow(self, seq: int, writers: Sequence[Writer]) -> None:
         self.next_seq = seq + 1
         self._learn(writers)
-        return None
 
     def _learn(self, writers: Sequence[Writer]) -> None:
         self.seen.update(w.gid for w in writers if w.node == self.expected_node)

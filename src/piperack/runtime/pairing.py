@@ -34,8 +34,8 @@ class StampedInputs:
         """The stamp to answer next: complete (every input present) and after ``answered_ns``; the
         oldest one when ``oldest_first`` (lockstep: every period is answered, in order), else the
         newest (realtime: a late controller skips to the present).  None if there is none yet."""
-        stamps = set.intersection(*(set(s) for s in self.samples.values()))
-        stamps = [s for s in stamps if s > answered_ns]
+        complete = set.intersection(*(set(s) for s in self.samples.values()))
+        stamps = [s for s in complete if s > answered_ns]
         if not stamps:
             return None
         return min(stamps) if oldest_first else max(stamps)

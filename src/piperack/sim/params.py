@@ -10,8 +10,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core import config
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 
 PLANT_NODE = 'plant_node'
 PLANT_SECTION = 'plant'

@@ -16,7 +16,8 @@ from piperack import resources
 from piperack.core import geometry
 from piperack.core.model import RobotModel, create_data, load_robot_model, robot_com
 from piperack.core.params import Description, load_description
-from piperack.sim import sensors, world as sim_world
+from piperack.sim import sensors
+from piperack.sim import world as sim_world
 from piperack.sim.noise import MeasurementNoise
 from piperack.sim.params import PlantParams
 from piperack.sim.sensors import ContactPoint, WheelTruth
@@ -222,7 +223,7 @@ class Plant:
 
     # -- sensing -----------------------------------------------------------------------------------
     def _measure(self) -> Measurement:
-        w, prm = self.world, self.params
+        w = self.world
         js = sensors.read_joints(w)
         com, vcom = self._com(js)
         theta, theta_dot = sensors.theta_from_com(com, vcom, self._support)

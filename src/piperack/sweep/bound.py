@@ -7,9 +7,9 @@ stops the rover before theta* (the stable manifold of the saddle at theta*, the 
 
     theta' <= sign(theta* - theta) sqrt(2/I (M (theta* - theta) - m g L (cos theta - cos theta*)))
 
-for every theta (signed): the set lies between the two saddles' stable manifolds.  The slip constraint (8) and the |theta| <=
-20 deg state bound of eq. (9) can only shrink this set: it is an upper bound of what any controller with
-these wheels recovers.
+for every theta (signed): the set lies between the two saddles' stable manifolds.  The slip constraint (8)
+and the |theta| <= 20 deg state bound of eq. (9) can only shrink this set: it is an upper bound of what
+any controller with these wheels recovers.
 """
 from __future__ import annotations
 

@@ -214,8 +214,8 @@ def _axis(path: Path, name: str, raw: Any) -> Axis:
         raise _err(path, f'{where}.keys', f'expected a non-empty list of --set keys, got {keys!r}')
     unknown = sorted(set(raw) - AXIS_VALUE_KEYS)
     if unknown:
-        raise _err(path, f'{where}.{unknown[0]}', f'unknown key (an axis has key/keys, as_list and one of: '
-                   f'{{from, to, n}}, values, uniform, normal, integers)')
+        raise _err(path, f'{where}.{unknown[0]}', 'unknown key (an axis has key/keys, as_list and one of: '
+                   '{from, to, n}, values, uniform, normal, integers)')
     kinds = [k for k in ('values', 'uniform', 'normal', 'integers') if k in raw]
     if {'from', 'to', 'n'} & set(raw):
         kinds.append('grid')
@@ -346,7 +346,7 @@ def check_spec(spec: SweepSpec, cases: Sequence[Case] | None = None) -> None:
     axis at a time instead: every value of a grid or list axis, the smallest and largest draw of a
     random axis, each with the other axes at the first case's values.  Two values valid alone but not
     together would fail in their case, as a row with its error."""
-    from piperack.launch.inprocess import effective_scenario   # the node modules: only when checking
+    from piperack.launch.inprocess import effective_scenario  # the node modules: only when checking
 
     base = scn.load_scenario(spec.base)
     for i, text in enumerate(spec.fixed):
