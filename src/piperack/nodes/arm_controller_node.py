@@ -181,12 +181,13 @@ class ArmControllerNode(common.PiperackNode):
             return
         while (ns := self.inputs.due(self.answered_ns, oldest_first=self.lockstep)) is not None:
             previous = ns - self.period_ns
-            missing = not (previous in self.moments and previous in self.wheel_torques)
-            if self.lockstep and self.with_mpc and ns > 0 and missing \
-                    and max(self.wheel_torques, default=-1) < previous:
-                return  # the MPC's answer to the previous step is still in flight
-            # (an MPC that has answered a later period never answers that one: it was restarted, and
-            # the request of that period is zero, as at step 0)
+            if self.lockstep and self.with_mpc and ns > 0 and any(
+                    previous not in store and max(store, default=-1) < previous
+                    for store in (self.moments, self.wheel_torques)):
+                return  # the MPC's answer to the previous step is still in flight on one of its topics
+            # Each topic arrives in order: one that already holds a later stamp but not this one will never
+            # bring it (the MPC was restarted and skipped that period); its request is then zero, as at
+            # step 0.
             got = self.inputs.take(ns)
             self._step(ns, got[JOINTS], got[ODOM], got[WRENCH])
 
