@@ -31,6 +31,17 @@ class ConfigError(ValueError):
     """A configuration value is missing, unknown, or of the wrong type (message names key and file)."""
 
 
+def read_yaml(path: Path, missing: str, error: type[Exception] = ConfigError) -> Any:
+    """The YAML document of ``path``; ``error`` naming the file when it is absent (``missing``) or not
+    YAML."""
+    if not path.is_file():
+        raise error(f'{path}: {missing}')
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise error(f'{path}: not valid YAML: {exc}') from exc
+
+
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Read a ROS 2 parameter YAML file into ``{node_name: parameters}`` (a block keyed by a node's full
     name, ``/robot1/mpc_node``, is the node ``mpc_node``'s).
@@ -38,12 +49,7 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     Raises ConfigError if the file is missing, is not YAML, or is not in ``node: ros__parameters:`` form.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f'{path}: configuration file not found')
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
+    raw = read_yaml(path, 'configuration file not found')
     if raw is None:
         return {}
     if not isinstance(raw, dict):

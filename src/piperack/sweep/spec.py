@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from piperack import resources
+from piperack.core import config
 from piperack.core.config import ConfigError
 from piperack.launch import scenario as scn
 
@@ -377,13 +378,7 @@ def check_spec(spec: SweepSpec, cases: Sequence[Case] | None = None) -> None:
 def load_spec(path: str | Path, check: bool = True) -> SweepSpec:
     """Read, parse and (``check``) validate a spec file against its base scenario."""
     path = Path(path)
-    if not path.is_file():
-        raise SpecError(f'{path}: no such spec file')
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise SpecError(f'{path}: not valid YAML: {exc}') from exc
-    spec = parse_spec(path, raw)
+    spec = parse_spec(path, config.read_yaml(path, 'no such spec file', SpecError))
     if check:
         check_spec(spec)
     return spec
