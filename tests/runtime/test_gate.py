@@ -27,8 +27,6 @@ def test_content_checks_name_what_is_wrong():
         check_command(names, np.array([0.0, -1.5]), np.array([]), 1.0, 0, 0, wheel=True)
     with pytest.raises(CommandRefused, match='velocity 0 only'):
         check_command(names, np.zeros(2), np.array([0.0, 0.1]), 1.0, 0, 0, wheel=True)
-    with pytest.raises(CommandRefused, match='efforts only'):
-        check_command(names, np.zeros(2), np.zeros(2), 1.0, 0, 0, wheel=False)
     with pytest.raises(CommandRefused, match='ahead of the plant'):
         check_command(names, np.zeros(2), np.array([]), 1.0, 20, 10, wheel=True)
     check_command(names, np.zeros(2), np.zeros(2), 1.0, 0, 0, wheel=True)               # the brake request

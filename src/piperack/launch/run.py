@@ -365,7 +365,9 @@ def _check_domain_free(monitor, domain: int) -> None:
 def _check_alive(supervisor, monitor, restarter: Restarter | None = None) -> None:
     """RunFailed when a node has died, unless ``restarter`` (sim time running) starts it again."""
     if monitor.count_publishers(interface.CLOCK) > 1:
-        raise RunFailed('another plant publishes /clock in this ROS domain: two runs share it; choose another '
+        # The same refusal as _check_domain_free's, found later when discovery was slower than its wait.
+        raise RunFailed(f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "?")} is in use by another run (found '
+                        f'a second plant publishing {monitor.resolve_topic_name(interface.CLOCK)}); choose another '
                         'with --domain-id')
     sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
     for proc in supervisor.dead():

@@ -2,7 +2,8 @@
 
 Each control period k (t_k = k Ts) it publishes /clock = t_k, the measurement (/joint_states,
 /rover/odom, /probe/wrench, stamped t_k) and /plant/truth, then steps the physics with the commands
-stamped t_k (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm controller).
+of the schedule below (/rover/wheel_torques from the MPC, /arm/joint_torques from the arm controller,
+each stamped with the state it answers).
 
 - lockstep (default): the step waits for both commands it applies, up to ``run.lockstep_timeout_s`` of
   wall time; a timeout is reported on /diagnostics and counted (``lockstep_timeouts``), never a silent

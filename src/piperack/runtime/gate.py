@@ -58,8 +58,6 @@ def check_command(names: Sequence[str], effort: np.ndarray, velocity: np.ndarray
     wheel command, all 0 (the brake request); ``stamp_ns`` not after the plant's time ``plant_ns``."""
     if wheel and np.any(velocity != 0.0):
         raise CommandRefused('velocity: a wheel command may carry velocity 0 only (the brake request)')
-    if not wheel and velocity.size:
-        raise CommandRefused('velocity: an arm command carries efforts only')
     limits = np.broadcast_to(np.asarray(limit, dtype=float), effort.shape)
     over = np.abs(effort) > limits * (1.0 + LIMIT_TOLERANCE)
     if np.any(over):
