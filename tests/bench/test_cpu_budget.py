@@ -13,12 +13,13 @@ def test_process_cpu_reads_this_process_and_names_only_piperack_processes():
 
 
 def test_report_section_gives_every_process_and_the_ratio_to_the_reference():
-    trees = {'this': {'tree': '/x/new', 'cpu_ms_per_step': {'plant_node': 7.0, 'mpc_node': 3.0, 'total': 10.0},
+    trees = {'this': {'commit': 'aaa1111', 'cpu_ms_per_step': {'plant_node': 7.0, 'mpc_node': 3.0, 'total': 10.0},
                       'long_run_real_time_factor': 1.0},
-             'reference': {'tree': '/x/old', 'cpu_ms_per_step': {'plant_node': 14.0, 'mpc_node': 18.0,
+             'reference': {'commit': 'bbb2222', 'cpu_ms_per_step': {'plant_node': 14.0, 'mpc_node': 18.0,
                                                                  'total': 32.0},
                            'long_run_real_time_factor': 0.44}}
     text = '\n'.join(report._cpu_budget({'cpu_budget': {'trees': trees, 'durations_s': [4.0, 16.0]}}))
     assert '| mpc_node | 3 | 18 | 6.00 |' in text
     assert '| total | 10 | 32 | 3.20 |' in text
+    assert '`reference` = commit bbb2222' in text
     assert 'not run' in '\n'.join(report._cpu_budget({}))

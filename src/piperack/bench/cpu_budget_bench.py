@@ -96,6 +96,18 @@ def run_case(tree: Path, duration: float, workdir: Path, domain: int) -> dict:
             'real_time_factor': summary.get('real_time_factor')}
 
 
+def _commit(tree: Path) -> str:
+    """The tree's git commit (short), with '+' when it has uncommitted changes; '?' outside git."""
+    try:
+        head = subprocess.run(['git', '-C', str(tree), 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(tree), 'status', '--porcelain', '--untracked-files=no'],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return '?'
+    return head + ('+' if dirty else '')
+
+
 def budget(tree: Path, short: float, long: float, workdir: Path, domain: int) -> dict:
     """CPU per control step [ms] of every process of ``tree``, start-up removed (two runs)."""
     a = run_case(tree, short, workdir, domain)
@@ -104,7 +116,7 @@ def budget(tree: Path, short: float, long: float, workdir: Path, domain: int) ->
     per_step = {n: 1e3 * (b['cpu_s'].get(n, 0.0) - a['cpu_s'].get(n, 0.0)) / steps
                 for n in sorted(set(a['cpu_s']) | set(b['cpu_s']))}
     per_step['total'] = sum(per_step.values())
-    return {'tree': str(tree), 'cpu_ms_per_step': per_step, 'steps': steps,
+    return {'commit': _commit(tree), 'cpu_ms_per_step': per_step, 'steps': steps,
             'long_run_wall_s': b['wall_s'], 'long_run_real_time_factor': b['real_time_factor']}
 
 

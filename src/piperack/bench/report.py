@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Callable
 
 Result = dict[str, Any]
@@ -269,7 +268,7 @@ def _cpu_budget(results: Result) -> list[str]:
     out += [f'Process CPU (user + system, all threads) per control step [ms], from /proc, start-up removed '
             f'(runs of {r["durations_s"][0]:g} s and {r["durations_s"][1]:g} s of sim time, their difference); '
             'one 10 ms period of two cores is 20 ms.  Columns: ' +
-            '; '.join(f'`{k}` = {Path(trees[k]["tree"]).name}' for k in keys) + '.', '']
+            '; '.join(f'`{k}` = commit {trees[k]["commit"]}' for k in keys) + '.', '']
     header = ['process'] + [f'{k} [ms/step]' for k in keys] + (['reference / this'] if 'reference' in trees else [])
     rows = []
     for n in nodes:
