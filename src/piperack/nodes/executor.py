@@ -13,17 +13,11 @@ conditions of the node, waitables (QoS events) — is served by the base executo
 every ``slow_period_s`` of wall time (also while the node is otherwise idle), so no rclpy feature is
 lost; only their latency is bounded by that period instead of immediate.
 
-Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (forever if None
-or negative, not at all if 0) and runs the callbacks that are ready (all of them, in node order,
-subscriptions before timers, where rclpy runs one); a subscription callback taking two arguments
-gets the MessageInfo; an exception in a callback propagates to the caller of ``spin_once``.
-
-A ready subscription is drained (every sample it holds is taken, in order), not taken once: Fast DDS
-signals a reader by its DATA_AVAILABLE status, which a take clears even when more samples remain, so
-a second queued sample would not wake the next wait until yet another one arrives.  With the plant
-one period ahead of the controllers two states can be queued, and the one left behind stalled a
-lockstep run until the plant's timeout (measured: rclpy's own executor shows the same stall).  The
-slow path drains every subscription after the base executor's callbacks for the same reason.
+Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (not at all if
+0; None or negative: until something is ready, or at most until the next slow-path visit) and runs the
+callbacks that are ready (all of them, in node order, subscriptions before timers, where rclpy runs
+one); a subscription callback taking two arguments gets the MessageInfo; an exception in a callback
+propagates to the caller of ``spin_once``.
 """
 from __future__ import annotations
 
@@ -105,21 +99,19 @@ class LeanExecutor(SingleThreadedExecutor):
             handler()
             if handler.exception() is not None:
                 raise handler.exception()
-        for sub in self._subscriptions:
-            self._drain(sub)
 
     @staticmethod
-    def _drain(sub: Subscription) -> None:
-        """Take and handle every sample ``sub`` holds (see the module text: why not just one)."""
-        while True:
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                return
-            if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                sub.callback(taken[0])
-            else:
-                sub.callback(*taken)
+    def _take(sub: Subscription) -> None:
+        """Take one sample of a ready subscription and call its callback (with the MessageInfo when the
+        callback takes two arguments, as rclpy does)."""
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:  # taken by the slow path meanwhile, or a spurious wake-up
+            return
+        if sub._callback_type is Subscription.CallbackType.MessageOnly:
+            sub.callback(taken[0])
+        else:
+            sub.callback(*taken)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         now = time.monotonic()
@@ -134,7 +126,7 @@ class LeanExecutor(SingleThreadedExecutor):
             wait_s = min(timeout_sec, until_slow)
         subs, timers = self._wait(int(wait_s * 1e9))
         for sub in subs:
-            self._drain(sub)
+            self._take(sub)
         for tmr in timers:
             with tmr.handle:
                 if not tmr.handle.is_timer_ready():

@@ -1,0 +1,93 @@
+"""The nodes' executor (piperack.nodes.executor.LeanExecutor) on a real rclpy context, in one process."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+import rclpy
+from rcl_interfaces.srv import ListParameters
+from rclpy.clock import Clock, ClockType
+from std_msgs.msg import Int32
+
+from piperack.nodes.executor import LeanExecutor
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def context(monkeypatch):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    ctx = rclpy.Context()
+    # A domain of its own (70..84: no other test's) per test process: nothing else answers these topics.
+    rclpy.init(context=ctx, domain_id=70 + os.getpid() % 15)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor, done, timeout=10.0):
+    t_end = time.monotonic() + timeout
+    while not done() and time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.05)
+    return done()
+
+
+def test_messages_in_order_with_message_info_and_timers(context):
+    node = rclpy.create_node('lean_test', context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    got, infos, ticks = [], [], []
+    node.create_subscription(Int32, 'numbers', lambda m, info: (got.append(m.data), infos.append(info)), 50)
+    node.create_timer(0.01, lambda: ticks.append(1), clock=Clock(clock_type=ClockType.STEADY_TIME))
+    pub = node.create_publisher(Int32, 'numbers', 50)   # deep enough for the burst below
+    assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    for k in range(20):
+        pub.publish(Int32(data=k))
+    assert spin_until(executor, lambda: len(got) == 20)
+    assert got == list(range(20))
+    seqs = [i['publication_sequence_number'] for i in infos]
+    assert seqs == sorted(seqs) and len(set(seqs)) == 20
+    assert spin_until(executor, lambda: len(ticks) >= 3)
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_services_are_served_by_the_slow_path(context):
+    server = rclpy.create_node('lean_server', context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(server)
+    client_node = rclpy.create_node('lean_client', context=context)
+    client = client_node.create_client(ListParameters, '/lean_server/list_parameters')
+    client_executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    client_executor.add_node(client_node)
+    assert spin_until(executor, lambda: client.service_is_ready())
+    future = client.call_async(ListParameters.Request())
+    t_end = time.monotonic() + 10.0
+    while not future.done() and time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.02)
+        client_executor.spin_once(timeout_sec=0.02)
+    assert future.done() and 'use_sim_time' in future.result().result.names
+    executor.shutdown()
+    client_executor.shutdown()
+
+
+def test_shutdown_from_another_thread_ends_spin_without_a_crash(context):
+    node = rclpy.create_node('lean_spin', context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    node.create_subscription(Int32, 'quiet', lambda m: None, 10)
+    ended = threading.Event()
+
+    def spin():
+        try:
+            executor.spin()
+        except Exception:          # ShutdownException: the executor was shut down under it
+            pass
+        ended.set()
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    time.sleep(0.3)
+    executor.shutdown(timeout_sec=1.0)
+    assert ended.wait(5.0)
+    node.destroy_node()
