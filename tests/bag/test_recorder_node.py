@@ -132,8 +132,10 @@ def test_sigkill_loses_less_than_one_second(procs, mcap_counts):
 def test_replayed_sample_rerecorded_matches_and_sigterm_closes(procs):
     bag = procs.tmp / 'bag'
     recorder = start_recorder(procs, bag)
+    # The replay starts once the recorder is subscribed to every topic (a fixed wait lost the first
+    # samples whenever discovery took longer on a loaded machine).
     replay = procs.start('replay', '-m', 'piperack.cli.main', 'replay', str(SAMPLE), '--rate', '4',
-                         '--wait', '2')
+                         '--subscribers', '1', '--wait', '0.5')
     assert replay.wait(timeout=40) == 0, procs.log('replay')
     time.sleep(0.5)
     recorder.send_signal(signal.SIGTERM)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -45,11 +45,26 @@ def clock_bytes(stamp_ns: int) -> bytes:
     return bytes(TYPESTORE.serialize_cdr(clock, CLOCK_TYPE))
 
 
+def wait_for_subscribers(pubs: Mapping[str, Any], count: int, timeout_s: float) -> None:
+    """Until every publisher of ``pubs`` (topic -> rclpy publisher) has ``count`` matched subscriptions;
+    TimeoutError naming the topics still short of them after ``timeout_s`` of wall time."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        short = sorted(t for t, p in pubs.items() if p.get_subscription_count() < count)
+        if not short:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'fewer than {count} subscriber(s) after {timeout_s:g} s on {", ".join(short)}')
+        time.sleep(0.01)
+
+
 def replay(node: Node, bag_dir: str | Path, *, rate: float = 1.0, topics: Sequence[str] = (),
-           wait_s: float = 0.0) -> dict[str, int]:
+           wait_s: float = 0.0, subscribers: int = 0, subscriber_timeout_s: float = 30.0) -> dict[str, int]:
     """Publish the bag's messages (topics matching any regex of ``topics``; all by default) at
-    ``rate`` times the recorded speed (0: as fast as possible), ``wait_s`` after creating the
-    publishers so subscribers can match them.  Returns messages sent per topic."""
+    ``rate`` times the recorded speed (0: as fast as possible).  Before the first message: until every
+    topic has ``subscribers`` matched subscriptions (a recorder that must get everything: discovery
+    takes as long as it takes on a loaded machine), then ``wait_s`` more.  Returns messages sent per
+    topic."""
     from rosbags.highlevel import AnyReader
     sent: dict[str, int] = {}
     with AnyReader([Path(bag_dir)], default_typestore=TYPESTORE) as reader:
@@ -59,6 +74,7 @@ def replay(node: Node, bag_dir: str | Path, *, rate: float = 1.0, topics: Sequen
         has_clock = CLOCK in pubs
         if not has_clock:
             pubs[CLOCK] = node.create_publisher(message_class(CLOCK_TYPE), CLOCK, publisher_qos(()))
+        wait_for_subscribers(pubs, subscribers, subscriber_timeout_s)
         time.sleep(wait_s)
         start_wall, first, last_clock = time.monotonic(), None, None
         for conn, stamp, raw in reader.messages(connections=conns):

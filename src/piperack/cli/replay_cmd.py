@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -13,6 +14,11 @@ def main(argv: list[str]) -> int:
     ap.add_argument('--topics', nargs='*', default=[], help='regexes of topics to replay (default: all)')
     ap.add_argument('--wait', type=float, default=1.0,
                     help='seconds to wait after creating the publishers, for subscribers to discover them')
+    ap.add_argument('--subscribers', type=int, default=0, metavar='N',
+                    help='before the first message, wait until every topic has N matched subscribers '
+                    '(e.g. 1 with a recorder that must record everything; at most --subscriber-timeout s)')
+    ap.add_argument('--subscriber-timeout', type=float, default=30.0,
+                    help='seconds --subscribers may wait before the replay fails naming the topics')
     ap.add_argument('--linger', type=float, default=1.0,
                     help='seconds to keep the publishers alive at the end (latched topics, last samples)')
     args = ap.parse_args(argv)
@@ -23,10 +29,14 @@ def main(argv: list[str]) -> int:
     node = rclpy.create_node('piperack_replay')
     try:
         # Publishers are created inside replay(); discovery runs in the middleware's own threads.
-        sent = replay(node, args.bag, rate=args.rate, topics=args.topics, wait_s=args.wait)
+        sent = replay(node, args.bag, rate=args.rate, topics=args.topics, wait_s=args.wait,
+                      subscribers=args.subscribers, subscriber_timeout_s=args.subscriber_timeout)
         time.sleep(args.linger)
     except KeyboardInterrupt:
         return 130
+    except TimeoutError as exc:
+        print(f'piperack replay: {exc}', file=sys.stderr)
+        return 1
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
