@@ -34,6 +34,8 @@ SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst
 
 
 class LeanExecutor(SingleThreadedExecutor):
+    """rclpy's single-threaded executor with the lean path of the module text for subscriptions and timers."""
+
     def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S) -> None:
         super().__init__(context=context)
         self._slow_period_s = slow_period_s
