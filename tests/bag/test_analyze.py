@@ -28,12 +28,17 @@ def assert_close(a, b, path=''):
         assert a == b, (path, a, b)
 
 
-def test_metrics_from_bag_equal_metrics_from_memory(tmp_path):
-    run = synthetic.synthetic_run(duration_s=8.0, seed=3)
-    with BagRecorder(tmp_path / 'bag', record_wall_clock=False) as rec:
+def _record(run, bag):
+    """Write a synthetic run into a bag through the recorder's writer."""
+    with BagRecorder(bag, record_wall_clock=False) as rec:
         for _, topic, typ, data in synthetic.serialized(run):
             rec.add_topic(topic, typ, [RELIABLE])
             rec.write(topic, data)
+
+
+def test_metrics_from_bag_equal_metrics_from_memory(tmp_path):
+    run = synthetic.synthetic_run(duration_s=8.0, seed=3)
+    _record(run, tmp_path / 'bag')
     s = run.series
     memory = metrics.summarize(s['/plant/truth'], s['/mpc/status'], s['/arm/status'])
     from_bag = analyze.bag_metrics(analyze.read_bag(tmp_path / 'bag'))
@@ -45,10 +50,7 @@ def test_metrics_from_bag_equal_metrics_from_memory(tmp_path):
 @pytest.mark.parametrize('levels, keys', [((2.0, 5.0, 8.0), ['2', '5', '8']), ((2.5, 7.0), ['2.5', '7'])])
 def test_bag_of_other_force_levels_gives_one_rmse_per_level(tmp_path, levels, keys):
     run = synthetic.synthetic_run(duration_s=8.0, seed=3, force_levels_N=levels)
-    with BagRecorder(tmp_path / 'bag', record_wall_clock=False) as rec:
-        for _, topic, typ, data in synthetic.serialized(run):
-            rec.add_topic(topic, typ, [RELIABLE])
-            rec.write(topic, data)
+    _record(run, tmp_path / 'bag')
     s = run.series
     memory = metrics.summarize(s['/plant/truth'], s['/mpc/status'], s['/arm/status'])
     data = analyze.read_bag(tmp_path / 'bag')
