@@ -91,3 +91,29 @@ def test_shutdown_from_another_thread_ends_spin_without_a_crash(context):
     executor.shutdown(timeout_sec=1.0)
     assert ended.wait(5.0)
     node.destroy_node()
+
+
+def test_batched_reception_takes_every_sample_in_arrival_order(context):
+    """Samples of two topics published alternately: the batched executor runs them in the order they
+    arrived (not topic by topic), none lost, and its timers still fire."""
+    node = rclpy.create_node('lean_batched', context=context)
+    executor = LeanExecutor(context=context, batch_period_s=0.05)
+    executor.add_node(node)
+    got, ticks = [], []
+    node.create_subscription(Int32, 'odd', lambda m: got.append(m.data), 100)
+    node.create_subscription(Int32, 'even', lambda m: got.append(m.data), 100)
+    node.create_timer(0.01, lambda: ticks.append(1), clock=Clock(clock_type=ClockType.STEADY_TIME))
+    pubs = {0: node.create_publisher(Int32, 'even', 100), 1: node.create_publisher(Int32, 'odd', 100)}
+    assert spin_until(executor, lambda: all(p.get_subscription_count() == 1 for p in pubs.values()))
+    for k in range(60):
+        pubs[k % 2].publish(Int32(data=k))
+    assert spin_until(executor, lambda: len(got) == 60)
+    assert got == list(range(60))
+    assert spin_until(executor, lambda: len(ticks) >= 3)
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_batch_period_must_be_positive():
+    with pytest.raises(ValueError, match='batch_period_s'):
+        LeanExecutor(batch_period_s=0.0)

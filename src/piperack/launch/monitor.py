@@ -4,6 +4,9 @@ It runs in the launcher process on a background executor thread; the supervising
 its state.  The time series (plant/truth, mpc/status, arm/status) are collected as labelled rows
 for piperack.metrics.summarize.  Sim time is the ``t`` of the newest plant/truth sample (the plant
 publishes it every period with the state): no /clock subscription, one message fewer per period.
+The samples are taken in batches every ``RECEPTION_BATCH_S`` (piperack.nodes.executor, batched
+reception): the launcher needs them for the summary, not at once, and a sample taken in a batch costs
+no wake-up of this process; a sample's wall time is the middleware's reception time.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from piperack.nodes.executor import LeanExecutor
 
 SERIES_TOPICS = {'truth': interface.TRUTH, 'mpc': interface.MPC_STATUS, 'arm': interface.ARM_STATUS}
 FINISHED = 'finished'
+RECEPTION_BATCH_S = 0.05
 
 
 @dataclass
@@ -30,6 +34,13 @@ class DiagnosticEvent:
     level: str
     message: str
     values: dict[str, str] = field(default_factory=dict)
+
+
+def received_monotonic(info: dict) -> float:
+    """The monotonic-clock time [s] at which the middleware received a sample (its MessageInfo's
+    ``received_timestamp`` is system time [ns]): a batched sample keeps its own arrival time."""
+    age_s = (time.time_ns() - int(info.get('received_timestamp', time.time_ns()))) / 1e9
+    return time.monotonic() - max(0.0, age_s)
 
 
 class Monitor(Node):
@@ -46,10 +57,11 @@ class Monitor(Node):
         self.finished: DiagnosticEvent | None = None
         self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, SERIES)
         self.series_subs = {key: self.create_subscription(Float64MultiArray, topic,
-                                                          lambda m, k=key: self._on_series(k, m), SERIES)
+                                                          lambda m, info, k=key: self._on_series(k, m, info),
+                                                          SERIES)
                             for key, topic in SERIES_TOPICS.items()}
         self.pub_start = self.create_publisher(Empty, interface.START, LATCHED)
-        self._executor = LeanExecutor()
+        self._executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         self._executor.add_node(self)
         self._thread = threading.Thread(target=self._spin, name='monitor', daemon=True)
 
@@ -68,13 +80,13 @@ class Monitor(Node):
         self.destroy_node()
 
     # -- callbacks ---------------------------------------------------------------------------------
-    def _on_series(self, key: str, msg: Float64MultiArray) -> None:
+    def _on_series(self, key: str, msg: Float64MultiArray, info: dict) -> None:
         try:
             row = cv.parse_labelled(msg)
         except cv.Rejected:
             self.rejected_rows += 1
             return
-        now = time.monotonic()
+        now = received_monotonic(info)
         with self.lock:
             self.rows[key].append(row)
             if key == 'truth' and 't' in row:

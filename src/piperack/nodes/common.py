@@ -123,7 +123,11 @@ class PiperackNode(Node):
     """Base of the piperack nodes: sim time, parameters from the scenario, a Diagnostics reporter.
 
     Subclasses override :meth:`run` when they own their loop (the plant); the default spins.
+    ``reception_batch_s``: None (a sample's callback runs as soon as it arrives) or the period of
+    batched reception (piperack.nodes.executor) for a node that only records or watches.
     """
+
+    reception_batch_s: float | None = None
 
     def __init__(self, name: str) -> None:
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
@@ -163,7 +167,7 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
               flush=True)
         return 1
-    executor = LeanExecutor()
+    executor = LeanExecutor(batch_period_s=node.reception_batch_s)
     executor.add_node(node)
     try:
         node.run(executor)

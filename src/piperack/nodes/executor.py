@@ -13,6 +13,14 @@ conditions of the node, waitables (QoS events) — is served by the base executo
 every ``slow_period_s`` of wall time (also while the node is otherwise idle), so no rclpy feature is
 lost; only their latency is bounded by that period instead of immediate.
 
+**Batched reception** (``batch_period_s``, for the nodes that only record or watch: the recorder, the
+launcher's monitor): the wait set then holds no subscription at all, and every ``batch_period_s`` the
+executor takes every sample that has arrived on every subscription and runs their callbacks in the
+order the middleware received them (``received_timestamp`` of the MessageInfo).  A sample then costs
+one take instead of a wake-up, a wait and a take — the wake-ups are most of a reception's CPU
+(docs/PERFORMANCE.md) — at the price of up to ``batch_period_s`` of latency; the subscriptions' history
+must hold a period's samples (the series are 200 deep, the recorder's 1000).
+
 Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (not at all if
 0; None or negative: until something is ready, or at most until the next slow-path visit) and runs the
 callbacks that are ready (all of them, in node order, subscriptions before timers, where rclpy runs
@@ -28,6 +36,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 
 SLOW_PERIOD_S = 0.1
 SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst waits one more period
@@ -36,13 +45,19 @@ SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst
 class LeanExecutor(SingleThreadedExecutor):
     """rclpy's single-threaded executor with the lean path of the module text for subscriptions and timers."""
 
-    def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S) -> None:
+    def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S,
+                 batch_period_s: float | None = None) -> None:
+        if batch_period_s is not None and not batch_period_s > 0.0:
+            raise ValueError(f'batch_period_s must be > 0 s or None, got {batch_period_s!r}')
         super().__init__(context=context)
         self._slow_period_s = slow_period_s
+        self._batch_period_s = batch_period_s
         self._next_slow = 0.0
+        self._next_batch = 0.0
         self._wait_set = None
         self._entities: tuple = ()
         self._subscriptions: list[Subscription] = []
+        self._waited: list[Subscription] = []   # the subscriptions in the wait set (none when batched)
         self._timers: list = []
 
     # -- the wait set ------------------------------------------------------------------------------
@@ -54,8 +69,9 @@ class LeanExecutor(SingleThreadedExecutor):
         if self._is_shutdown or (key == self._entities and self._wait_set is not None):
             return
         self._subscriptions, self._timers, self._entities = subs, timers, key
+        self._waited = [] if self._batch_period_s is not None else subs
         with self._context.handle:
-            self._wait_set = _rclpy.WaitSet(len(subs), 2, len(timers), 0, 0, 0, self._context.handle)
+            self._wait_set = _rclpy.WaitSet(len(self._waited), 2, len(timers), 0, 0, 0, self._context.handle)
 
     def _wait(self, timeout_ns: int) -> tuple[list, list]:
         """Wait for a subscription or a timer; the ready ones (subscriptions, timers)."""
@@ -66,13 +82,13 @@ class LeanExecutor(SingleThreadedExecutor):
         # another thread then frees them only once this wait is over.
         with ExitStack() as held:
             try:
-                for handle in (ws, guard.handle, sigint.handle, *(s.handle for s in self._subscriptions),
+                for handle in (ws, guard.handle, sigint.handle, *(s.handle for s in self._waited),
                                *(t.handle for t in self._timers)):
                     held.enter_context(handle)
             except InvalidHandle:
                 raise ShutdownException() from None
             ws.clear_entities()
-            for sub in self._subscriptions:
+            for sub in self._waited:
                 ws.add_subscription(sub.handle)
             for tmr in self._timers:
                 ws.add_timer(tmr.handle)
@@ -85,10 +101,15 @@ class LeanExecutor(SingleThreadedExecutor):
                 raise ExternalShutdownException()
             ready_subs = set(ws.get_ready_entities('subscription'))
             ready_timers = set(ws.get_ready_entities('timer'))
-        return ([s for s in self._subscriptions if s.handle.pointer in ready_subs],
+        return ([s for s in self._waited if s.handle.pointer in ready_subs],
                 [t for t in self._timers if t.handle.pointer in ready_timers])
 
     # -- spinning ----------------------------------------------------------------------------------
+    def can_execute(self, entity) -> bool:
+        """The base executor's path never takes a subscription or a timer: they are the lean path's, so
+        a sample is never run out of order (or through rclpy's task machinery) by a slow-path visit."""
+        return not isinstance(entity, (Subscription, Timer)) and super().can_execute(entity)
+
     def _serve_slow(self) -> None:
         """The base executor's path for services, clients, guards and waitables (and anything else
         ready): up to SLOW_CALLBACKS callbacks without waiting."""
@@ -103,17 +124,34 @@ class LeanExecutor(SingleThreadedExecutor):
                 raise handler.exception()
 
     @staticmethod
-    def _take(sub: Subscription) -> None:
-        """Take one sample of a ready subscription and call its callback (with the MessageInfo when the
-        callback takes two arguments, as rclpy does)."""
+    def _take_one(sub: Subscription) -> tuple | None:
+        """One sample of ``sub`` and its MessageInfo, or None when its queue is empty."""
         with sub.handle:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        if taken is None:  # taken by the slow path meanwhile, or a spurious wake-up
-            return
+            return sub.handle.take_message(sub.msg_type, sub.raw)
+
+    @staticmethod
+    def _call(sub: Subscription, taken: tuple) -> None:
+        """The callback of ``sub``, with the MessageInfo when it takes two arguments (as rclpy does)."""
         if sub._callback_type is Subscription.CallbackType.MessageOnly:
             sub.callback(taken[0])
         else:
             sub.callback(*taken)
+
+    def _take(self, sub: Subscription) -> None:
+        """Take one sample of a ready subscription and call its callback."""
+        taken = self._take_one(sub)
+        if taken is not None:  # None: a spurious wake-up
+            self._call(sub, taken)
+
+    def _drain(self) -> None:
+        """Batched reception: every sample of every subscription, callbacks in reception order."""
+        batch = []
+        for sub in self._subscriptions:
+            while (taken := self._take_one(sub)) is not None:
+                batch.append((taken[1].get('received_timestamp', 0), len(batch), sub, taken))
+        batch.sort(key=lambda item: item[:2])
+        for _, _, sub, taken in batch:
+            self._call(sub, taken)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         now = time.monotonic()
@@ -121,12 +159,15 @@ class LeanExecutor(SingleThreadedExecutor):
             self._serve_slow()
             now = time.monotonic()
         self._refresh()
-        until_slow = max(0.0, self._next_slow - now)
-        if timeout_sec is None or timeout_sec < 0:
-            wait_s = until_slow
-        else:
-            wait_s = min(timeout_sec, until_slow)
+        wait_s = max(0.0, self._next_slow - now)
+        if self._batch_period_s is not None:
+            wait_s = min(wait_s, max(0.0, self._next_batch - now))
+        if timeout_sec is not None and timeout_sec >= 0:
+            wait_s = min(timeout_sec, wait_s)
         subs, timers = self._wait(int(wait_s * 1e9))
+        if self._batch_period_s is not None and time.monotonic() >= self._next_batch:
+            self._next_batch = time.monotonic() + self._batch_period_s
+            self._drain()
         for sub in subs:
             self._take(sub)
         for tmr in timers:

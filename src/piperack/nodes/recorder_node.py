@@ -40,6 +40,9 @@ from piperack.nodes.executor import LeanExecutor
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
 DEFAULT_TOPICS = r'(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
 SUBSCRIPTION_DEPTH = 1000
+# Batched reception (piperack.nodes.executor): the samples of 50 ms taken at once, in the order they
+# arrived, so each keeps the sim time of the /clock received before it.
+RECEPTION_BATCH_S = 0.05
 
 
 def _ns(duration) -> int:
@@ -47,6 +50,8 @@ def _ns(duration) -> int:
 
 
 class RecorderNode(PiperackNode):
+    reception_batch_s = RECEPTION_BATCH_S
+
     def __init__(self) -> None:
         super().__init__('recorder_node')
         params = {n: p.value for n, p in self.get_parameters_by_prefix('').items()}
