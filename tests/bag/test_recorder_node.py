@@ -2,7 +2,8 @@
 
 - zero drops at the contract's rates: 100 Hz on 11 topics for 3 s, every message in the bag;
 - SIGKILL mid-run leaves a bag both readers open, missing less than 1 s at its end;
-- replay of the sample bag re-recorded by the recorder gives the sample's counts; SIGTERM closes it.
+- replay of the sample bag re-recorded by the recorder gives the sample's counts; SIGTERM closes it;
+- beside them the recorder writes the viewer's topics (piperack.bag.viewer): one /tf per step.
 """
 import json
 import os
@@ -20,6 +21,7 @@ from rosbags.highlevel import AnyReader
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / 'bags' / 'samples' / 'case2_excerpt'
+VIEWER = ('/robot_description', '/tf_static', '/tf', '/rack/markers')   # written by the recorder itself
 
 
 class Processes:
@@ -68,10 +70,13 @@ def run_publisher(procs: Processes, duration: float, timeout: float = 40.0) -> d
     return json.loads(report.read_text())
 
 
-def bag_counts(bag: Path) -> Counter:
+def bag_counts(bag: Path, viewer: bool = False) -> Counter:
+    """Messages per topic: the recorded ones, or (``viewer``) the viewer's the recorder made."""
     counts = Counter()
     with AnyReader([bag]) as reader:
         for conn, _, raw in reader.messages():
+            if (conn.topic in VIEWER) != viewer:
+                continue
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == '/diagnostics':  # the recorder's own diagnostics are recorded too
                 counts['/diagnostics'] += sum(s.name != 'recorder_node' for s in msg.status)
@@ -97,8 +102,12 @@ def test_records_every_message_at_contract_rates(procs, mcap_counts):
     assert custom_data(bag)['messages_lost'] == '0'
     assert json.loads(custom_data(bag)['sequence_gaps']) == {}
     raw_counts = mcap_counts(bag / 'bag.mcap')
-    assert raw_counts - Counter({'/diagnostics': raw_counts['/diagnostics']}) == \
+    assert raw_counts - Counter({t: raw_counts[t] for t in ('/diagnostics', *VIEWER)}) == \
         Counter(sent['counts']) - Counter({'/diagnostics': sent['counts']['/diagnostics']})
+    viewer = bag_counts(bag, viewer=True)
+    assert viewer['/tf'] == sent['counts']['/joint_states']
+    assert viewer['/rack/markers'] >= sent['counts']['/probe/wrench']
+    assert viewer['/robot_description'] == viewer['/tf_static'] == 1
 
 
 @pytest.mark.parametrize('procs', [62], indirect=True)

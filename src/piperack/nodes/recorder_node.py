@@ -7,6 +7,9 @@ Parameters (ROS 2, ``recorder_node: ros__parameters``):
   contract topic of docs/INTERFACES.md, clock and diagnostics.
   ``discovery_period_s`` (float, 0.5): how often the graph is searched for new topics (wall time).
   ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
+  ``viewer`` (bool, true): also write what a 3D viewer needs (``robot_description``, ``tf_static``, ``tf``,
+  ``rack/markers``: piperack.bag.viewer), made from the recorded joint states, odometry, wrench and
+  path; ``urdf`` (str): the robot's URDF for it (default: the one the plant loads).
 
 Subscriptions are ``raw=True`` (CDR bytes, no deserialisation) with the QoS the publishers offer
 (transient-local when every publisher is, so latched plans are caught; best-effort when any
@@ -32,6 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from piperack import interface
 from piperack.bag.recorder import BagRecorder, SequenceGaps, message_class, qos_profile
+from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, spin_node
 from piperack.nodes.executor import LeanExecutor
@@ -58,6 +62,9 @@ class RecorderNode(PiperackNode):
         if 'overrides' in params:
             custom['overrides'] = json.dumps(json.loads(str(params['overrides'])))
         self.recorder = BagRecorder(bag_path, custom_data=custom)
+        self.viewer = (BagViewer(self.recorder, viewer_stream(params.get('urdf') or None), self.get_namespace())
+                       if params.get('viewer', True) else None)
+        self.viewer_error = ''
         self.lost = 0
         self.gaps = SequenceGaps()
         self._single_publisher: set[str] = set()
@@ -107,6 +114,12 @@ class RecorderNode(PiperackNode):
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         self.recorder.write(topic, data)
+        if self.viewer is not None:
+            try:
+                self.viewer.feed(topic, data)
+            except ValueError as exc:  # joint states that do not match the URDF: the recording goes on
+                self.viewer, self.viewer_error = None, f'no viewer topics: {exc}'
+                self.diagnostics.report('ERROR', self.viewer_error)
         if topic in self._single_publisher:
             self.gaps.observe(topic, info.get('publication_sequence_number'))
 
@@ -124,7 +137,9 @@ class RecorderNode(PiperackNode):
         written = sum(s.written for s in self.recorder.stats.values())
         values = dict(bag=str(self.recorder.path), topics=len(self._recorded), messages=written,
                       lost=self.lost, sequence_gaps=self.gaps.total, checkpoints=self.recorder.checkpoints)
-        if self.dropped:
+        if self.viewer_error:
+            self.diagnostics.report('ERROR', self.viewer_error, **values)
+        elif self.dropped:
             self.diagnostics.report('WARN', f'{self.dropped} messages dropped', **values)
         else:
             self.diagnostics.report('OK', 'recording', **values)

@@ -1,0 +1,64 @@
+"""`piperack bag augment`: an old bag gains the viewer's topics in a new bag; bad input writes nothing."""
+import hashlib
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from conftest import decode_all_mcap
+
+from piperack.bag.recorder import TYPESTORE, BagRecorder
+from piperack.bag.viewer import augment
+from piperack.cli.bag_cmd import main as bag_main
+from piperack.resources import robot_urdf_path
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE = ROOT / 'bags' / 'samples' / 'case2_excerpt'
+VIEWER = {'/robot_description', '/tf_static', '/tf', '/rack/markers'}
+
+
+def digest(bag: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(bag.iterdir())}
+
+
+def copy_without(src: Path, out: Path, drop: str) -> Path:
+    from rosbags.highlevel import AnyReader
+    with AnyReader([src], default_typestore=TYPESTORE) as reader, \
+            BagRecorder(out, record_wall_clock=False) as rec:
+        for conn, stamp, raw in reader.messages():
+            if conn.topic != drop:
+                rec.add_topic(conn.topic, conn.msgtype, conn.ext.offered_qos_profiles)
+                rec.write(conn.topic, bytes(raw), stamp_ns=stamp)
+    return out
+
+
+def test_augment_adds_the_viewer_topics_and_leaves_the_input(tmp_path):
+    before = digest(SAMPLE)
+    out = tmp_path / 'viz'
+    assert bag_main(['augment', str(SAMPLE), '--out', str(out)]) == 0
+    assert digest(SAMPLE) == before
+    original, augmented = decode_all_mcap(SAMPLE / 'case2_excerpt.mcap'), decode_all_mcap(out / 'viz.mcap')
+    assert augmented - Counter({t: augmented[t] for t in VIEWER}) == original
+    assert augmented['/tf'] == original['/joint_states'] > 0
+    assert augmented['/rack/markers'] == original['/probe/wrench'] + original['/planner/path']
+    assert augmented['/robot_description'] == augmented['/tf_static'] == 1
+    assert [p.name for p in tmp_path.iterdir()] == ['viz']  # no staging left behind
+
+
+def test_augment_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
+    no_joints = copy_without(SAMPLE, tmp_path / 'no_joints', '/joint_states')
+    with pytest.raises(ValueError, match='no /joint_states messages'):
+        augment(no_joints, tmp_path / 'out1')
+    renamed = tmp_path / 'renamed.urdf'
+    renamed.write_text(robot_urdf_path().read_text().replace('"arm_joint_21"', '"probe_wrist"'))
+    with pytest.raises(ValueError, match=r"do not match the URDF renamed.urdf: names joints the URDF does not "
+                                         r"have: \['arm_joint_21'\]; lacks URDF joints \['probe_wrist'\]"):
+        augment(SAMPLE, tmp_path / 'out2', renamed)
+    assert bag_main(['augment', str(SAMPLE), '--out', str(tmp_path / 'no_joints')]) == 2
+    assert 'exists' in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['no_joints', 'renamed.urdf']
+    done = tmp_path / 'done'
+    augment(SAMPLE, done)
+    with pytest.raises(ValueError, match=r"already has \['/rack/markers', '/robot_description', '/tf', "):
+        augment(done, tmp_path / 'again')
+    assert bag_main(['augment', str(tmp_path / 'nothing')]) == 2
+    assert 'not a bag directory' in capsys.readouterr().err
