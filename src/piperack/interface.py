@@ -19,6 +19,7 @@ ARM = 'arm_controller_node'
 PLANNER = 'planner_node'
 RECORDER = 'recorder_node'
 BRIDGE = 'zenoh_bridge_node'
+FOXGLOVE = 'foxglove_node'
 LAUNCHER = 'piperack_launcher'
 
 # Node name -> Python module with main(); started in this order, stopped in reverse.
@@ -28,6 +29,7 @@ NODE_MODULES: dict[str, str] = {
     ARM: 'piperack.nodes.arm_controller_node',
     RECORDER: 'piperack.nodes.recorder_node',
     BRIDGE: 'piperack.nodes.zenoh_bridge_node',
+    FOXGLOVE: 'piperack.nodes.foxglove_node',
     PLANT: 'piperack.nodes.plant_node',
 }
 REQUIRED_NODES = (PLANT, MPC, ARM)
@@ -195,7 +197,7 @@ def topic(name: str) -> Topic:
     raise KeyError(name)
 
 
-OBSERVERS = (RECORDER, BRIDGE)
+OBSERVERS = (RECORDER, BRIDGE, FOXGLOVE)
 
 
 def expected_edges(running: set[str]) -> list[tuple[str, str, str]]:

@@ -6,6 +6,8 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from piperack.bag.recorder import TYPESTORE, BagRecorder
+
 
 def decode_all_mcap(mcap_file: Path) -> Counter:
     """Decode every message with Foxglove's readers (mcap + mcap_ros2), count per topic."""
@@ -21,3 +23,15 @@ def decode_all_mcap(mcap_file: Path) -> Counter:
 @pytest.fixture
 def mcap_counts():
     return decode_all_mcap
+
+
+def copy_without(src: Path, out: Path, drop: str) -> Path:
+    """A copy of bag ``src`` without topic ``drop`` (a bag recorded without it)."""
+    from rosbags.highlevel import AnyReader
+    with AnyReader([src], default_typestore=TYPESTORE) as reader, \
+            BagRecorder(out, record_wall_clock=False) as rec:
+        for conn, stamp, raw in reader.messages():
+            if conn.topic != drop:
+                rec.add_topic(conn.topic, conn.msgtype, conn.ext.offered_qos_profiles)
+                rec.write(conn.topic, bytes(raw), stamp_ns=stamp)
+    return out

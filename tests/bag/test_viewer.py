@@ -4,9 +4,8 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import decode_all_mcap
+from conftest import copy_without, decode_all_mcap
 
-from piperack.bag.recorder import TYPESTORE, BagRecorder
 from piperack.bag.viewer import augment
 from piperack.cli.bag_cmd import main as bag_main
 from piperack.resources import robot_urdf_path
@@ -18,17 +17,6 @@ VIEWER = {'/robot_description', '/tf_static', '/tf', '/rack/markers'}
 
 def digest(bag: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(bag.iterdir())}
-
-
-def copy_without(src: Path, out: Path, drop: str) -> Path:
-    from rosbags.highlevel import AnyReader
-    with AnyReader([src], default_typestore=TYPESTORE) as reader, \
-            BagRecorder(out, record_wall_clock=False) as rec:
-        for conn, stamp, raw in reader.messages():
-            if conn.topic != drop:
-                rec.add_topic(conn.topic, conn.msgtype, conn.ext.offered_qos_profiles)
-                rec.write(conn.topic, bytes(raw), stamp_ns=stamp)
-    return out
 
 
 def test_augment_adds_the_viewer_topics_and_leaves_the_input(tmp_path):

@@ -231,24 +231,13 @@ def plot_path(data: BagData, plan: dict | None, path: Path) -> None:
     plt.close(fig)
 
 
-def arm_chain_yz(model, mdata, q: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """Joint origins and the probe tip of the arm, (y, z) in W, for arm joints ``q`` and the rover
-    pose ``pose`` = (y, z, roll) of S in W."""
-    from piperack.core import geometry
-    from piperack.core import model as rm
-    rm.forward_kinematics(model, mdata, q)
-    points = [mdata.arm.oMi[i].translation for i in range(1, model.arm.njoints)]
-    points.append(mdata.arm.oMf[model.ee_frame].translation)
-    origin = np.asarray(pose[:2])
-    return np.array([origin + geometry.rotate(pose[2], p[1:3]) for p in points])
-
-
 def plot_snapshots(data: BagData, path: Path, count: int = 6) -> None:
     """Snapshots of the arm and the rover in the sagittal plane at evenly spaced times."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
     from piperack.core import model as rm
+    from piperack.viz.sagittal import arm_chain_yz
     fig, ax = plt.subplots(figsize=(7, 6))
     for pipe, _ in _pipes():
         ax.add_patch(Circle(pipe.center, pipe.radius, fill=False, color='k'))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -15,10 +16,20 @@ def main(argv: list[str]) -> int:
     ap.add_argument('--out', type=Path, help='output directory (default: BAG_DIR/../analysis_<bag name>)')
     ap.add_argument('--plan', type=Path, help='the planner\'s plan.json (`piperack plan`), for the potential '
                     'map (default: plan.json in BAG_DIR or its parent)')
+    ap.add_argument('--video', action='store_true', help='also write run.mp4 (run.gif without an encoder): the '
+                    'sagittal plane, theta and the force at real speed (docs/VIEWING.md)')
+    ap.add_argument('--fps', type=float, default=25.0, help='frames per second of the video (default 25)')
     args = ap.parse_args(argv)
     from piperack.bag.analyze import analyze
     out = args.out or args.bag.parent / f'analysis_{args.bag.name}'
     result = analyze(args.bag, out, args.plan)
+    if args.video:
+        from piperack.bag.video import write_video
+        try:
+            print(f'video: {write_video(args.bag, out, args.fps)}')
+        except ValueError as exc:
+            print(f'piperack analyze: {exc}', file=sys.stderr)
+            return 2
     print(json.dumps(result, indent=2, sort_keys=True))
     print(f'report: {out / "report.md"}')
     return 0

@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'assist': ('piperack.cli.assist_cmd', 'wheel torque needed to hold the rover, with and without the arm\'s help'),
     'analyze': ('piperack.cli.analyze_cmd', 'metrics, the paper\'s figures and a report from a bag'),
     'bag': ('piperack.cli.bag_cmd', 'bag tools: `bag augment BAG` adds the 3D viewer\'s topics to an old bag'),
+    'foxglove': ('piperack.cli.foxglove_cmd', 'the Foxglove live view: a read-only WebSocket server of a run'),
     'replay': ('piperack.cli.replay_cmd', 'republish a bag onto ROS topics with /clock'),
     'deploy': ('piperack.deploy.cli', 'run a node with the DDS settings of its host (multi-host)'),
     'telemetry': ('piperack.cli.telemetry_cmd', 'remote monitoring over Zenoh: live table, JSON lines, plot'),

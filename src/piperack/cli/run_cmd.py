@@ -24,6 +24,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument('--bridge', type=Path, nargs='?', const=resources.config_path('zenoh_bridge.yaml'),
                     metavar='FILE', help='also run the Zenoh bridge (its block from FILE, default '
                     'config/zenoh_bridge.yaml; --set zenoh_bridge_node.bridge.KEY=... adjusts it)')
+    ap.add_argument('--foxglove', type=int, nargs='?', const=8765, metavar='PORT',
+                    help='also serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; docs/VIEWING.md)')
     ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: 90..101 from the process id)')
     ap.add_argument('--deployment', type=Path, help='multi-host run: the deployment file placing nodes on hosts '
@@ -43,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
-                         restart=tuple(args.restart), namespace=args.namespace,
+                         restart=tuple(args.restart), namespace=args.namespace, foxglove=args.foxglove,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     return execute(options, 'piperack run')

@@ -71,6 +71,7 @@ class RunOptions:
     say: Callable[[str], None] = print
     restart: tuple[str, ...] = ()                 # nodes restarted when they die mid-run (--restart)
     namespace: str = ''                           # every topic of the run under /<namespace>/ (--namespace)
+    foxglove: int | None = None                   # the Foxglove live view's WebSocket port (--foxglove)
 
 
 @dataclass
@@ -103,6 +104,8 @@ def prepare(options: RunOptions) -> scn.Scenario:
             'bag_path': str((Path(options.bag_dir) / run_name(options.scenario)).resolve()),
             'scenario': scenario.path.name, 'overrides': json.dumps(scenario.overrides),
             'seed': int(plant.get('noise', {}).get('seed', 0))}
+    if options.foxglove is not None:
+        scenario.blocks[interface.FOXGLOVE] = {**scenario.blocks.get(interface.FOXGLOVE, {}), 'port': options.foxglove}
     shared = scenario.blocks.setdefault(scn.SHARED_NODE, {})
     # The effective scenario lives in RUN_DIR: keep file references relative to the original file.
     described = shared.get('scenario', {})

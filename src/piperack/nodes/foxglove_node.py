@@ -1,0 +1,181 @@
+"""foxglove_node: the run live in Foxglove, a read-only Foxglove WebSocket server (the foxglove-sdk package).
+
+Parameters (ROS 2, ``foxglove_node: ros__parameters``):
+  ``port`` (int, 8765): the WebSocket port (0: any free one, logged); a port in use is a configuration
+  error (exit status 2) naming it.
+  ``address`` (str, ``127.0.0.1``): the interface to listen on (``0.0.0.0`` for another computer).
+  ``rate_hz`` (float, 30): at most this many updates per second of wall time per channel.
+  ``urdf`` (str): the robot's URDF (default: the one the plant loads).
+
+It serves, as ROS 2 messages (CDR, ``ros2msg`` schemas, the topic names of the bag; docs/VIEWING.md):
+the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``tf``,
+``rack/markers``) and the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
+``diagnostics``.  Cheap by construction, so the control loop never waits for it: the subscriptions
+(raw CDR, no deserialisation) only keep the newest samples; a wall-time timer at ``rate_hz`` sends what
+is new since its last tick, and only to channels a client subscribed to; transforms are computed at
+that rate (the newest joint states with the odometry of the same stamp), not per control step.  The
+latched messages are sent again whenever a client subscribes to them.  Read-only: the server offers
+no publishing, services or parameters to its clients.
+"""
+from __future__ import annotations
+
+import threading
+from collections import deque
+
+import foxglove
+import rclpy
+from rclpy.clock import Clock, ClockType
+
+from piperack import interface
+from piperack.bag.recorder import message_class
+from piperack.bag.viewer import viewer_stream
+from piperack.core.config import ConfigError
+from piperack.nodes import common
+from piperack.nodes.common import PiperackNode, spin_node
+from piperack.nodes.executor import LeanExecutor
+from piperack.viz import messages as mx
+from piperack.viz import scene
+
+NAME = interface.FOXGLOVE
+# Contract topics forwarded as they are (their newest sample per tick; every /diagnostics message).
+SERIES = {interface.TRUTH: 'std_msgs/msg/Float64MultiArray', interface.MPC_STATUS: 'std_msgs/msg/Float64MultiArray',
+          interface.ARM_STATUS: 'std_msgs/msg/Float64MultiArray',
+          interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
+PAIRING_DEPTH = 4  # joint states and odometry kept to pair by stamp (they arrive within one period)
+
+
+class _Subscribed:
+    """Server listener: a client subscribed to a channel (called on the SDK's thread)."""
+
+    def __init__(self) -> None:
+        self.topics: set[str] = set()
+        self.lock = threading.Lock()
+
+    def on_subscribe(self, client, channel) -> None:
+        with self.lock:
+            self.topics.add(channel.topic)
+
+    def take(self) -> set[str]:
+        with self.lock:
+            out, self.topics = self.topics, set()
+        return out
+
+
+class FoxgloveNode(PiperackNode):
+    def __init__(self) -> None:
+        super().__init__(NAME)
+        params = {n: p.value for n, p in self.get_parameters_by_prefix('').items()}
+        port, address = int(params.get('port', 8765)), str(params.get('address', '127.0.0.1'))
+        rate = float(params.get('rate_hz', 30.0))
+        if not rate > 0.0:
+            raise ConfigError(f'{common.params_file()}: {NAME}.rate_hz: must be > 0, got {rate}')
+        self.stream = viewer_stream(params.get('urdf') or None)
+        self.context = foxglove.Context()
+        self.listener = _Subscribed()
+        try:
+            self.server = foxglove.start_server(name='piperack', host=address, port=port, context=self.context,
+                                                capabilities=[], server_listener=self.listener)
+        except RuntimeError as exc:
+            raise ConfigError(f'{NAME}: cannot serve on {address}:{port}: {exc} (choose another with --port)'
+                              ) from None
+        self.port = self.server.port
+        ns = self.get_namespace()
+        self.channels = {name: foxglove.Channel(
+            interface.resolve(name, ns), message_encoding='cdr', context=self.context,
+            schema=foxglove.Schema(name=msgtype, encoding='ros2msg', data=mx.schema(msgtype).encode()))
+            for name, msgtype in {**scene.OUTPUTS, **SERIES}.items()}
+        self._joints: deque[bytes] = deque(maxlen=PAIRING_DEPTH)
+        self._odom: deque[bytes] = deque(maxlen=PAIRING_DEPTH)
+        self._newest: dict[str, bytes] = {}
+        self._diagnostics: deque[bytes] = deque(maxlen=100)
+        self._tf_stamp = -1
+        self.viewer_error = ''
+        self._resend = set(scene.LATCHED)
+        self.sent = 0
+        for name, msgtype in {**scene.INPUTS, **SERIES}.items():
+            qos = common.LATCHED if name == scene.PATH else common.SERIES if name in SERIES else common.STATE
+            self.create_subscription(message_class(msgtype), name, lambda data, n=name: self._keep(n, data), qos,
+                                     raw=True)
+        self.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'Foxglove WebSocket server on ws://{address}:{self.port} ({rate:g} Hz, read-only)')
+        self.diagnostics.report('OK', 'serving', url=f'ws://{address}:{self.port}')
+
+    def _keep(self, name: str, data: bytes) -> None:
+        if name == scene.JOINT_STATES:
+            self._joints.append(data)
+        elif name == scene.ODOM:
+            self._odom.append(data)
+        elif name == interface.DIAGNOSTICS:
+            self._diagnostics.append(data)
+        else:
+            self._newest[name] = data
+
+    def _log(self, name: str, data: bytes, ns: int) -> None:
+        self.channels[name].log(data, log_time=ns)
+        self.sent += 1
+
+    def publish(self) -> None:
+        """One tick: what is new since the last one, to the channels that have a subscriber."""
+        now = self.get_clock().now().nanoseconds
+        wanted = {name for name, ch in self.channels.items() if ch.has_sinks()}
+        resend = self._resend | {n for n in scene.LATCHED
+                                 if interface.resolve(n, self.get_namespace()) in self.listener.take()}
+        self._resend = set()
+        for name, data in self.stream.static():
+            if name in resend and name in wanted:
+                self._log(name, data, 0)
+            elif name in resend:
+                self._resend.add(name)  # no subscriber yet: at the first one
+        if scene.TF in wanted and not self.viewer_error:
+            try:
+                self._transforms()
+            except ValueError as exc:  # joint states that do not match the URDF: the rest is still served
+                self.viewer_error = f'no transforms: {exc}'
+                self.diagnostics.report('ERROR', self.viewer_error)
+        for name in (scene.PATH, scene.WRENCH):
+            data = self._newest.pop(name, None)
+            if data is not None:
+                for out, payload in self.stream.feed(name, data):  # the scene keeps the path for later
+                    if out in wanted:
+                        self._log(out, payload, now)
+        for name in SERIES:
+            data = self._newest.pop(name, None)
+            if data is not None and name in wanted:
+                self._log(name, data, now)
+        while self._diagnostics:
+            data = self._diagnostics.popleft()
+            if interface.DIAGNOSTICS in wanted:
+                self._log(interface.DIAGNOSTICS, data, now)
+
+    def _transforms(self) -> None:
+        """/tf of the newest joint states whose odometry (same stamp) is in, if not sent yet."""
+        if not self._joints:
+            return
+        joints = mx.deserialize(self._joints[-1], scene.INPUTS[scene.JOINT_STATES])
+        stamp = mx.stamp_ns(joints.header)
+        if stamp <= self._tf_stamp:
+            return
+        for data in reversed(self._odom):
+            odom = mx.deserialize(data, scene.INPUTS[scene.ODOM])
+            if mx.stamp_ns(odom.header) == stamp:
+                self._tf_stamp = stamp
+                self._log(scene.TF, self.stream.transforms(joints, scene.rover_pose(odom)), stamp)
+                return
+
+    def run(self, executor: LeanExecutor) -> None:
+        try:
+            executor.spin()
+        finally:
+            self.server.stop()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    try:
+        return spin_node(FoxgloveNode)
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,224 @@
+"""See the robot: the bag opens as a 3D robot and `piperack run --foxglove` serves it live.
+
+Two short Case-2 nominal runs (exact sensing), both recorded: one plain, one with the Foxglove live
+view and a WebSocket client written here against the published Foxglove protocol (ws-protocol v1:
+JSON ``serverInfo``/``advertise``, a ``subscribe``, binary MESSAGE_DATA frames), not the SDK's client.
+The bag is read with Foxglove's `mcap` and `mcap-ros2-support` readers, not piperack code.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from mcap.reader import make_reader
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
+from tornado.websocket import websocket_connect
+
+from piperack.viz.frames import RobotFrames
+
+from system_helpers import ROOT, Run, command, scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+DURATION = '2.0'
+SUBPROTOCOL = 'foxglove.websocket.v1'
+WANTED = ('/tf', '/plant/truth', '/robot_description', '/rack/markers', '/mpc/status')
+# Wall-time and CPU figures differ between any two runs; everything else of the summary must not.
+TIMING = {'real_time_factor', 'mpc_solve_ms', 'controller_step_ms', 'command_wait_ms', 'plant_step_ms',
+          'wall_time_s', 'run_dir', 'cpu_ms_per_step'}
+
+
+class FoxgloveClient(threading.Thread):
+    """Connects to ws://127.0.0.1:PORT once the port is known, subscribes to WANTED, keeps every frame."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.port: int | None = None
+        self.stop = threading.Event()
+        self.channels: dict[int, dict] = {}
+        self.server_info: dict = {}
+        self.received: list[tuple[dict, int, bytes]] = []   # (channel, log time, payload)
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            asyncio.run(self._session())
+        except BaseException as exc:  # reported by the test
+            self.error = exc
+
+    async def _session(self) -> None:
+        while self.port is None and not self.stop.is_set():
+            await asyncio.sleep(0.05)
+        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=[SUBPROTOCOL])
+        subscriptions: dict[int, dict] = {}
+        while not self.stop.is_set():
+            try:
+                frame = await asyncio.wait_for(conn.read_message(), 0.2)
+            except asyncio.TimeoutError:
+                continue
+            if frame is None:
+                break
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg['op'] == 'serverInfo':
+                    self.server_info = msg
+                elif msg['op'] == 'advertise':
+                    new = []
+                    for ch in msg['channels']:
+                        self.channels[ch['id']] = ch
+                        if ch['topic'] in WANTED:
+                            subscriptions[len(subscriptions) + 1] = ch
+                            new.append({'id': len(subscriptions), 'channelId': ch['id']})
+                    await conn.write_message(json.dumps({'op': 'subscribe', 'subscriptions': new}))
+            else:
+                op, sub, log_time = struct.unpack_from('<BIQ', frame)
+                if op == 1:  # MESSAGE_DATA: opcode, subscription id, log time [ns], payload
+                    self.received.append((subscriptions[sub], log_time, bytes(frame[13:])))
+        conn.close()
+
+    def decoded(self, topic: str) -> list:
+        """The messages of ``topic``, decoded by mcap_ros2 from the schema the server advertised."""
+        out, decoders = [], {}
+        for ch, _, payload in self.received:
+            if ch['topic'] != topic:
+                continue
+            if ch['id'] not in decoders:
+                assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg'
+                schema = Schema(id=ch['id'], name=ch['schemaName'], encoding='ros2msg', data=ch['schema'].encode())
+                decoders[ch['id']] = DecoderFactory().decoder_for('cdr', schema)
+            out.append(decoders[ch['id']](payload))
+        return out
+
+
+def start(run_dir: Path, slot: int, *args: str) -> subprocess.Popen:
+    return subprocess.Popen(command(scenario('case2_nominal.yaml'), run_dir, slot, '--duration', DURATION,
+                                    '--bag-dir', str(run_dir / 'bags'), *args),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+
+
+def finish(proc: subprocess.Popen, run_dir: Path) -> Run:
+    out, _ = proc.communicate(timeout=300)
+    return Run(proc.returncode, out, '', run_dir)
+
+
+def served_port(run_dir: Path, proc: subprocess.Popen) -> int:
+    """The port foxglove_node chose (--foxglove 0: any free one), from its log."""
+    log = run_dir / 'logs' / 'foxglove_node.log'
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text()) if log.exists() else None
+        if found:
+            return int(found.group(1))
+        time.sleep(0.05)
+    raise AssertionError(f'no Foxglove server in {log}')
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    """(plain run, run with --foxglove, the client that watched the second)."""
+    tmp = tmp_path_factory.mktemp('viewer')
+    plain = finish(start(tmp / 'plain', 6), tmp / 'plain')
+    client = FoxgloveClient()
+    client.start()
+    proc = start(tmp / 'live', 7, '--foxglove', '0')
+    try:
+        client.port = served_port(tmp / 'live', proc)
+        live = finish(proc, tmp / 'live')
+    finally:
+        client.stop.set()
+        proc.kill()
+        client.join(timeout=10)
+    return plain, live, client
+
+
+def bag_messages(run: Run, topics: list[str]) -> dict[str, list]:
+    mcap_file, = (run.run_dir / 'bags').glob('*/*.mcap')
+    out: dict[str, list] = {t: [] for t in topics}
+    with mcap_file.open('rb') as f:
+        for _, channel, _, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=topics):
+            out[channel.topic].append(decoded)
+    return out
+
+
+def truth_rows(messages) -> dict[float, dict[str, float]]:
+    rows = {}
+    for m in messages:
+        row = dict(zip(m.layout.dim[0].label.split(','), m.data))
+        rows[round(row['t'], 6)] = row
+    return rows
+
+
+def tip_in_world(tf) -> np.ndarray:
+    by_child = {t.child_frame_id: t for t in tf.transforms}
+    frame, pose = 'probe_tip', pin.SE3.Identity()
+    while frame != 'world':
+        t = by_child[frame]
+        r, p = t.transform.rotation, t.transform.translation
+        pose = pin.SE3(pin.Quaternion(r.w, r.x, r.y, r.z).toRotationMatrix(), np.array([p.x, p.y, p.z])) * pose
+        frame = t.header.frame_id
+    return pose.translation
+
+
+def test_bag_tf_places_every_link_and_the_probe_tip_of_the_truth(runs):
+    plain, _, _ = runs
+    assert plain.returncode == 0, plain.stdout
+    bag = bag_messages(plain, ['/tf', '/plant/truth', '/joint_states', '/robot_description', '/tf_static'])
+    links = set(RobotFrames().links)
+    truth = truth_rows(bag['/plant/truth'])
+    # Every step of 2 s at 100 Hz (the plant re-sends the step-0 state until its commands arrive).
+    steps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in bag['/joint_states']}
+    assert len(bag['/tf']) == len(steps) == len(truth) == 201
+    worst = 0.0
+    for tf in bag['/tf']:
+        assert {t.child_frame_id for t in tf.transforms} == links
+        stamp = tf.transforms[0].header.stamp
+        row = truth[round(stamp.sec + stamp.nanosec * 1e-9, 6)]
+        worst = max(worst, float(np.abs(tip_in_world(tf) - [row['ee_x'], row['ee_y'], row['ee_z']]).max()))
+    assert worst < 1e-4
+    urdf, = bag['/robot_description']
+    assert urdf.data.startswith('<?xml') and 'arm_joint_21' in urdf.data
+    assert {t.child_frame_id for t in bag['/tf_static'][0].transforms} == {'rack_base', 'support_pipe',
+                                                                            'inspected_pipe'}
+
+
+def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
+    _, live, client = runs
+    assert live.returncode == 0, live.stdout
+    assert client.error is None, repr(client.error)
+    assert client.server_info['capabilities'] == []   # read-only: no publishing, services or parameters
+    topics = {ch['topic'] for ch in client.channels.values()}
+    assert set(WANTED) | {'/tf_static', '/arm/status', '/diagnostics'} <= topics
+    tfs = client.decoded('/tf')
+    stamps = [t.transforms[0].header.stamp.sec + t.transforms[0].header.stamp.nanosec * 1e-9 for t in tfs]
+    assert len(tfs) > 5 and np.all(np.diff(stamps) > 0)
+    assert {t.child_frame_id for t in tfs[-1].transforms} == set(RobotFrames().links)
+    # The rate in sim time of the run (wall time is the machine's): at least 20 updates per simulated second.
+    assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) >= 20.0
+    thetas = [dict(zip(m.layout.dim[0].label.split(','), m.data)) for m in client.decoded('/plant/truth')]
+    t = np.array([row['t'] for row in thetas])
+    assert len(t) > 5 and np.all(np.diff(t) > 0) and (len(t) - 1) / (t[-1] - t[0]) >= 20.0
+    assert all(np.isfinite(row['theta']) for row in thetas)
+    assert len(client.decoded('/robot_description')) >= 1   # latched: sent to the client that subscribed
+    assert any(m.ns == 'pipes' for a in client.decoded('/rack/markers') for m in a.markers)
+
+
+def test_the_live_view_leaves_the_run_unchanged(runs):
+    plain, live, _ = runs
+    assert plain.returncode == live.returncode == 0, plain.stdout + live.stdout
+    a, b = plain.summary, live.summary
+    assert {k: v for k, v in a.items() if k not in TIMING} == {k: v for k, v in b.items() if k not in TIMING}
+    for name, values in plain.series['truth'].items():
+        if name in ('command_wait_ms', 'plant_step_ms'):   # wall time
+            continue
+        assert np.array_equal(values, live.series['truth'][name], equal_nan=True), name
+    assert 'foxglove_node' in b['cpu_ms_per_step'] and 'foxglove_node' not in a['cpu_ms_per_step']
