@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import re
+import socket
 import struct
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -24,9 +27,11 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from tornado.websocket import websocket_connect
 
+from piperack import interface
+from piperack.viz import layout
 from piperack.viz.frames import RobotFrames
 
-from system_helpers import ROOT, Run, command, scenario
+from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = '2.0'
@@ -191,6 +196,14 @@ def test_bag_tf_places_every_link_and_the_probe_tip_of_the_truth(runs):
                                                                             'inspected_pipe'}
 
 
+def test_the_layout_plots_fields_the_nodes_publish(runs):
+    plain, _, _ = runs
+    bag = bag_messages(plain, [interface.resolve(t) for t in layout.FIELDS])
+    for topic, fields in layout.FIELDS.items():
+        published = bag[interface.resolve(topic)][-1].layout.dim[0].label.split(',')
+        assert set(fields) <= set(published), (topic, set(fields) - set(published))
+
+
 def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
     _, live, client = runs
     assert live.returncode == 0, live.stdout
@@ -222,3 +235,16 @@ def test_the_live_view_leaves_the_run_unchanged(runs):
             continue
         assert np.array_equal(values, live.series['truth'][name], equal_nan=True), name
     assert 'foxglove_node' in b['cpu_ms_per_step'] and 'foxglove_node' not in a['cpu_ms_per_step']
+
+
+def test_a_port_in_use_is_a_clear_error(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain(8)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        proc = subprocess.run([sys.executable, '-m', 'piperack.cli.main', 'foxglove', '--port', str(port)],
+                              capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f'foxglove_node: cannot serve on 127.0.0.1:{port}' in proc.stderr
+    assert 'Address already in use' in proc.stderr
