@@ -6,7 +6,9 @@ benchmark starts ``piperack run config/case2_inspection.yaml`` with that tree's 
 /proc for the CPU time (user + system, all threads) of each node process and of the launcher.  Two
 runs per tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the
 difference of their steps is the CPU per control step, without the start-up (model loads, the plan,
-discovery).  Also the wall time of each long run (the lockstep run's real-time factor).
+discovery).  Also the wall time of each long run (the lockstep run's real-time factor).  Column
+``viewers``: this tree again with the observers a user adds to look at a run, the recorder writing the
+viewer's topics (``--bag-dir``) and the Foxglove live view (``--foxglove 0``, no client connected).
 """
 from __future__ import annotations
 
@@ -65,12 +67,13 @@ def _descendants(root: int) -> set[int]:
     return out
 
 
-def run_case(tree: Path, duration: float, workdir: Path, domain: int) -> dict:
-    """One lockstep Case-2 run of ``tree``'s sources; CPU seconds per process name, steps, wall time."""
+def run_case(tree: Path, duration: float, workdir: Path, domain: int, extra: tuple[str, ...] = ()) -> dict:
+    """One lockstep Case-2 run of ``tree``'s sources (``extra``: more `piperack run` options); CPU seconds
+    per process name, steps, wall time."""
     env = dict(os.environ, PYTHONPATH=str(tree / 'src'))
     run_dir = workdir / f'{tree.name}-{duration:g}-{domain}'
     cmd = [sys.executable, '-m', 'piperack.cli.main', 'run', str(tree / 'config' / 'case2_inspection.yaml'),
-           '--duration', str(duration), '--run-dir', str(run_dir), '--domain-id', str(domain), '--quiet']
+           '--duration', str(duration), '--run-dir', str(run_dir), '--domain-id', str(domain), '--quiet', *extra]
     last: dict[int, tuple[str, float]] = {}
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -108,10 +111,10 @@ def _commit(tree: Path) -> str:
     return head + ('+' if dirty else '')
 
 
-def budget(tree: Path, short: float, long: float, workdir: Path, domain: int) -> dict:
+def budget(tree: Path, short: float, long: float, workdir: Path, domain: int, extra: tuple[str, ...] = ()) -> dict:
     """CPU per control step [ms] of every process of ``tree``, start-up removed (two runs)."""
-    a = run_case(tree, short, workdir, domain)
-    b = run_case(tree, long, workdir, domain + 1)
+    a = run_case(tree, short, workdir, domain, extra)
+    b = run_case(tree, long, workdir, domain + 1, extra)
     steps = b['steps'] - a['steps']
     per_step = {n: 1e3 * (b['cpu_s'].get(n, 0.0) - a['cpu_s'].get(n, 0.0)) / steps
                 for n in sorted(set(a['cpu_s']) | set(b['cpu_s']))}
@@ -131,6 +134,8 @@ def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix='cpu_budget_') as tmp:
         for i, (key, tree) in enumerate(trees.items()):
             out['trees'][key] = budget(tree, short, long, Path(tmp), DOMAIN + 2 * i)
+        out['trees']['viewers'] = budget(trees['this'], short, long, Path(tmp), DOMAIN + 2 * len(trees),
+                                         ('--bag-dir', str(Path(tmp) / 'bags'), '--foxglove', '0'))
     return out
 
 
