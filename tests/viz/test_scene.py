@@ -89,3 +89,13 @@ def test_joint_states_that_do_not_match_the_urdf(stream):
     with pytest.raises(ValueError, match=r"joint_states \(stamp 10 ns\) do not match the URDF piperack.urdf: "
                                          r"lacks URDF joints \['wheel_2_rear'\]"):
         stream.feed('joint_states', joints(10, NAMES[:-1]))
+
+
+def test_steps_whose_callbacks_interleave_each_get_their_tf(stream):
+    """Two periods in flight: joints of t1 and t2 arrive before the odometry of t1."""
+    assert stream.feed('joint_states', joints(10)) == []
+    assert stream.feed('joint_states', joints(20)) == []
+    first = stream.feed('rover/odom', odom(10))
+    second = stream.feed('rover/odom', odom(20))
+    stamps = [mx.stamp_ns(mx.deserialize(d, mx.TF).transforms[0].header) for _, d in first + second]
+    assert stamps == [10, 20]

@@ -8,7 +8,8 @@ again (docs/VIEWING.md):
 - ``tf_static`` (tf2_msgs/TFMessage, latched): the pipe rack, ``world`` -> ``rack_base`` -> one frame
   per pipe on its axis (``support_pipe``, ``inspected_pipe``, as in the rack's URDF);
 - ``tf`` (tf2_msgs/TFMessage): every link of the robot's URDF (piperack.viz.frames), once per step,
-  when the joint states and the odometry of one stamp are both in;
+  when the joint states and the odometry of one stamp are both in (kept by stamp,
+  piperack.runtime.pairing: the callbacks of two periods can interleave);
 - ``rack/markers`` (visualization_msgs/MarkerArray), once per probe wrench: the two pipes, the planned
   path (once ``planner/path`` is in) and the probe force as an arrow in ``probe_tip``.
 
@@ -17,12 +18,12 @@ Pure: no rclpy; every message is decoded and built by piperack.viz.messages.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from piperack.core.params import PipeParams, RackParams
+from piperack.runtime.pairing import StampedInputs
 from piperack.viz import messages as mx
 from piperack.viz.frames import WORLD_FRAME, RobotFrames, Transform
 
@@ -81,20 +82,13 @@ def force_marker(ns: int, force: Sequence[float]):
                      points=[(0.0, 0.0, 0.0), tuple(end)])
 
 
-@dataclass
-class _Latest:
-    stamp: int = -1
-    value: object = None
-
-
 class ViewerStream:
     """The viewer's messages of a run, from its contract messages (module docstring)."""
 
     def __init__(self, frames: RobotFrames, rack: RackParams) -> None:
         self.frames = frames
         self.rack = rack
-        self._joints = _Latest()
-        self._odom = _Latest()
+        self._state = StampedInputs((JOINT_STATES, ODOM))
         self._emitted = -1
         self._names: tuple[str, ...] = ()
         self._path = np.zeros((0, 3))
@@ -116,10 +110,10 @@ class ViewerStream:
             if tuple(msg.name) != self._names:
                 self.frames.check_joint_names(msg.name, f'{topic} (stamp {mx.stamp_ns(msg.header)} ns)')
                 self._names = tuple(msg.name)
-            self._joints = _Latest(mx.stamp_ns(msg.header), msg)
+            self._state.put(JOINT_STATES, mx.stamp_ns(msg.header), msg)
             return self._transforms()
         if topic == ODOM:
-            self._odom = _Latest(mx.stamp_ns(msg.header), rover_pose(msg))
+            self._state.put(ODOM, mx.stamp_ns(msg.header), rover_pose(msg))
             return self._transforms()
         if topic == WRENCH:
             f = msg.wrench.force
@@ -134,11 +128,13 @@ class ViewerStream:
                              self.frames.transforms(list(joints.name), joints.position, *pose))
 
     def _transforms(self) -> list[Output]:
-        stamp = self._joints.stamp
-        if stamp < 0 or stamp != self._odom.stamp or stamp == self._emitted:
-            return []
-        self._emitted = stamp
-        return [(TF, self.transforms(self._joints.value, self._odom.value))]  # type: ignore[arg-type]
+        """/tf of every step now complete, in order (a step re-sent after its /tf: nothing)."""
+        out = []
+        while (stamp := self._state.due(self._emitted, oldest_first=True)) is not None:
+            inputs = self._state.take(stamp)
+            self._emitted = stamp
+            out.append((TF, self.transforms(inputs[JOINT_STATES], inputs[ODOM])))
+        return out
 
     def markers(self, ns: int) -> bytes:
         """The scene at ``ns``: the pipes, the planned path (if known) and the latest probe force."""
