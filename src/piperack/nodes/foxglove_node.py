@@ -70,10 +70,10 @@ class FoxgloveNode(PiperackNode):
         if not rate > 0.0:
             raise ConfigError(f'{common.params_file()}: {NAME}.rate_hz: must be > 0, got {rate}')
         self.stream = viewer_stream(params.get('urdf') or None)
-        self.context = foxglove.Context()
+        self.fox_context = foxglove.Context()
         self.listener = _Subscribed()
         try:
-            self.server = foxglove.start_server(name='piperack', host=address, port=port, context=self.context,
+            self.server = foxglove.start_server(name='piperack', host=address, port=port, context=self.fox_context,
                                                 capabilities=[], server_listener=self.listener)
         except RuntimeError as exc:
             raise ConfigError(f'{NAME}: cannot serve on {address}:{port}: {exc} (choose another with --port)'
@@ -81,7 +81,7 @@ class FoxgloveNode(PiperackNode):
         self.port = self.server.port
         ns = self.get_namespace()
         self.channels = {name: foxglove.Channel(
-            interface.resolve(name, ns), message_encoding='cdr', context=self.context,
+            interface.resolve(name, ns), message_encoding='cdr', context=self.fox_context,
             schema=foxglove.Schema(name=msgtype, encoding='ros2msg', data=mx.schema(msgtype).encode()))
             for name, msgtype in {**scene.OUTPUTS, **SERIES}.items()}
         self._joints: deque[bytes] = deque(maxlen=PAIRING_DEPTH)
