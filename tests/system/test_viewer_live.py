@@ -2,7 +2,8 @@
 
 Two short Case-2 nominal runs (exact sensing), both recorded: one plain, one with the Foxglove live
 view and a WebSocket client written here against the published Foxglove protocol (ws-protocol v1:
-JSON ``serverInfo``/``advertise``, a ``subscribe``, binary MESSAGE_DATA frames), not the SDK's client.
+JSON ``serverInfo``/``advertise``, a ``subscribe``, binary MESSAGE_DATA frames; foxglove-sdk 0.30 offers
+it under the subprotocol name ``foxglove.sdk.v1``, the Foxglove app asks for both), not the SDK's client.
 The bag is read with Foxglove's `mcap` and `mcap-ros2-support` readers, not piperack code.
 """
 from __future__ import annotations
@@ -35,7 +36,7 @@ from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = '2.0'
-SUBPROTOCOL = 'foxglove.websocket.v1'
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 WANTED = ('/tf', '/plant/truth', '/robot_description', '/rack/markers', '/mpc/status')
 # Wall-time and CPU figures differ between any two runs; everything else of the summary must not.
 TIMING = {'real_time_factor', 'mpc_solve_ms', 'controller_step_ms', 'command_wait_ms', 'plant_step_ms',
@@ -53,6 +54,7 @@ class FoxgloveClient(threading.Thread):
         self.server_info: dict = {}
         self.received: list[tuple[dict, int, bytes]] = []   # (channel, log time, payload)
         self.error: BaseException | None = None
+        self.subprotocol: str | None = None
 
     def run(self) -> None:
         try:
@@ -63,7 +65,8 @@ class FoxgloveClient(threading.Thread):
     async def _session(self) -> None:
         while self.port is None and not self.stop.is_set():
             await asyncio.sleep(0.05)
-        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=[SUBPROTOCOL])
+        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=SUBPROTOCOLS)
+        self.subprotocol = conn.selected_subprotocol
         subscriptions: dict[int, dict] = {}
         while not self.stop.is_set():
             try:
@@ -208,6 +211,7 @@ def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
     _, live, client = runs
     assert live.returncode == 0, live.stdout
     assert client.error is None, repr(client.error)
+    assert client.subprotocol in SUBPROTOCOLS
     assert client.server_info['capabilities'] == []   # read-only: no publishing, services or parameters
     topics = {ch['topic'] for ch in client.channels.values()}
     assert set(WANTED) | {'/tf_static', '/arm/status', '/diagnostics'} <= topics

@@ -44,7 +44,7 @@ SERIES = {interface.TRUTH: 'std_msgs/msg/Float64MultiArray', interface.MPC_STATU
 PAIRING_DEPTH = 4  # joint states and odometry kept to pair by stamp (they arrive within one period)
 
 
-class _Subscribed:
+class _Subscribed(foxglove.ServerListener):
     """Server listener: a client subscribed to a channel (called on the SDK's thread)."""
 
     def __init__(self) -> None:
