@@ -8,7 +8,9 @@ parameter.
 
 Threads: the ROS executor runs only callbacks that never wait on Zenoh — a raw subscription callback
 counts, downsamples and appends the CDR bytes to a bounded :class:`~piperack.bridge.routes.DropQueue`
-(dropping, and counting, when full).  One worker thread owns every Zenoh call (declarations, puts,
+(dropping, and counting, when full); the samples are taken every ``RECEPTION_BATCH_S`` in the order they
+arrived (piperack.nodes.executor, batched reception: no wake-up of the bridge per sample, at most that
+much more latency to the remote side).  One worker thread owns every Zenoh call (declarations, puts,
 tokens, connectivity).  Zenoh reconnects by itself to the ``connect`` endpoints after a router restart;
 publishers and tokens survive it.  Zenoh -> ROS happens only for the topics that ``zenoh_to_ros`` names.
 """
@@ -44,6 +46,7 @@ from piperack.core.config import ConfigError, build, merge, node_parameters
 NODE_NAME = 'zenoh_bridge_node'
 SECTION = 'bridge'
 ZERO_HASH = 'RIHS01_' + '0' * 64
+RECEPTION_BATCH_S = 0.02
 
 
 # ----------------------------------------------------------------------------------- configuration
@@ -350,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         node = make_node(config, session)
-        executor = LeanExecutor()
+        executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
