@@ -7,11 +7,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from piperack import resources
-from piperack.cli.model_cmd import REST_CONFIGURATION
-from piperack.core import geometry
-from piperack.core import model as rm
-from piperack.core.params import load_description
 from piperack.core.trajectory import TrajectorySample
 from piperack.nodes import conversions as cv
 
@@ -138,27 +133,3 @@ def test_labelled_array_round_trip_and_mismatch():
     with pytest.raises(cv.Rejected, match='3 labels but 2 values'):
         cv.parse_labelled(msg)
 
-
-def test_robot_state_theta_and_rate_match_geometry_and_finite_differences():
-    desc = load_description(resources.config_path('robot.yaml'))
-    rover, pipe = desc.robot.rover, desc.rack.support
-    model = rm.load_robot_model()
-    data = rm.create_data(model)
-    q = np.array(REST_CONFIGURATION)
-    dq = np.linspace(-0.2, 0.3, model.n)
-    com = rm.robot_com(model, data, q)
-    roll = geometry.roll_for_theta(rover, pipe, com, -0.1745)
-    origin = geometry.standing_pose(rover, pipe, roll)
-    h = geometry.standing_height(rover, pipe)
-    roll_rate = 0.3
-    # Standing on the pipe: the origin turns about the pipe centre with the roll.
-    vel = roll_rate * h * np.array([-math.cos(roll), -math.sin(roll)])
-    odom = cv.RoverState(0, origin[0], origin[1], roll, vel[0], vel[1], roll_rate)
-    st = cv.robot_state(model, data, rover, pipe, odom, q, dq)
-    assert st.theta == pytest.approx(-0.1745, abs=1e-9)
-
-    dt = 1e-6
-    roll2 = roll + roll_rate * dt
-    o2 = geometry.standing_pose(rover, pipe, roll2)
-    st2 = cv.robot_state(model, data, rover, pipe, cv.RoverState(0, o2[0], o2[1], roll2, 0, 0, 0), q + dq * dt, dq)
-    assert st.theta_dot == pytest.approx((st2.theta - st.theta) / dt, rel=1e-4)

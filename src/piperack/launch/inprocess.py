@@ -7,7 +7,7 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
 
 - step k, state of t_k: the plant's :class:`~piperack.sim.plant.Measurement` is what plant_node
   publishes (/joint_states, /rover/odom, /probe/wrench, all stamped t_k);
-- mpc_node: ``conversions.robot_state`` of the odometry and the arm joints, then
+- mpc_node: ``core.com_state`` of the odometry and the arm joints, then
   ``MpcController.step(x, geometry)`` -> u = (u1, tau_w1, tau_w2); the MPC is built from the first
   state's arm configuration;
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
@@ -43,6 +43,7 @@ from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.core.case2 import plan_case2
+from piperack.core.com_state import com_state
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
@@ -159,7 +160,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             t0 = clock()
             if mpc is None:
                 mpc = MpcController(mpc_params, rd.rover_model_from_urdf(model, rover, rack.support, q))
-            rs = cv.robot_state(model, data, rover, rack.support, odom, q, dq)
+            rs = com_state(model, data, rover, rack.support, odom.origin, odom.roll, odom.origin_rate, odom.roll_dot,
+                           q, dq)
             cmd = mpc.step(rs.x, rs.geometry)
             u1, tau1, tau2 = cmd.u
             t1 = clock()

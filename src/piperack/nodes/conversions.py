@@ -26,10 +26,6 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from piperack import labels
-from piperack.core import geometry
-from piperack.core import model as rm
-from piperack.core.geometry import RoverPipeGeometry
-from piperack.core.params import PipeParams, RoverParams
 from piperack.core.trajectory import TrajectorySample
 
 WORLD_FRAME = 'world'
@@ -145,6 +141,10 @@ class RoverState:
     @property
     def origin(self) -> np.ndarray:
         return np.array([self.y, self.z])
+
+    @property
+    def origin_rate(self) -> np.ndarray:
+        return np.array([self.y_dot, self.z_dot])
 
 
 def odometry_msg(state: RoverState, x: float = 0.0) -> Odometry:
@@ -337,38 +337,3 @@ def diagnostic_status(name: str, hardware_id: str, level: str, message: str,
     return DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
 
-
-
-# ---------------------------------------------------------------- measured state of the MPC
-
-@dataclass(frozen=True)
-class RobotState:
-    """x = [theta, theta_dot] of Sec. 6 and the geometry of eqs. (6)-(8), from one measurement."""
-
-    theta: float
-    theta_dot: float
-    geometry: RoverPipeGeometry
-    com_in_s: np.ndarray
-
-    @property
-    def x(self) -> np.ndarray:
-        return np.array([self.theta, self.theta_dot])
-
-
-def robot_state(model: rm.RobotModel, data: rm.ModelData, rover: RoverParams, pipe: PipeParams,
-                odom: RoverState, q: np.ndarray, dq: np.ndarray) -> RobotState:
-    """theta and theta_dot of the whole-robot CoM C_0 about the support pipe, from odometry and joints.
-
-    C_0 = o + R(roll) c(q) (sagittal, c the CoM in S);  C_0' = o' + roll' R(roll) E c + R(roll) J_c(q) q'
-    with E the 90 deg rotation;  d = C_0 - O,  theta = atan2(-d_y, d_z),
-    theta' = (d_y d_z' - d_z d_y') / |d|^2.
-    """
-    com_s = rm.robot_com(model, data, q)
-    com_rate_s = rm.robot_com_jacobian(model, data, q) @ dq
-    geo = geometry.rover_pipe_geometry(rover, pipe, odom.origin, odom.roll, com_s)
-    c = geometry.rotate(odom.roll, com_s[1:3])
-    c_dot = np.array([odom.y_dot, odom.z_dot]) + odom.roll_dot * np.array([-c[1], c[0]]) \
-        + geometry.rotate(odom.roll, com_rate_s[1:3])
-    d = odom.origin + c - np.asarray(pipe.center, dtype=float)
-    theta_dot = float((d[0] * c_dot[1] - d[1] * c_dot[0]) / (d @ d))
-    return RobotState(geo.theta, theta_dot, geo, com_s)

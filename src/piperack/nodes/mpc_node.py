@@ -3,7 +3,7 @@
 Inputs /joint_states and /rover/odom (validated, kept by stamp: piperack.runtime.pairing); when both
 of one stamp t_k are in, one MPC step runs in the callback that completed the pair (lockstep: every
 period in order; realtime: the newest complete one): x = [theta, theta_dot] and the geometry from
-piperack.nodes.conversions.robot_state, u = MpcController.step(x, geometry).  Outputs, stamped t_k:
+piperack.core.com_state, u = MpcController.step(x, geometry).  Outputs, stamped t_k:
 /rover/wheel_torques (tau_w1, tau_w2), /mpc/stabilizing_force (F_p in W: u1 along t_0 at the CoM, and
 its moment L u1 about the pipe axis) and /mpc/status.
 
@@ -25,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 
 from piperack import interface, resources
 from piperack.core import model as robot_model
+from piperack.core.com_state import ComState, com_state
 from piperack.core.mpc import MpcCommand, MpcController, MpcParams
 from piperack.core.params import load_description
 from piperack.core.rover_dynamics import rover_model_from_urdf
@@ -99,7 +100,8 @@ class MpcNode(common.PiperackNode):
         if self.controller is None:
             self.controller = MpcController(
                 self.params, rover_model_from_urdf(self.model, self.rover, self.pipe, q))
-        state = cv.robot_state(self.model, self.data, self.rover, self.pipe, o, q, dq)
+        state = com_state(self.model, self.data, self.rover, self.pipe, o.origin, o.roll, o.origin_rate, o.roll_dot,
+                          q, dq)
         cmd = self.controller.step(state.x, state.geometry)
         self.freshness.update(j.stamp_ns)
         self._publish(j.stamp_ns, state, cmd)
@@ -112,7 +114,7 @@ class MpcNode(common.PiperackNode):
         else:
             self.diagnostics.report('WARN', f'MPC fallback: {cmd.status}', step_ns=j.stamp_ns)
 
-    def _publish(self, ns: int, state: cv.RobotState, cmd: MpcCommand) -> None:
+    def _publish(self, ns: int, state: ComState, cmd: MpcCommand) -> None:
         u1, tau1, tau2 = cmd.u
         th, L = state.theta, state.geometry.L
         wheels = cv.joint_state_msg(ns, cv.EQUIVALENT_WHEELS, effort=(tau1, tau2))
