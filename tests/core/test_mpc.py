@@ -14,6 +14,7 @@ from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
 from piperack.core.config import ConfigError
 from piperack.core.params import load_description
+from piperack.sim import rover_loop
 
 X0 = np.array([CASE1_THETA0, 0.0])
 TOL = 1e-6
@@ -38,7 +39,7 @@ def _run(case1, params, steps, plant_form=None):
     true, geo_at = case1
     ctrl = mpc.MpcController(params, true)
     plant = true.with_form(plant_form or params.model_form)
-    return ctrl, mpc.closed_loop(ctrl.step, plant, geo_at, X0, steps, params.sample_time, params.mu)
+    return ctrl, rover_loop.closed_loop(ctrl.step, plant, geo_at, X0, steps, params.sample_time, params.mu)
 
 
 def _settle_index(theta, tol=1e-3):
@@ -191,8 +192,8 @@ def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1
     for c in (0.0, 0.05):
         params = mpc.MpcParams(mass_scale=mass_scale, disturbance_filter=c)
         ctrls[c] = mpc.MpcController(params, true)
-        runs[c] = mpc.closed_loop(ctrls[c].step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
-                                  moment=-3.0)
+        runs[c] = rover_loop.closed_loop(ctrls[c].step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
+                                         moment=-3.0)
         assert all(s == 'ok' for s in runs[c].statuses)
         assert np.all(runs[c].F_n[:, 1:] < TOL)      # (7), (8) held in the plant's truth throughout
     assert abs(runs[0.0].x[-1, 0]) > 0.03
@@ -227,7 +228,7 @@ def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
         rng = np.random.default_rng(5)
         def noisy(x, geo, ctrl=ctrl, rng=rng):
             return ctrl.step(x + np.array([0.01 * rng.standard_normal(), 0.0]), geo)
-        run = mpc.closed_loop(noisy, true, geo_at, np.zeros(2), 800, params.sample_time, params.mu, moment=-3.0)
+        run = rover_loop.closed_loop(noisy, true, geo_at, np.zeros(2), 800, params.sample_time, params.mu, moment=-3.0)
         spread[c] = (np.std(run.u[-400:, 1]), np.std(run.x[-400:, 0]), abs(np.mean(run.x[-400:, 0])))
     print('wheel torque / theta std, filtered over raw:', spread[0.05][0] / spread[1.0][0],
           spread[0.05][1] / spread[1.0][1])
@@ -264,8 +265,8 @@ def test_moment_beyond_the_wheels_is_held_with_f_p_and_not_without(case1):
     for use in (True, False):
         params = mpc.MpcParams(wheel_torque_limit=0.3, disturbance_filter=0.2, use_arm_force=use)
         ctrl = mpc.MpcController(params, true)
-        runs[use] = mpc.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 500, params.sample_time, params.mu,
-                                    moment=ramp)
+        runs[use] = rover_loop.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 500, params.sample_time, params.mu,
+                                           moment=ramp)
     held = runs[True]
     assert np.abs(held.x[:, 0]).max() < 0.01 and abs(held.x[-1, 0]) < 1e-4
     assert np.abs(held.u[-100:, 1:]) == pytest.approx(0.9 * 0.3, abs=1e-4)   # OSQP tolerance; the target's wheel share

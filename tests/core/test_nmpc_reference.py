@@ -13,6 +13,7 @@ from piperack.core.params import load_description
 
 pytest.importorskip('casadi')
 from piperack.core.nmpc_reference import NmpcReference  # noqa: E402
+from piperack.sim import rover_loop
 
 STEPS = 150  # 1.5 s: theta is below 1e-3 rad by then, the remaining cost is < 1e-6
 
@@ -33,11 +34,11 @@ def test_linear_mpc_matches_nonlinear_reference(case1, form):
     params = mpc.MpcParams(use_arm_force=False, model_form=form)
     plant = true.with_form(form)
     x0 = np.array([CASE1_THETA0, 0.0])
-    lin = mpc.closed_loop(mpc.MpcController(params, true).step, plant, geo_at, x0, STEPS, 0.01, params.mu)
+    lin = rover_loop.closed_loop(mpc.MpcController(params, true).step, plant, geo_at, x0, STEPS, 0.01, params.mu)
     ref = NmpcReference(params, true)
-    nl = mpc.closed_loop(ref.step, plant, geo_at, x0, STEPS, 0.01, params.mu)
+    nl = rover_loop.closed_loop(ref.step, plant, geo_at, x0, STEPS, 0.01, params.mu)
     assert all(s == 'ok' for s in nl.statuses)
-    c_lin, c_nl = mpc.closed_loop_cost(lin, params), mpc.closed_loop_cost(nl, params)
+    c_lin, c_nl = rover_loop.closed_loop_cost(lin, params), rover_loop.closed_loop_cost(nl, params)
     assert abs(c_lin - c_nl) <= 0.05 * c_nl
     assert np.max(np.abs(lin.x[:, 0] - nl.x[:, 0])) < 0.02
     assert np.all(np.abs(nl.x[-1]) < 1e-2)

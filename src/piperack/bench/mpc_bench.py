@@ -21,13 +21,14 @@ from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
 from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core.params import load_description
+from piperack.sim import rover_loop
 
 
 def _stats(t: np.ndarray) -> dict:
     return {'median_ms': float(np.median(t) * 1e3), 'p99_ms': float(np.percentile(t, 99) * 1e3)}
 
 
-def _settle_time(run: mpc.ClosedLoop, tol: float = 1e-3) -> float:
+def _settle_time(run: rover_loop.ClosedLoop, tol: float = 1e-3) -> float:
     out = np.nonzero(np.abs(run.x[:, 0]) >= tol)[0]
     return math.inf if out[-1] + 1 >= len(run.t) else float(run.t[out[-1] + 1])
 
@@ -72,21 +73,21 @@ def run(quick: bool) -> dict:
         params = mpc.MpcParams(use_arm_force=False, model_form=form)
         plant = true.with_form(form)
         ctrl = mpc.MpcController(params, true)
-        lin = mpc.closed_loop(ctrl.step, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
-        nl = mpc.closed_loop(NmpcReference(params, true).step, plant, geometry_at, x0, n_nl,
-                             params.sample_time, params.mu)
-        lin_same = mpc.closed_loop(mpc.MpcController(params, true).step, plant, geometry_at, x0, n_nl,
-                                   params.sample_time, params.mu)
+        lin = rover_loop.closed_loop(ctrl.step, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
+        nl = rover_loop.closed_loop(NmpcReference(params, true).step, plant, geometry_at, x0, n_nl,
+                                    params.sample_time, params.mu)
+        lin_same = rover_loop.closed_loop(mpc.MpcController(params, true).step, plant, geometry_at, x0, n_nl,
+                                          params.sample_time, params.mu)
         cmd = mpc.MpcCommand(u=(0.0, 0.0, 0.0), status='ok', active=(), softened=(),
                                               slack_max=0.0, solve_time_s=0.0, iterations=0,
                                               F_n=(0.0,) * 4, tau_bound=(0.0, 0.0))
-        noop = mpc.closed_loop(lambda x, g: cmd, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
-        box = mpc.closed_loop(_BoxQp(ctrl).step, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
+        noop = rover_loop.closed_loop(lambda x, g: cmd, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
+        box = rover_loop.closed_loop(_BoxQp(ctrl).step, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)
         lin_s, nl_s = _stats(lin.step_time_s), _stats(nl.step_time_s)
-        cost_l, cost_n = mpc.closed_loop_cost(lin_same, params), mpc.closed_loop_cost(nl, params)
+        cost_l, cost_n = rover_loop.closed_loop_cost(lin_same, params), rover_loop.closed_loop_cost(nl, params)
         # The point-mass MPC on the physical plant: what the paper's model does on the PyBullet-like robot.
-        cross = mpc.closed_loop(mpc.MpcController(params, true).step, true.with_form('urdf'), geometry_at,
-                                x0, n_lin, params.sample_time, params.mu) if form == 'point_mass' else None
+        cross = rover_loop.closed_loop(mpc.MpcController(params, true).step, true.with_form('urdf'), geometry_at,
+                                       x0, n_lin, params.sample_time, params.mu) if form == 'point_mass' else None
         out['forms'][form] = {
             'linear_mpc': lin_s, 'nmpc': nl_s, 'noop_step': _stats(noop.step_time_s),
             'box_only_qp': _stats(box.step_time_s),
@@ -102,7 +103,7 @@ def run(quick: bool) -> dict:
         }
         if cross is not None:
             out['forms'][form]['on_urdf_plant_settle_time_s'] = _settle_time(cross)
-            out['forms'][form]['on_urdf_plant_cost'] = mpc.closed_loop_cost(cross, params)
+            out['forms'][form]['on_urdf_plant_cost'] = rover_loop.closed_loop_cost(cross, params)
     return out
 
 

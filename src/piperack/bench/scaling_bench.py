@@ -24,6 +24,7 @@ from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
 from piperack.core.params import load_description
+from piperack.sim import rover_loop
 from piperack.urdf import generate
 
 HORIZONS = (10, 20, 50, 100)
@@ -43,12 +44,12 @@ def mpc_vs_horizon(horizons=HORIZONS, steps: int = 150) -> list[dict]:
     for K in horizons:
         params = mpc.MpcParams(horizon=K)
         ctrl = mpc.MpcController(params, true)
-        loop = mpc.closed_loop(ctrl.step, true, geometry_at, np.array([rm.CASE1_THETA0, 0.0]), steps,
-                               params.sample_time, params.mu)
+        loop = rover_loop.closed_loop(ctrl.step, true, geometry_at, np.array([rm.CASE1_THETA0, 0.0]), steps,
+                                      params.sample_time, params.mu)
         t = loop.step_time_s
         out.append({'horizon': K, 'steps': steps, 'median_ms': float(np.median(t) * 1e3),
                     'p99_ms': float(np.percentile(t, 99) * 1e3),
-                    'statuses': sorted(set(loop.statuses)), 'cost': mpc.closed_loop_cost(loop, params)})
+                    'statuses': sorted(set(loop.statuses)), 'cost': rover_loop.closed_loop_cost(loop, params)})
     base = out[0]['median_ms']
     for row in out:
         row['over_K10'] = row['median_ms'] / base
