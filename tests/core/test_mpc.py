@@ -12,7 +12,7 @@ from piperack.cli.model_cmd import CASE1_THETA0, REST_CONFIGURATION
 from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
-from piperack.core.config import ConfigError
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.sim import rover_loop
 
@@ -49,7 +49,7 @@ def _settle_index(theta, tol=1e-3):
 
 @pytest.mark.parametrize('form', ['urdf', 'point_mass'])
 def test_case1_recovers_with_saturated_wheels_and_all_constraints(case1, form):
-    params = mpc.MpcParams(use_arm_force=False, model_form=form)
+    params = MpcParams(use_arm_force=False, model_form=form)
     _, run = _run(case1, params, 300)
     theta = run.x[:, 0]
     assert _settle_index(theta) < 300  # |theta| < 1e-3 rad within 3 s, and stays there
@@ -69,7 +69,7 @@ def test_case1_recovers_with_saturated_wheels_and_all_constraints(case1, form):
 def test_point_mass_model_settles_faster_than_the_physical_one(case1):
     # (6) understates the inertia (m L^2 ~ 0.46 against I_pipe ~ 0.79 kg m^2), so its closed loop is faster;
     # the point-mass MPC still stabilises the physical plant.
-    point = mpc.MpcParams(use_arm_force=False, model_form='point_mass')
+    point = MpcParams(use_arm_force=False, model_form='point_mass')
     _, fast = _run(case1, point, 300)
     _, physical = _run(case1, dataclasses.replace(point, model_form='urdf'), 300)
     _, cross = _run(case1, point, 300, plant_form='urdf')
@@ -80,7 +80,7 @@ def test_point_mass_model_settles_faster_than_the_physical_one(case1):
 def test_arm_force_saturates_and_recovers_when_wheels_alone_cannot(case1):
     # Wheels limited to 0.3 N m: their generalised torque 2 (R_p/R_w) 0.3 = 2.35 N m < m g L sin(theta0)
     # = 3.9 N m, so only F_p (moment L u1 <= 2.03 N m) can recover.
-    weak = mpc.MpcParams(use_arm_force=True, wheel_torque_limit=0.3, terminal_slack_weight=1.0e4)
+    weak = MpcParams(use_arm_force=True, wheel_torque_limit=0.3, terminal_slack_weight=1.0e4)
     _, run = _run(case1, weak, 300)
     assert np.max(np.abs(run.u[:, 0])) == pytest.approx(10.0, abs=TOL)
     assert np.all(np.abs(run.u[:, 0]) <= 10.0 + TOL)
@@ -93,7 +93,7 @@ def test_arm_force_saturates_and_recovers_when_wheels_alone_cannot(case1):
 
 
 def test_mass_error_of_fifty_percent_still_stabilises(case1):
-    params = mpc.MpcParams(use_arm_force=False, mass_scale=1.5)
+    params = MpcParams(use_arm_force=False, mass_scale=1.5)
     _, run = _run(case1, params, 300)
     assert np.all(np.abs(run.x[-30:, 0]) < 1e-3)
     assert np.all(run.F_n[:, 1:] < TOL)
@@ -101,7 +101,7 @@ def test_mass_error_of_fifty_percent_still_stabilises(case1):
 
 def test_non_finite_input_returns_last_safe_command(case1):
     true, geo_at = case1
-    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    ctrl = mpc.MpcController(MpcParams(use_arm_force=False), true)
     good = ctrl.step(X0, geo_at(X0[0]))
     assert good.ok and good.u[1] == pytest.approx(1.0)
     bad = ctrl.step(np.array([math.nan, 0.0]), geo_at(X0[0]))
@@ -127,7 +127,7 @@ def test_solver_is_built_once_and_updated_in_place(case1, monkeypatch):
 
     monkeypatch.setattr(mpc.osqp, 'OSQP', CountingOSQP)
     true, geo_at = case1
-    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    ctrl = mpc.MpcController(MpcParams(use_arm_force=False), true)
     first = ctrl.step(X0, geo_at(X0[0]))
     assert first.ok and calls['setup'] == 1
     x = X0.copy()
@@ -144,7 +144,7 @@ def test_solver_is_built_once_and_updated_in_place(case1, monkeypatch):
 
 def test_status_names_active_and_softened_constraints(case1):
     true, geo_at = case1
-    ctrl = mpc.MpcController(mpc.MpcParams(use_arm_force=False), true)
+    ctrl = mpc.MpcController(MpcParams(use_arm_force=False), true)
     cmd = ctrl.step(X0, geo_at(X0[0]))
     assert set(cmd.active) >= {'tau_w1_bound', 'tau_w2_bound'}
     assert cmd.softened == () and cmd.slack_max < 1e-5
@@ -158,7 +158,7 @@ def test_status_names_active_and_softened_constraints(case1):
 
 def test_terminal_weight_solves_the_riccati_equation(case1):
     true, geo_at = case1
-    params = mpc.MpcParams(use_arm_force=False)
+    params = MpcParams(use_arm_force=False)
     geo = geo_at(0.0)
     P = mpc.terminal_weight(true, geo, params)
     A, B = rd.jacobians(true, geo, np.zeros(2), params.sample_time)
@@ -169,20 +169,6 @@ def test_terminal_weight_solves_the_riccati_equation(case1):
     assert np.all(np.abs(np.linalg.eigvals(A - B @ K)) < 1.0)
 
 
-def test_params_load_from_ros_parameter_file(tmp_path):
-    f = tmp_path / 'case.yaml'
-    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      horizon: 12\n      use_arm_force: false\n'
-                 '      model_form: point_mass\n      r_diag: [0.1, 0.02, 0.02]\n')
-    p = mpc.load_mpc_params(f)
-    assert (p.horizon, p.use_arm_force, p.model_form, p.r_diag) == (12, False, 'point_mass', (0.1, 0.02, 0.02))
-    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      horizn: 12\n')
-    with pytest.raises(ConfigError, match='horizn'):
-        mpc.load_mpc_params(f)
-    f.write_text('mpc_node:\n  ros__parameters:\n    mpc:\n      model_form: rigid\n')
-    with pytest.raises(ConfigError, match='model_form'):
-        mpc.load_mpc_params(f)
-
-
 @pytest.mark.parametrize('mass_scale', [1.0, 1.5])
 def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1, mass_scale):
     # -3 N m about the pipe axis (the 9 N probe contact's order), unknown to the controller.  Without the
@@ -190,7 +176,7 @@ def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1
     true, geo_at = case1
     runs, ctrls = {}, {}
     for c in (0.0, 0.05):
-        params = mpc.MpcParams(mass_scale=mass_scale, disturbance_filter=c)
+        params = MpcParams(mass_scale=mass_scale, disturbance_filter=c)
         ctrls[c] = mpc.MpcController(params, true)
         runs[c] = rover_loop.closed_loop(ctrls[c].step, true, geo_at, np.zeros(2), 600, params.sample_time, params.mu,
                                          moment=-3.0)
@@ -208,12 +194,12 @@ def test_constant_external_moment_is_rejected_with_zero_steady_state_error(case1
 
 def test_disturbance_observer_off_by_default_and_validated(case1):
     true, geo_at = case1
-    ctrl = mpc.MpcController(mpc.MpcParams(), true)
+    ctrl = mpc.MpcController(MpcParams(), true)
     for _ in range(3):
         cmd = ctrl.step(np.array([0.01, 0.0]), geo_at(0.01))
     assert cmd.disturbance == 0.0
     with pytest.raises(ValueError, match='disturbance_filter'):
-        mpc.MpcParams(disturbance_filter=1.5).validate()
+        MpcParams(disturbance_filter=1.5).validate()
 
 
 def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
@@ -223,7 +209,7 @@ def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
     true, geo_at = case1
     spread = {}
     for c in (1.0, 0.05):
-        params = mpc.MpcParams(disturbance_filter=0.05, theta_filter=c)
+        params = MpcParams(disturbance_filter=0.05, theta_filter=c)
         ctrl = mpc.MpcController(params, true)
         rng = np.random.default_rng(5)
         def noisy(x, geo, ctrl=ctrl, rng=rng):
@@ -236,7 +222,7 @@ def test_theta_filter_attenuates_measurement_noise_in_closed_loop(case1):
     assert spread[0.05][1] < 0.85 * spread[1.0][1]
     assert spread[0.05][2] < 2e-3
     with pytest.raises(ValueError, match='theta_filter'):
-        mpc.MpcParams(theta_filter=0.0).validate()
+        MpcParams(theta_filter=0.0).validate()
 
 
 def test_offset_free_target_respects_the_bounds_and_holds_the_disturbance():
@@ -263,7 +249,7 @@ def test_moment_beyond_the_wheels_is_held_with_f_p_and_not_without(case1):
         return -3.0 * min(max((t - 0.5) / 2.0, 0.0), 1.0)
     runs = {}
     for use in (True, False):
-        params = mpc.MpcParams(wheel_torque_limit=0.3, disturbance_filter=0.2, use_arm_force=use)
+        params = MpcParams(wheel_torque_limit=0.3, disturbance_filter=0.2, use_arm_force=use)
         ctrl = mpc.MpcController(params, true)
         runs[use] = rover_loop.closed_loop(ctrl.step, true, geo_at, np.zeros(2), 500, params.sample_time, params.mu,
                                            moment=ramp)

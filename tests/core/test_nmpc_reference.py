@@ -12,6 +12,7 @@ from piperack.core import rover_dynamics as rd
 from piperack.core.params import load_description
 
 pytest.importorskip('casadi')
+from piperack.core.mpc_params import MpcParams
 from piperack.core.nmpc_reference import NmpcReference  # noqa: E402
 from piperack.sim import rover_loop
 
@@ -31,7 +32,7 @@ def case1():
 @pytest.mark.parametrize('form', ['urdf', 'point_mass'])
 def test_linear_mpc_matches_nonlinear_reference(case1, form):
     true, geo_at = case1
-    params = mpc.MpcParams(use_arm_force=False, model_form=form)
+    params = MpcParams(use_arm_force=False, model_form=form)
     plant = true.with_form(form)
     x0 = np.array([CASE1_THETA0, 0.0])
     lin = rover_loop.closed_loop(mpc.MpcController(params, true).step, plant, geo_at, x0, STEPS, 0.01, params.mu)
@@ -47,7 +48,7 @@ def test_linear_mpc_matches_nonlinear_reference(case1, form):
 
 def test_reference_imposes_the_nonlinear_theta_bound(case1):
     true, geo_at = case1
-    ref = NmpcReference(mpc.MpcParams(use_arm_force=False), true)
+    ref = NmpcReference(MpcParams(use_arm_force=False), true)
     far = np.array([0.4, 0.0])  # beyond 20 deg: only a softened answer exists
     cmd = ref.step(far, geo_at(far[0]))
     assert cmd.ok and 'theta_bound' in cmd.softened

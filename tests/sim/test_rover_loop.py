@@ -7,7 +7,8 @@ import pytest
 from piperack import resources
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
-from piperack.core.mpc import MpcCommand, MpcParams
+from piperack.core.mpc import MpcCommand
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.sim import rover_loop
 

@@ -20,6 +20,7 @@ from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
 from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.sim import rover_loop
 
@@ -70,7 +71,7 @@ def run(quick: bool) -> dict:
                  'm_L2_kg_m2': true.mass * geometry_at(0.0).L ** 2, 'forms': {}}
     from piperack.core.nmpc_reference import NmpcReference
     for form in ('urdf', 'point_mass'):
-        params = mpc.MpcParams(use_arm_force=False, model_form=form)
+        params = MpcParams(use_arm_force=False, model_form=form)
         plant = true.with_form(form)
         ctrl = mpc.MpcController(params, true)
         lin = rover_loop.closed_loop(ctrl.step, plant, geometry_at, x0, n_lin, params.sample_time, params.mu)

@@ -23,6 +23,7 @@ from piperack.bench.timing import bench_main, machine
 from piperack.core import model as rm
 from piperack.core import mpc
 from piperack.core import rover_dynamics as rd
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.sim import rover_loop
 from piperack.urdf import generate
@@ -42,7 +43,7 @@ def mpc_vs_horizon(horizons=HORIZONS, steps: int = 150) -> list[dict]:
     geometry_at = lambda th: rd.standing_geometry(rover, pipe, com, th)  # noqa: E731
     out = []
     for K in horizons:
-        params = mpc.MpcParams(horizon=K)
+        params = MpcParams(horizon=K)
         ctrl = mpc.MpcController(params, true)
         loop = rover_loop.closed_loop(ctrl.step, true, geometry_at, np.array([rm.CASE1_THETA0, 0.0]), steps,
                                       params.sample_time, params.mu)

@@ -2,16 +2,7 @@
 
 At every step the model (6) and the constraints (7), (8) are linearised at (x_bar, u_bar) = (measured
 state, previous optimal input) as in (10); because (6), (7), (8) are affine in u, only the theta
-dependence is linearised and u_bar drops out.  The QP over z = [x_0..x_K, u_0..u_{K-1}, s] is
-
-  min  sum_{i<K} x_i'Q x_i + u_i'R u_i + sigma x_K'P x_K + rho . s
-  s.t. x_0 = x_bar,  x_{i+1} = A x_i + B u_i + c            (10)
-       u_i in U                                            (9), hard
-       F_n1 >= -s_n,  |F_t| - tan(gamma_s) F_n <= s_c          (7), i = 0..K-1
-       |tau_wj| - tau_bound_j(theta_i) <= s_j                 (8)
-       |theta_i| <= theta_max + s_theta, i = 1..K               (9)
-       C_k L_P' x_K <= sqrt(delta) cos(pi/N) + s_T              terminal polygon inside x'Px <= delta
-       s >= 0
+dependence is linearised and u_bar drops out.  The QP is :mod:`piperack.core.mpc_qp`'s.
 
 P solves the DARE of the linearisation at theta = 0 (the equilibrium the terminal set surrounds); it is
 recomputed, and written into the QP in place, only when the geometry changes it.  One slack per
@@ -27,77 +18,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
-from piperack.core import config
 from piperack.core import rover_dynamics as rd
 from piperack.core.geometry import RoverPipeGeometry
+from piperack.core.mpc_params import MpcParams
+from piperack.core.mpc_qp import BOX_FAMILIES, NU, NX, SOFT_FAMILIES, QpLayout
 from piperack.core.rover_dynamics import RoverModel
 
-NX, NU = 2, 3
 INF = math.inf
-
-# Constraint families: the names of MpcCommand.active / .softened.  The first six are softened by slack.
-SOFT_FAMILIES = ('support_normal', 'support_cone', 'no_slip_1', 'no_slip_2', 'theta_bound', 'terminal_set')
-BOX_FAMILIES = ('F_p_bound', 'tau_w1_bound', 'tau_w2_bound')
-
-
-@dataclass(frozen=True)
-class MpcParams:
-    """The ``mpc`` section of an mpc_node parameter file (SI units; docs/MPC.md lists the keys)."""
-
-    horizon: int = 10
-    sample_time: float = 0.01
-    q_diag: tuple[float, float] = (0.001, 0.001)
-    r_diag: tuple[float, float, float] = (0.1, 0.01, 0.01)
-    sigma: float = 10.0
-    delta: float = 0.05
-    terminal_facets: int = 8
-    mu: float = 0.85
-    arm_force_limit: float = 10.0
-    wheel_torque_limit: float = 1.0
-    theta_limit: float = math.radians(20.0)
-    use_arm_force: bool = True
-    model_form: Literal['urdf', 'point_mass'] = 'urdf'
-    mass_scale: float = 1.0
-    slack_weight: float = 100.0
-    terminal_slack_weight: float = 100.0
-    eps_abs: float = 1.0e-4
-    eps_rel: float = 1.0e-4
-    max_iter: int = 4000
-    active_tol: float = 1.0e-5
-    disturbance_filter: float = 0.0
-    theta_filter: float = 1.0
-    target_wheel_share: float = 0.9   # fraction of the wheel limit the offset-free target may use
-
-    def validate(self) -> None:
-        if self.horizon < 1:
-            raise ValueError(f'horizon: must be >= 1, got {self.horizon}')
-        if self.terminal_facets < 3:
-            raise ValueError(f'terminal_facets: must be >= 3, got {self.terminal_facets}')
-        for name in ('sample_time', 'sigma', 'delta', 'mu', 'arm_force_limit', 'wheel_torque_limit',
-                     'theta_limit', 'mass_scale', 'slack_weight', 'terminal_slack_weight', 'eps_abs'):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
-        if min(self.q_diag) < 0.0 or min(self.r_diag) <= 0.0:
-            raise ValueError('q_diag must be >= 0 and r_diag > 0')
-        if not 0.0 <= self.disturbance_filter <= 1.0:
-            raise ValueError(f'disturbance_filter: must be in [0, 1], got {self.disturbance_filter}')
-        if not 0.0 < self.theta_filter <= 1.0:
-            raise ValueError(f'theta_filter: must be in (0, 1], got {self.theta_filter}')
-        if not 0.0 < self.target_wheel_share <= 1.0:
-            raise ValueError(f'target_wheel_share: must be in (0, 1], got {self.target_wheel_share}')
-
-
-def load_mpc_params(path: str | Path, node: str = 'mpc_node') -> MpcParams:
-    """MpcParams from the ``mpc`` section of ``node`` (merged with ``/**``) in a ROS 2 parameter file."""
-    return config.load(MpcParams, path, node, 'mpc')
 
 
 @dataclass(frozen=True)
@@ -174,76 +107,6 @@ def offset_free_target(beta: tuple[float, float, float], d_acc: float, r: np.nda
     return u
 
 
-class _Layout:
-    """Fixed QP structure over z = [x_0..x_K, u_0..u_{K-1}, s]: triplets (row, col, slot) of the
-    constraint matrix and a bound slot per row; a slot names one per-step coefficient."""
-
-    def __init__(self, K: int, facets: int) -> None:
-        self.K = K
-        self.nz = NX * (K + 1) + NU * K + len(SOFT_FAMILIES)
-        self.isl = {f: NX * (K + 1) + NU * K + j for j, f in enumerate(SOFT_FAMILIES)}
-        self.rows: list[int] = []
-        self.cols: list[int] = []
-        self.slots: list[int] = []
-        self.lo: list[int] = []
-        self.hi: list[int] = []
-        self.family_rows: dict[tuple[str, int], list[int]] = {}
-        self.slot_names: dict[str, int] = {}
-        self.n = 0
-        self._build(facets)
-
-    def ix(self, i: int) -> int:
-        return NX * i
-
-    def iu(self, i: int) -> int:
-        return NX * (self.K + 1) + NU * i
-
-    def slot(self, name: str) -> int:
-        return self.slot_names.setdefault(name, len(self.slot_names))
-
-    def row(self, family: str, step: int, entries: list[tuple[int, str]], lo: str, hi: str) -> None:
-        r = self.n
-        self.n += 1
-        for col, name in entries:
-            self.rows.append(r)
-            self.cols.append(col)
-            self.slots.append(self.slot(name))
-        self.lo.append(self.slot(lo))
-        self.hi.append(self.slot(hi))
-        self.family_rows.setdefault((family, step), []).append(r)
-
-    def _build(self, facets: int) -> None:
-        K, ix, iu, isl = self.K, self.ix, self.iu, self.isl
-        for name in ('one', 'minus_one', '-inf', '+inf', 'zero'):
-            self.slot(name)
-        self.row('x0', 0, [(ix(0), 'one')], 'theta_bar', 'theta_bar')
-        self.row('x0', 0, [(ix(0) + 1, 'one')], 'omega_bar', 'omega_bar')
-        for i in range(K):
-            self.row('dyn', i, [(ix(i + 1), 'one'), (ix(i), 'minus_one'), (ix(i) + 1, 'minus_Ts')], 'zero', 'zero')
-            self.row('dyn', i, [(ix(i + 1) + 1, 'one'), (ix(i), 'a21'), (ix(i) + 1, 'minus_one')]
-                     + [(iu(i) + j, f'b{j}') for j in range(NU)], 'c2', 'c2')
-            for j, fam in enumerate(BOX_FAMILIES):
-                self.row(fam, i, [(iu(i) + j, 'one')], f'u_lo{j}', f'u_hi{j}')
-            self.row('support_normal', i, [(ix(i), 'n_th')] + [(iu(i) + j, f'n_u{j}') for j in (1, 2)]
-                     + [(isl['support_normal'], 'one')], 'n_lo', '+inf')
-            for sgn in ('p', 'm'):
-                self.row('support_cone', i, [(ix(i), f'c{sgn}_th')]
-                         + [(iu(i) + j, f'c{sgn}_u{j}') for j in range(NU)]
-                         + [(isl['support_cone'], 'minus_one')], '-inf', f'c{sgn}_hi')
-            for w, fam in ((1, 'no_slip_1'), (2, 'no_slip_2')):
-                for unit in ('one', 'minus_one'):
-                    self.row(fam, i, [(iu(i) + w, unit), (ix(i), f'k{w}_th'), (isl[fam], 'minus_one')],
-                             '-inf', f'k{w}_hi')
-        for i in range(1, K + 1):
-            for unit in ('one', 'minus_one'):
-                self.row('theta_bound', i, [(ix(i), unit), (isl['theta_bound'], 'minus_one')], '-inf', 'theta_max')
-        for k in range(facets):
-            self.row('terminal_set', K, [(ix(K), f'T{k}_0'), (ix(K) + 1, f'T{k}_1'),
-                                         (isl['terminal_set'], 'minus_one')], '-inf', 'T_hi')
-        for f in SOFT_FAMILIES:
-            self.row(f'slack_{f}', 0, [(isl[f], 'one')], 'zero', '+inf')
-
-
 class MpcController:
     """The Section-6 linear MPC.  ``rover_model`` is the robot's true model; the controller uses it in
     ``params.model_form`` with every mass scaled by ``params.mass_scale``."""
@@ -252,7 +115,7 @@ class MpcController:
         self.params = params
         self.model = rover_model.with_form(params.model_form, params.mass_scale)
         K, Ts = params.horizon, params.sample_time
-        lay = _Layout(K, params.terminal_facets)
+        lay = QpLayout(K, params.terminal_facets)
         self._lay = lay
         s = lay.slot_names
         self._s = s

@@ -15,7 +15,9 @@ import numpy as np
 
 from piperack.core import rover_dynamics as rd
 from piperack.core.geometry import RoverPipeGeometry
-from piperack.core.mpc import SOFT_FAMILIES, MpcCommand, MpcParams, terminal_weight
+from piperack.core.mpc import MpcCommand, terminal_weight
+from piperack.core.mpc_params import MpcParams
+from piperack.core.mpc_qp import SOFT_FAMILIES
 from piperack.core.rover_dynamics import RoverModel
 
 # Parameter vector: x_bar (2), alpha, beta (3), mg, n_u1, n_u2, t_u (3), tan_gamma, k1, k2, P (3 entries).

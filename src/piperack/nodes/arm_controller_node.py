@@ -50,7 +50,7 @@ from piperack.core.arm_reference import (
 )
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
-from piperack.core.mpc import MpcParams
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample

@@ -26,7 +26,8 @@ from std_msgs.msg import Float64MultiArray
 from piperack import interface, resources
 from piperack.core import model as robot_model
 from piperack.core.com_state import ComState, com_state
-from piperack.core.mpc import MpcCommand, MpcController, MpcParams
+from piperack.core.mpc import MpcCommand, MpcController
+from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.core.rover_dynamics import rover_model_from_urdf
 from piperack.interface import RunParams

@@ -14,7 +14,8 @@ import numpy as np
 
 from piperack.core import rover_dynamics as rd
 from piperack.core.geometry import RoverPipeGeometry
-from piperack.core.mpc import MpcCommand, MpcParams
+from piperack.core.mpc import MpcCommand
+from piperack.core.mpc_params import MpcParams
 from piperack.core.rover_dynamics import RoverModel
 
 
