@@ -13,9 +13,9 @@ import threading
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from piperack.bridge.routes import QosKey, parse_route_token, plugin_token, route_token
 from piperack.bridge.synthetic import TOPIC_TYPES, fields, seq_of
 from piperack.bridge.telemetry import to_plain
+from piperack.bridge.tokens import QosKey, parse_route_token, plugin_token, route_token
 
 from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 

@@ -7,9 +7,9 @@ import threading
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from piperack.bridge.routes import QosKey, plugin_token, route_token
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.telemetry import TelemetryClient, numeric_leaves, render_table, stream, to_plain
+from piperack.bridge.tokens import QosKey, plugin_token, route_token
 
 from bridge_helpers import client_session, free_port, wait_for
 

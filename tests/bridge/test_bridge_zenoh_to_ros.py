@@ -8,7 +8,7 @@ import textwrap
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from piperack.bridge.routes import QosKey, route_token
+from piperack.bridge.tokens import QosKey, route_token
 
 from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
 

@@ -10,7 +10,7 @@ import signal
 import sys
 import threading
 
-from piperack.bridge.routes import check_endpoint
+from piperack.bridge.config import check_endpoint
 from piperack.bridge.session import open_session, session_config
 
 DEFAULT_LISTEN = 'tcp/127.0.0.1:7447'

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import zenoh
 
-from piperack.bridge.routes import zenoh_session_settings
+from piperack.bridge.config import zenoh_session_settings
 
 
 def session_config(mode: str, listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),

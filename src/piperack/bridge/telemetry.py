@@ -22,7 +22,7 @@ import zenoh
 import zenoh.ext
 from rosbags.typesys import Stores, get_typestore
 
-from piperack.bridge.routes import Announcement, all_tokens_selector, parse_route_token
+from piperack.bridge.tokens import Announcement, all_tokens_selector, parse_route_token
 
 RATE_WINDOW_S = 2.0
 

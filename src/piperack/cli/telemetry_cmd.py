@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from piperack.bridge.routes import check_endpoint
+from piperack.bridge.config import check_endpoint
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.telemetry import TelemetryClient, stream
 

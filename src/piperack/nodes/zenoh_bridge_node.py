@@ -2,12 +2,12 @@
 
 Run: ``zenoh_bridge_node --ros-args --params-file config/zenoh_bridge.yaml``.  Parameters live under
 ``zenoh_bridge_node.ros__parameters.bridge`` and are loaded strictly into
-:class:`piperack.bridge.routes.BridgeConfig` before anything starts, so a malformed endpoint, an
+:class:`piperack.bridge.config.BridgeConfig` before anything starts, so a malformed endpoint, an
 invalid regular expression or a missing type ends the process with exit code 2 and a message naming the
 parameter.
 
 Threads: the ROS executor runs only callbacks that never wait on Zenoh — a raw subscription callback
-counts, downsamples and appends the CDR bytes to a bounded :class:`~piperack.bridge.routes.DropQueue`
+counts, downsamples and appends the CDR bytes to a bounded :class:`~piperack.bridge.drop_queue.DropQueue`
 (dropping, and counting, when full).  One worker thread owns every Zenoh call (declarations, puts,
 tokens, connectivity).  Zenoh reconnects by itself to the ``connect`` endpoints after a router restart;
 publishers and tokens survive it.  Zenoh -> ROS happens only for the topics that ``zenoh_to_ros`` names.
@@ -26,19 +26,11 @@ import zenoh
 import zenoh.ext
 
 from piperack import interface
-from piperack.bridge.routes import (
-    BridgeConfig,
-    DropQueue,
-    QosKey,
-    RateLimiter,
-    RouteKind,
-    RouteStats,
-    max_frequency,
-    plugin_token,
-    route_token,
-    topic_to_key,
-)
+from piperack.bridge.config import BridgeConfig
+from piperack.bridge.drop_queue import DropQueue
+from piperack.bridge.routes import RateLimiter, RouteStats, max_frequency, topic_to_key
 from piperack.bridge.session import open_session, session_config
+from piperack.bridge.tokens import QosKey, RouteKind, plugin_token, route_token
 from piperack.core.config import ConfigError, build, merge, node_parameters
 
 NODE_NAME = 'zenoh_bridge_node'
