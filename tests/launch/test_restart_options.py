@@ -1,4 +1,4 @@
-"""`piperack run --restart NODE`: which nodes may be restarted (piperack.launch.run.check_restart), and
+"""`piperack run --restart NODE`: which nodes may be restarted (piperack.launch.restart.check_restart), and
 the option reaching RunOptions; the restart itself is tested with real processes in tests/faults."""
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pytest
 
 from piperack.cli.run_cmd import parser
 from piperack.core.config import ConfigError
-from piperack.launch.run import RESTARTABLE, check_restart
+from piperack.launch.restart import RESTARTABLE, check_restart
 
 NODES = ['mpc_node', 'arm_controller_node', 'plant_node']
 

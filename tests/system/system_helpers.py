@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from piperack import resources
-from piperack.launch.run import NODES_FILE, SERIES_FILE, load_series
+from piperack.launch.run import SERIES_FILE, load_series
+from piperack.launch.supervisor import NODES_FILE
 
 ROOT = Path(__file__).resolve().parents[2]
 

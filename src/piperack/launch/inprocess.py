@@ -2,7 +2,7 @@
 
 The reference of the distributed system's speed (docs/PERFORMANCE.md) and a cheap way to run a
 scenario many times (the physics-settings trade-off).  It reads the same effective scenario as
-``piperack run`` (:func:`piperack.launch.run.prepare`: file, ``--set`` overrides, duration) and makes
+``piperack run`` (:func:`piperack.launch.prepare.prepare`: file, ``--set`` overrides, duration) and makes
 the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM.md):
 
 - step k, state of t_k: the plant's :class:`~piperack.sim.plant.Measurement` is what plant_node
@@ -49,7 +49,7 @@ from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
-from piperack.launch import run as launch_run
+from piperack.launch import prepare as launch_prepare
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
 from piperack.runtime.schedule import command_step
@@ -78,9 +78,9 @@ class InProcessResult:
 def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
                        ) -> tuple[scn.Scenario, dict[str, dict[str | None, Any]]]:
     """The effective scenario of ``piperack run SCENARIO --set ... --duration D`` and its sections."""
-    options = launch_run.RunOptions(Path(scenario), overrides=list(overrides), duration=duration,
+    options = launch_prepare.RunOptions(Path(scenario), overrides=list(overrides), duration=duration,
                                     mode='lockstep')
-    effective = launch_run.prepare(options)
+    effective = launch_prepare.prepare(options)
     return effective, scn.validate(effective)
 
 

@@ -5,6 +5,7 @@ stops the nodes in reverse start order: SIGINT, then SIGTERM, then SIGKILL after
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -13,7 +14,9 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
+
+NODES_FILE = 'nodes.json'
 
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -120,3 +123,10 @@ class Supervisor:
         for p in self.processes:
             p.log.close()
         return {p.name: p.popen.wait() for p in self.processes}
+
+
+def write_nodes(supervisor: Supervisor, run_dir: Path, restarts: list[dict[str, Any]] = ()) -> None:
+    """RUN_DIR/nodes.json: pid and log of every node process now running, and its restarts so far."""
+    (run_dir / NODES_FILE).write_text(json.dumps(
+        {p.name: {'pid': p.popen.pid, 'log': str(p.log_path), 'restarts': sum(e['node'] == p.name for e in restarts)}
+         for p in supervisor.processes}, indent=2))

@@ -1,0 +1,130 @@
+"""Preparing a run of ``piperack run``: its options, the effective scenario, its ROS domain and hosts.
+
+Everything here happens before any process starts, and every error is a ConfigError: the scenario
+file with the bridge's and the recorder's blocks for --bridge and --bag-dir, the ``--set`` overrides
+and --duration/--mode, values two nodes must agree on, the run's name and directory, the default ROS
+domain and the deployment of a multi-host run.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from piperack import interface
+from piperack.core import config
+from piperack.core.config import ConfigError
+from piperack.deploy.spec import Deployment, load_deployment
+from piperack.launch import scenario as scn
+
+
+@dataclass
+class RunOptions:
+    scenario: Path
+    overrides: list[str] = field(default_factory=list)
+    mode: str | None = None
+    duration: float | None = None
+    bag_dir: Path | None = None
+    bridge: Path | None = None
+    run_dir: Path | None = None
+    domain_id: int | None = None
+    deployment: Path | None = None
+    host: str | None = None
+    progress: Callable[..., None] | None = None   # (sim t, duration, real-time factor, final)
+    say: Callable[[str], None] = print
+    restart: tuple[str, ...] = ()                 # nodes restarted when they die mid-run (--restart)
+    namespace: str = ''                           # every topic of the run under /<namespace>/ (--namespace)
+
+
+def prepare(options: RunOptions) -> scn.Scenario:
+    """The effective scenario: file (+ the bridge's block for --bridge) + --set + --duration/--mode,
+    the recorder's block for --bag-dir (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError)."""
+    assignments = list(options.overrides)
+    if options.duration is not None:
+        assignments.append(f'run.duration={options.duration!r}')
+    if options.mode is not None:
+        assignments.append(f'run.mode={options.mode}')
+    scenario = scn.load_scenario(options.scenario)
+    if options.bridge is not None:  # the bridge's block from its own file, before the overrides
+        bridge = config.read_parameter_file(options.bridge).get(interface.BRIDGE)
+        if bridge is None:
+            raise ConfigError(f'{options.bridge}: no "{interface.BRIDGE}" block')
+        scenario.blocks[interface.BRIDGE] = config.merge(bridge, scenario.blocks.get(interface.BRIDGE, {}))
+    scenario = scn.apply_overrides(scenario, assignments)
+    if options.bag_dir is not None:
+        plant = scenario.parameters(interface.PLANT).get('plant', {})
+        scenario.blocks[interface.RECORDER] = {
+            **scenario.blocks.get(interface.RECORDER, {}),
+            'bag_path': str((Path(options.bag_dir) / run_name(options.scenario)).resolve()),
+            'scenario': scenario.path.name, 'overrides': json.dumps(scenario.overrides),
+            'seed': int(plant.get('noise', {}).get('seed', 0))}
+    shared = scenario.blocks.setdefault(scn.SHARED_NODE, {})
+    # The effective scenario lives in RUN_DIR: keep file references relative to the original file.
+    described = shared.get('scenario', {})
+    if isinstance(described, dict) and isinstance(described.get('description_file'), str):
+        described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
+    shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [interface.LAUNCHER]
+    _check_agreement(scenario, scn.validate(scenario))
+    return scenario
+
+
+# Values two nodes must agree on: (node, section, attribute path) pairs.
+AGREEMENT = (
+    ((interface.PLANT, 'plant', 'initial_theta'), (interface.ARM, 'scenario', 'initial_theta')),
+    ((interface.PLANT, 'plant', 'wheel_torque_limit'), (interface.MPC, 'mpc', 'wheel_torque_limit')),
+    ((interface.PLANT, 'plant', 'noise.seed'), (interface.ARM, 'scenario', 'seed')),
+)
+
+
+def _check_agreement(scenario: scn.Scenario, built: dict) -> None:
+    """A ConfigError when a value duplicated in two sections differs (e.g. --set of only one)."""
+    def value(node: str, section: str, path: str):
+        obj = built[node][section]
+        for part in path.split('.'):
+            obj = getattr(obj, part)
+        return obj
+    for a, b in AGREEMENT:
+        va, vb = value(*a), value(*b)
+        if va != vb:
+            raise ConfigError(f'{scenario.path}: {a[1]}.{a[2]} = {va!r} but {b[1]}.{b[2]} = {vb!r}: they must '
+                              f'agree (set both)')
+
+
+def default_domain() -> int:
+    """ROS_DOMAIN_ID of a run without --domain-id: 90..101, from the process id (the tests use 1..60;
+    101 is the largest domain whose DDS ports stay below Linux's ephemeral range)."""
+    return 90 + os.getpid() % 12
+
+
+def run_name(scenario: Path) -> str:
+    return f'{scenario.stem}-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}'
+
+
+def default_run_dir(scenario: Path) -> Path:
+    return Path('runs') / run_name(scenario)
+
+
+def resolve_deployment(options: RunOptions, nodes: list[str]) -> Deployment | None:
+    """The deployment of a multi-host run (None for a single-host run); every scenario node must be
+    placed on one of its hosts (ConfigError otherwise)."""
+    if options.deployment is None:
+        if options.host is not None:
+            raise ConfigError('--host needs --deployment')
+        return None
+    if options.host is None:
+        raise ConfigError(f'--deployment {options.deployment} needs --host (one of its hosts)')
+    if options.domain_id is not None:
+        raise ConfigError('--domain-id and --deployment both set the ROS domain: use the deployment\'s domain_id')
+    deployment = load_deployment(options.deployment)
+    if options.host not in deployment.hosts:
+        raise ConfigError(f'{options.deployment}: --host {options.host}: unknown host '
+                          f'(hosts: {", ".join(sorted(deployment.hosts))})')
+    for node in nodes:
+        try:
+            deployment.host_of(node)
+        except KeyError as exc:
+            raise ConfigError(f'{options.deployment}: {exc.args[0]}') from exc
+    return deployment

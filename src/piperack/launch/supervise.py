@@ -1,0 +1,167 @@
+"""Supervising a run of ``piperack run`` from the launcher's own ROS context.
+
+The launcher's session (os.environ, SIGINT, rclpy; undone on every exit path), the checks before the
+run starts (a free ROS domain, every edge of the topic contract connected) and the loop that follows
+sim time until the plant reports the scenario finished, failing the run (RunFailed, the message names
+the node and quotes its last log lines) when a node exits before the end or sim time stops advancing.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import time
+from contextlib import contextmanager
+from typing import Callable, Iterator, Mapping
+
+import rclpy
+
+from piperack import interface
+from piperack.interface import RunParams
+from piperack.launch.restart import RESTART_LIMIT, Restarter
+from piperack.launch.supervisor import Supervisor, describe_exit
+
+DISCOVERY_S = 1.0  # wall time to discover a foreign run in the domain before starting
+# The variables of the run's environment that rclpy reads at init in the launcher's own process.
+LAUNCHER_ENV = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOG_DIR', 'ROS_STATIC_PEERS',
+                'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE', 'RMW_IMPLEMENTATION')
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+@contextmanager
+def launcher_session(env: Mapping[str, str]) -> Iterator[dict[str, bool]]:
+    """The launcher's own ROS 2 context for one run, undone on every exit path.
+
+    Inside, os.environ holds the run's domain and discovery settings (the LAUNCHER_ENV keys of ``env``:
+    rclpy reads them at init) without ROS_LOCALHOST_ONLY, and a Ctrl-C sets the yielded
+    ``{'flag': True}`` instead of raising, so the run can stop its nodes and still write its summary.
+    On exit rclpy is shut down, and the SIGINT handler and os.environ are the caller's again.
+    """
+    saved = {key: os.environ.get(key) for key in (*LAUNCHER_ENV, 'ROS_LOCALHOST_ONLY')}
+    interrupted = {'flag': False}
+
+    def on_sigint(signum, frame):
+        interrupted['flag'] = True
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        for key in LAUNCHER_ENV:
+            if key in env:
+                os.environ[key] = env[key]
+        os.environ.pop('ROS_LOCALHOST_ONLY', None)
+        rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        try:
+            yield interrupted
+        finally:
+            rclpy.try_shutdown()
+    finally:
+        # None: a handler not installed from Python, which cannot be put back; the default is closest.
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _failure(proc, sim_t: float | None, again: str = '') -> str:
+    at = f' at sim time {sim_t:.2f} s' if sim_t is not None else ' before the simulation started'
+    tail = '\n'.join(f'    {line}' for line in proc.tail()) or '    (empty log)'
+    return (f'node "{proc.name}" died ({describe_exit(proc.returncode)}){again}{at}; last lines of '
+            f'{proc.log_path}:\n{tail}')
+
+
+def wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> None:
+    t0 = time.monotonic()
+    missing = interface.expected_edges(running)
+    while time.monotonic() - t0 < timeout:
+        check_alive(supervisor, monitor)
+        if interrupted['flag']:
+            raise KeyboardInterrupt
+        missing = monitor.missing_edges(running)
+        if not missing:
+            say(f'graph connected in {time.monotonic() - t0:.1f} s '
+                f'({len(interface.expected_edges(running | {interface.LAUNCHER}))} topic edges)')
+            return
+        time.sleep(0.1)
+    shown = '; '.join(f'{t}: {p} -> {s}' for t, p, s in missing[:6])
+    raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}')
+
+
+def check_domain_free(monitor, domain: int) -> None:
+    """Refuse a ROS domain another run is using (its nodes would answer ours)."""
+    time.sleep(DISCOVERY_S)
+    names = monitor.get_node_names()
+    launchers = {interface.LAUNCHER} if names.count(interface.LAUNCHER) > 1 else set()
+    foreign = sorted({n for n in names if n in interface.NODE_MODULES} | launchers)
+    if foreign:
+        raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use by another run (found {", ".join(foreign)}); '
+                        f'choose another with --domain-id')
+
+
+def check_alive(supervisor, monitor, restarter: Restarter | None = None) -> None:
+    """RunFailed when a node has died, unless ``restarter`` (sim time running) starts it again."""
+    if monitor.count_publishers(interface.CLOCK) > 1:
+        # The same refusal as check_domain_free's, found later when discovery was slower than its wait.
+        raise RunFailed(f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "?")} is in use by another run (found '
+                        f'a second plant publishing {monitor.resolve_topic_name(interface.CLOCK)}); choose another '
+                        'with --domain-id')
+    sim = monitor.sim_ns / 1e9 if monitor.sim_ns is not None else None
+    for proc in supervisor.dead():
+        if restarter is None or sim is None or not restarter.restart(proc, sim):
+            again = restarter is not None and sim is not None and proc.name in restarter.nodes
+            raise RunFailed(_failure(proc, sim, f' again after {RESTART_LIMIT} restarts' if again else ''))
+
+
+def print_events(monitor, say) -> None:
+    for ev in monitor.take_events():
+        if ev.level != 'OK':
+            say(f'[{ev.node}] {ev.level}: {ev.message}')
+
+
+def follow(monitor, supervisor, params: RunParams, options, interrupted, say, restarter,
+            on_stepping: Callable[[], object]) -> None:
+    """Until the plant says the scenario finished; ``on_stepping()`` once sim time runs."""
+    stall_limit = 3.0 * params.lockstep_timeout_s + 10.0
+    last_ns, last_change = None, time.monotonic()
+    while monitor.finished is None:
+        if monitor.sim_ns is not None:
+            on_stepping()
+        check_alive(supervisor, monitor, restarter)
+        if interrupted['flag']:
+            raise KeyboardInterrupt
+        print_events(monitor, say)
+        now = time.monotonic()
+        sim_ns = monitor.sim_ns
+        if sim_ns != last_ns:
+            last_ns, last_change = sim_ns, now
+        elif sim_ns is not None and now - last_change > stall_limit:
+            raise RunFailed(f'sim time stalled at {sim_ns / 1e9:.2f} s for {stall_limit:.0f} s of wall time')
+        if options.progress is not None and sim_ns is not None:
+            wall = (monitor.last_clock_wall or now) - (monitor.first_clock_wall or now)
+            options.progress(sim_ns / 1e9, params.duration, sim_ns / 1e9 / wall if wall > 0 else None)
+        time.sleep(0.1)
+    if options.progress is not None and monitor.sim_ns is not None:  # the bar's last state, and its newline
+        wall = (monitor.last_clock_wall or 0.0) - (monitor.first_clock_wall or 0.0)
+        options.progress(monitor.sim_ns / 1e9, params.duration, monitor.sim_ns / 1e9 / wall if wall > 0 else None,
+                         True)
+    print_events(monitor, say)
+    fin = monitor.finished
+    # The controllers answer the last state too: wait for their status of it (bounded).
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        counts = {k: len(v) for k, v in monitor.snapshot_rows().items()}
+        if counts['mpc'] >= counts['truth'] and counts['arm'] >= counts['truth']:
+            break
+        time.sleep(0.05)
+    say(f'scenario finished: {fin.message}')
+
+
+def cpu_seconds(supervisor: Supervisor, launcher_start: float) -> dict[str, float]:
+    """CPU time [s] used so far by every running node process (a restarted node: its current process
+    only) and by this launcher since ``launcher_start`` (time.process_time of the run's start)."""
+    out = {p.name: c for p in supervisor.processes if (c := p.cpu_seconds()) is not None}
+    out[interface.LAUNCHER] = time.process_time() - launcher_start
+    return out

@@ -1,0 +1,72 @@
+"""`piperack run` leaves the launcher's process as it found it (piperack.launch.run, launch.supervise):
+os.environ, the SIGINT handler and rclpy, whether ``run()`` returns or raises.  Only the launcher's
+own monitor node starts: the run fails before any node process does."""
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+import rclpy
+
+from piperack import resources
+from piperack.launch import run as launch_run
+from piperack.launch.supervise import RunFailed
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def caller(monkeypatch):
+    """The caller's state: a ROS environment the run must override and give back, its own SIGINT handler."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', '3')
+    monkeypatch.setenv('ROS_LOCALHOST_ONLY', '1')
+    monkeypatch.delenv('ROS_LOG_DIR', raising=False)
+
+    def handler(signum, frame):
+        pass
+
+    previous = signal.signal(signal.SIGINT, handler)
+    yield dict(os.environ), handler
+    signal.signal(signal.SIGINT, previous)
+
+
+def _options(tmp_path):
+    return launch_run.RunOptions(scenario=resources.config_path('case1_stabilization.yaml'), run_dir=tmp_path,
+                                 domain_id=7, say=lambda s: None)
+
+
+def test_a_failed_run_returns_with_the_process_as_it_was(caller, tmp_path, monkeypatch):
+    environ, handler = caller
+    inside = {}
+
+    def domain_taken(monitor, domain):
+        inside.update(environ=dict(os.environ), sigint=signal.getsignal(signal.SIGINT), ok=rclpy.ok())
+        raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use')
+
+    monkeypatch.setattr(launch_run, 'check_domain_free', domain_taken)
+    result = launch_run.run(_options(tmp_path))
+    assert result.exit_code == launch_run.EXIT_FAILED and 'in use' in result.message
+    # During the run the launcher's rclpy ran in the run's domain and caught Ctrl-C itself ...
+    assert inside['ok'] and inside['sigint'] is not handler
+    assert inside['environ']['ROS_DOMAIN_ID'] == '7' and 'ROS_LOCALHOST_ONLY' not in inside['environ']
+    assert inside['environ']['ROS_LOG_DIR'] == str(tmp_path / 'ros_log')
+    # ... and after it, everything is the caller's again.
+    assert dict(os.environ) == environ
+    assert signal.getsignal(signal.SIGINT) is handler
+    assert not rclpy.ok()
+
+
+def test_a_run_that_raises_leaves_the_process_as_it_was(caller, tmp_path, monkeypatch):
+    environ, handler = caller
+
+    class BrokenMonitor:
+        def __init__(self, namespace):
+            raise RuntimeError('no monitor')
+
+    monkeypatch.setattr(launch_run, 'Monitor', BrokenMonitor)
+    with pytest.raises(RuntimeError, match='no monitor'):
+        launch_run.run(_options(tmp_path))
+    assert dict(os.environ) == environ
+    assert signal.getsignal(signal.SIGINT) is handler
+    assert not rclpy.ok()
