@@ -1,0 +1,4 @@
+"""The paper's mathematics, one module per section (README.md, "Where is equation (N)?").
+
+Pure: numpy, Pinocchio, OSQP; no ROS, no PyBullet, and no I/O beyond reading its inputs.
+"""

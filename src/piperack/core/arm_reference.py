@@ -56,7 +56,10 @@ class ArmReferenceError(RuntimeError):
 
 
 class PoseSampler(Protocol):
-    def sample(self, t: float) -> TrajectorySample: ...
+    """A motion of the probe tip that can be sampled in time (a plan, or a plan and its contact stage)."""
+
+    def sample(self, t: float) -> TrajectorySample:
+        """The E-E sample at time ``t`` [s]."""
 
 
 # T_W_S for the arm at q at time t [s]
@@ -65,10 +68,13 @@ RoverPlacement = Callable[[float, np.ndarray], pin.SE3]
 
 def balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackParams, initial_theta: float,
                    settle_s: float, t0: float = 0.0, theta_ref: float = 0.0) -> RoverPlacement:
-    """Where the MPC holds the rover while the arm moves: standing on the support pipe, rolled so that
-    the whole-robot CoM angle (with the arm at q) is theta_nom(t) = theta_0 + (theta_ref - theta_0)
-    s((t - t0) / settle_s), s the quintic rest-to-rest profile: from the start angle to the MPC's
-    setpoint in ``settle_s`` [s], then held there as the arm's CoM moves (the rover rolls with it)."""
+    """Where the MPC holds the rover while the arm moves, as a rover placement (t, q) -> T_W_S.
+
+    Standing on the support pipe, rolled so that the whole-robot CoM angle (with the arm at q) is
+    theta_nom(t) = theta_0 + (theta_ref - theta_0) s((t - t0) / settle_s), s the quintic rest-to-rest
+    profile: from the start angle to the MPC's setpoint in ``settle_s`` [s], then held there as the arm's
+    CoM moves (the rover rolls with it).
+    """
     data = create_data(robot)
 
     def placement(t: float, q: np.ndarray) -> pin.SE3:
@@ -81,8 +87,11 @@ def balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackParams, init
 
 
 def contact_travel(pose: pin.SE3, pipe: PipeParams) -> float:
-    """Distance [m] along the probe's z axis (the probing direction) from the tip at ``pose`` (in W) to
-    the surface of ``pipe`` (a cylinder along x): the first s >= 0 with |(p + s z)_yz - c| = R."""
+    """Distance [m] from the probe tip to a pipe's surface along the probe's z axis.
+
+    Along the probing direction from the tip at ``pose`` (in W) to the surface of ``pipe`` (a cylinder
+    along x): the first s >= 0 with |(p + s z)_yz - c| = R.
+    """
     p = pose.translation[1:] - np.asarray(pipe.center, dtype=float)
     u = pose.rotation[1:, 2]
     a, b, c = float(u @ u), float(p @ u), float(p @ p) - pipe.radius ** 2
@@ -96,11 +105,14 @@ def contact_travel(pose: pin.SE3, pipe: PipeParams) -> float:
 
 @dataclass(frozen=True)
 class ContactApproach:
-    """The plan, followed by its contact stage: after the plan's end t_e the final pose moves along its
-    own z axis (the probing direction) by ``travel`` s((t - t_e) / ``duration``), s the quintic
-    rest-to-rest profile, so that the tip ends on the inspected pipe's surface (``contact_travel``).
-    This is where the force controller takes the probe (eq. (12)), so the whole-arm reference plans the
-    body for it.  In the plan's frame (W); units m, s."""
+    """The plan, followed by its contact stage.
+
+    After the plan's end t_e the final pose moves along its own z axis (the probing direction) by
+    ``travel`` s((t - t_e) / ``duration``), s the quintic rest-to-rest profile, so that the tip ends on
+    the inspected pipe's surface (``contact_travel``).  This is where the force controller takes the
+    probe (eq. (12)), so the whole-arm reference plans the body for it.  In the plan's frame (W); units
+    m, s.
+    """
 
     plan: PoseSampler
     end_time: float
@@ -108,6 +120,7 @@ class ContactApproach:
     duration: float
 
     def sample(self, t: float) -> TrajectorySample:
+        """The plan up to its end, then the approach along the final pose's z axis."""
         if t <= self.end_time:
             return self.plan.sample(t)
         end = self.plan.sample(self.end_time)
@@ -145,6 +158,7 @@ class ArmReferenceParams:
     orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance',
                      'acceleration_limit', 'rover_settle_s'):
             if getattr(self, name) <= 0.0:
@@ -165,8 +179,11 @@ class ArmReferenceParams:
 
 @dataclass(frozen=True)
 class ArmReference:
-    """q_ref and q'_ref on the ticks t_0 + k Ts, k = 0 .. N; q' of tick k holds until tick k + 1 (so
-    q_ref is piecewise linear and exact between ticks), q'_N = 0 (the end of the plan is a rest)."""
+    """The whole-arm reference: q_ref and q'_ref on the ticks t_0 + k Ts, k = 0 .. N.
+
+    q' of tick k holds until tick k + 1 (so q_ref is piecewise linear and exact between ticks), q'_N = 0
+    (the end of the plan is a rest).
+    """
 
     t0: float
     period: float
@@ -193,19 +210,23 @@ class ArmReference:
 
     @property
     def end_time(self) -> float:
+        """Time of the last tick [s]."""
         return self.t0 + (len(self.q) - 1) * self.period
 
     def _tick(self, t: float) -> int:
         return int(min(max(math.floor((t - self.t0) / self.period + 1e-6), 0), len(self.q) - 1))
 
     def ee_sample(self, t: float) -> TrajectorySample:
-        """The E-E motion of q_ref at the tick at or before t: pose, twist and the twist's forward
-        difference.  Before ``world_from`` in the rover frame S (J q'_ref), so that the arm executes q_ref
-        relative to the rover whatever the rover does (the MPC's fast initial roll); from then on in W
-        with the assumed rover placement, so that the probe holds the plan (within the tolerances,
-        exactly at the end) against the rover's roll, as the contact with the pipe needs.  From
-        ``contact_from`` on, the pose of that tick at rest: in the contact stage only the posture
-        follows the probe onto the pipe; along its z the force controller moves it (eq. (11)-(12))."""
+        """The E-E motion of q_ref at the tick at or before t.
+
+        Pose, twist and the twist's forward difference.  Before ``world_from`` in the rover frame S (J
+        q'_ref), so that the arm executes q_ref relative to the rover whatever the rover does (the MPC's
+        fast initial roll); from then on in W with the assumed rover placement, so that the probe holds
+        the plan (within the tolerances, exactly at the end) against the rover's roll, as the contact
+        with the pipe needs.  From ``contact_from`` on, the pose of that tick at rest: in the contact
+        stage only the posture follows the probe onto the pipe; along its z the force controller moves it
+        (eq. (11)-(12)).
+        """
         hold = self._tick(self.contact_from)
         k = min(self._tick(t), hold)
         world = t >= self.world_from
@@ -218,16 +239,20 @@ class ArmReference:
         return TrajectorySample(t, pin.SE3(R[k], p[k]), tw[k].copy(), (tw[k + 1] - tw[k]) / self.period, frame)
 
     def com_sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(c_ref, c'_ref, c''_ref) in S at the tick at or before t: the arm CoM of q_ref, its rate and
-        the rate's forward difference."""
+        """(c_ref, c'_ref, c''_ref) in S at the tick at or before t.
+
+        The arm CoM of q_ref, its rate and the rate's forward difference.
+        """
         k = self._tick(t)
         if t < self.t0 or k == len(self.q) - 1:
             return self.com[k].copy(), np.zeros(3), np.zeros(3)
         return self.com[k].copy(), self.com_rate[k].copy(), (self.com_rate[k + 1] - self.com_rate[k]) / self.period
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(q_ref(t), q'_ref(t)); before t_0 the first configuration and after the end the last one,
-        both at rest."""
+        """(q_ref(t), q'_ref(t)).
+
+        Before t_0 the first configuration and after the end the last one, both at rest.
+        """
         if t <= self.t0:
             return self.q[0].copy(), np.zeros(self.q.shape[1])
         k = int(math.floor((t - self.t0) / self.period + 1e-6))
@@ -291,8 +316,11 @@ def constraint_names(robot: RobotModel, skeleton: Skeleton) -> list[str]:
 
 def _joint_box(q: np.ndarray, dq_prev: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, v_max: np.ndarray,
                a_max: float, dt: float) -> np.ndarray:
-    """(2, n) bounds on q'_k: speed limit; position limits, braking at a_max in time (v <= sqrt(2 a_max
-    (q_max - q))); acceleration limit where it is compatible with those (the limits win where not)."""
+    """(2, n) bounds on q'_k.
+
+    Speed limit; position limits, braking at a_max in time (v <= sqrt(2 a_max (q_max - q))); acceleration
+    limit where it is compatible with those (the limits win where not).
+    """
     room_hi, room_lo = np.maximum(q_hi - q, 0.0), np.maximum(q - q_lo, 0.0)
     hi = np.minimum(v_max, np.minimum(room_hi / dt, np.sqrt(2.0 * a_max * room_hi)))
     lo = -np.minimum(v_max, np.minimum(room_lo / dt, np.sqrt(2.0 * a_max * room_lo)))
@@ -319,15 +347,18 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
                         plan: PoseSampler, start_time: float, end_time: float, q0: np.ndarray,
                         params: ArmReferenceParams = ArmReferenceParams(),
                         avoidance: AvoidanceParams = AvoidanceParams(), world_after: float = 0.0) -> ArmReference:
-    """q_ref, q'_ref for ``plan`` (samples in 'world', or in 'rover') on the ticks from ``start_time``
-    to ``end_time`` [s], starting at ``q0`` (see the module docstring), with the rover at ``rover_pose``
-    = T_W_S: fixed, or a placement (t, q) -> T_W_S such as :func:`balanced_rover` (evaluated at q_k
-    for tick k: quasi-static, the roll's dependence on q is not in the gradients).  Deterministic.
-    Raises ArmReferenceError naming the time, the error and the binding constraints if the plan cannot
-    be followed, or if q0 starts inside a clearance.  ``ee_sample`` is in W from ``start_time +
-    world_after`` on (see :meth:`ArmReference.ee_sample`).  With ``params.contact_s`` > 0 (a plan in W)
-    the ticks continue after ``end_time`` through the contact stage (:class:`ContactApproach`), where
-    the link - inspected pipe rows keep ``params.contact_safe_distance`` instead of ``safe_distance``."""
+    """The whole-arm reference q_ref, q'_ref that executes ``plan``.
+
+    On the ticks from ``start_time`` to ``end_time`` [s] (``plan``: samples in 'world', or in 'rover'),
+    starting at ``q0`` (see the module docstring), with the rover at ``rover_pose`` = T_W_S: fixed, or a
+    placement (t, q) -> T_W_S such as :func:`balanced_rover` (evaluated at q_k for tick k: quasi-static,
+    the roll's dependence on q is not in the gradients).  Deterministic.  Raises ArmReferenceError naming
+    the time, the error and the binding constraints if the plan cannot be followed, or if q0 starts
+    inside a clearance.  ``ee_sample`` is in W from ``start_time + world_after`` on (see
+    :meth:`ArmReference.ee_sample`).  With ``params.contact_s`` > 0 (a plan in W) the ticks continue
+    after ``end_time`` through the contact stage (:class:`ContactApproach`), where the link - inspected
+    pipe rows keep ``params.contact_safe_distance`` instead of ``safe_distance``.
+    """
     params.validate()
     n, dt = robot.n, params.period
     plan_steps = int(math.ceil((end_time - start_time) / dt - 1e-9))
@@ -471,8 +502,11 @@ def build_for_balanced_rover(robot: RobotModel, rover: RoverParams, rack: RackPa
                              start_time: float, end_time: float, q0: np.ndarray, initial_theta: float,
                              params: ArmReferenceParams = ArmReferenceParams(),
                              avoidance: AvoidanceParams = AvoidanceParams()) -> ArmReference:
-    """:func:`build_arm_reference` with the rover where the MPC holds it (:func:`balanced_rover`, from
-    ``initial_theta`` to 0 in ``params.rover_settle_s``): what the arm controller node builds."""
+    """:func:`build_arm_reference` with the rover where the MPC holds it.
+
+    The rover placement is :func:`balanced_rover`, from ``initial_theta`` to 0 in
+    ``params.rover_settle_s``: what the arm controller node builds.
+    """
     placement = balanced_rover(robot, rover, rack, initial_theta, params.rover_settle_s, start_time)
     return build_arm_reference(robot, rack, placement, plan, start_time, end_time, q0, params, avoidance,
                                world_after=params.rover_settle_s)
@@ -487,21 +521,29 @@ def rover_pose(rover: RoverParams, rack: RackParams, roll: float) -> pin.SE3:
 def plan_posture(model: RobotModel, rover: RoverParams, rack: RackParams, plan,
                  initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
                  avoidance: AvoidanceParams) -> ArmReference:
-    """The whole-arm reference q_ref(t) of the plan from the configuration q0, with the rover where the
-    MPC holds it (piperack.core.arm_reference.build_for_balanced_rover: from ``initial_theta`` to 0)."""
+    """The whole-arm reference q_ref(t) of the plan from the configuration q0.
+
+    With the rover where the MPC holds it (piperack.core.arm_reference.build_for_balanced_rover: from
+    ``initial_theta`` to 0).
+    """
     return build_for_balanced_rover(model, rover, rack, plan, float(plan.t[0]), plan.duration, q0, initial_theta,
                                     params, avoidance)
 
 
 def hold_reference(model: RobotModel, data: ModelData, q0: np.ndarray, t: float) -> TrajectorySample:
-    """Without a plan: the E-E pose of q0 held in the rover frame S, so the folded arm keeps its
-    configuration and the robot's CoM stays fixed in S (Sec. 8.1) while the rover rolls."""
+    """The E-E reference without a plan: the pose of q0, held in the rover frame S.
+
+    So the folded arm keeps its configuration and the robot's CoM stays fixed in S (Sec. 8.1) while the
+    rover rolls.
+    """
     return TrajectorySample(t, ee_pose(model, data, q0), np.zeros(6), np.zeros(6), 'rover')
 
 
 def desired_position_in_world(ref: TrajectorySample, rover: RoverParams, rack: RackParams, roll: float) -> np.ndarray:
-    """The desired E-E position in W (/arm/status ee_*_des), a rover-frame reference placed with the
-    rover standing at the measured roll."""
+    """The desired E-E position in W (/arm/status ee_*_des).
+
+    A rover-frame reference is placed with the rover standing at the measured roll.
+    """
     if ref.frame == 'world':
         return ref.pose.translation.copy()
     return rover_pose(rover, rack, roll).act(ref.pose.translation)

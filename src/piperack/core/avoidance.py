@@ -68,6 +68,7 @@ class AvoidanceParams:
     max_effective_mass: float = 1.0   # m_max [kg]
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if not 0.0 < self.d0 < self.d_start:
             raise ValueError(f'need 0 < d0 < d_start, got d0={self.d0}, d_start={self.d_start}')
         for name in ('k1_pipe', 'k2_pipe', 'k1_self', 'k2_self', 'link_radius', 'tilt_radius', 'probe_radius',
@@ -106,11 +107,13 @@ def _self_profile(d: np.ndarray, p: AvoidanceParams) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Skeleton:
-    """Which links carry capsules and which pairs are checked (fixed for a model), with the index tables
-    of the batched evaluation (built once by :func:`build_skeleton`).
+    """Which links carry capsules and which pairs are checked (fixed for a model).
+
+    With the index tables of the batched evaluation (built once by :func:`build_skeleton`).
 
     Rows of the batched evaluation: 2 s + k the clearance of segment s to pipe k (k = 0 support,
-    1 inspected), then 2 m + i the clearance of pair i."""
+    1 inspected), then 2 m + i the clearance of pair i.
+    """
 
     seg_joint: np.ndarray    # (m,) Pinocchio joint id of the link carrying segment s (its start joint)
     radius: np.ndarray       # (m,) capsule radius of segment s [m]
@@ -163,10 +166,12 @@ class AvoidanceResult:
 
     @property
     def min_pipe_distance(self) -> float:
+        """The smallest link-pipe clearance [m]."""
         return float(self.pipe_distance.min())
 
     @property
     def min_self_distance(self) -> float:
+        """The smallest link-link clearance [m] (inf without checked pairs)."""
         return float(self.self_distance.min()) if self.self_distance.size else float('inf')
 
 
@@ -187,11 +192,14 @@ def _clamp01(x: np.ndarray) -> np.ndarray:
 
 def _closest_parameters(a: np.ndarray, e: np.ndarray, b: np.ndarray, c: np.ndarray, f: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
-    """Ericson's (5.1.9) clamped parameters (s, t) of the closest points p1 + s d1, p2 + t d2 of two
-    segments, from a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r, r = p1 - p2 (rows).
+    """Ericson's (5.1.9) clamped parameters (s, t) of the closest points of two segments.
+
+    The points are p1 + s d1, p2 + t d2, from a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r, r = p1
+    - p2 (rows).
 
     s of the lines (0 for parallel segments), clamped; t for that s, and where t had to be clamped,
-    s again for the clamped t ((b t - c) / a, i.e. -c / a at t = 0 and (b - c) / a at t = 1)."""
+    s again for the clamped t ((b t - c) / a, i.e. -c / a at t = 0 and (b - c) / a at t = 1).
+    """
     tiny = 1e-12
     ae = a * e
     denom = ae - b * b
@@ -216,8 +224,11 @@ def segment_segment(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarr
 
 def _pipes(starts: np.ndarray, dirs: np.ndarray, pipes_yz: np.ndarray, points: np.ndarray, offsets: np.ndarray
            ) -> None:
-    """Closest point of every segment to each pipe axis (the lines along x through (y, z) = pipes_yz[k])
-    into ``points`` (m, 2, 3), and its y-z offset from the axis into ``offsets`` (m, 2, 2)."""
+    """Closest point of every segment to each pipe axis.
+
+    The axes are the lines along x through (y, z) = pipes_yz[k]; the points go into ``points`` (m, 2, 3),
+    and its y-z offset from the axis into ``offsets`` (m, 2, 2).
+    """
     d = dirs[:, 1:]
     dd = np.einsum('ij,ij->i', d, d)
     t = np.einsum('ikj,ij->ik', pipes_yz[None] - starts[:, None, 1:], d) / np.where(dd > 0.0, dd, 1.0)[:, None]
@@ -226,9 +237,11 @@ def _pipes(starts: np.ndarray, dirs: np.ndarray, pipes_yz: np.ndarray, points: n
 
 
 def _pairs(X: np.ndarray, sk: Skeleton, p_b: np.ndarray, diff: np.ndarray) -> None:
-    """Closest points of the checked segment pairs, from X = [starts; directions] (2 m, 3): p_b into
-    ``p_b`` (p, 3), p_a - p_b into ``diff``.  Every dot product of Ericson's algorithm is an entry of the
-    one Gram matrix X X^T (c = d_a.s_a - d_a.s_b, f = d_b.s_a - d_b.s_b)."""
+    """Closest points of the checked segment pairs, from X = [starts; directions] (2 m, 3).
+
+    p_b goes into ``p_b`` (p, 3), p_a - p_b into ``diff``.  Every dot product of Ericson's algorithm is
+    an entry of the one Gram matrix X X^T (c = d_a.s_a - d_a.s_b, f = d_b.s_a - d_b.s_b).
+    """
     a, e, b, c_a, c_b, f_a, f_b = (X @ X.T).take(sk.gram_index)
     s, t = _closest_parameters(a, e, b, c_a - c_b, f_a - f_b)
     s_a, d_a, s_b, d_b = X.take(sk.pair_rows, 0)
@@ -271,11 +284,13 @@ def _geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarra
 
 
 def _gradients(data: pin.Data, points: np.ndarray, normals: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Rows u^T J(p) (k, n) for unit normals u at points p, with their ``Skeleton.row_mask`` rows.  A pipe
-    row is J_p^T u of its closest point (see :func:`point_jacobians_transpose`); a pair row
-    u^T (J(p_a) - J(p_b)) is minus the columns of J(p_b)^T u of the joints that do not move p_a: the
-    joints that move both links move them rigidly, i.e. p_a - p_b, which is parallel to u, only rotates
-    and the distance does not change."""
+    """Rows u^T J(p) (k, n) for unit normals u at points p, with their ``Skeleton.row_mask`` rows.
+
+    A pipe row is J_p^T u of its closest point (see :func:`point_jacobians_transpose`); a pair row u^T
+    (J(p_a) - J(p_b)) is minus the columns of J(p_b)^T u of the joints that do not move p_a: the joints
+    that move both links move them rigidly, i.e. p_a - p_b, which is parallel to u, only rotates and the
+    distance does not change.
+    """
     w = np.empty((len(points), 6))
     w[:, :3] = normals
     w[:, 3:] = cross_rows(points, normals)
@@ -290,7 +305,8 @@ class Clearances:
     the axis in the y-z plane; self rows: u_i^T (J(p_a) - J(p_b)), u_i = (p_a - p_b) / |p_a - p_b|.  A
     distance changes by grad_i . dq dt to first order (the closest points move along the segments only
     to second order).  Unchecked pipe rows (the last links against the inspected pipe) are +inf with a
-    zero gradient; coincident self axes get a zero gradient (no direction)."""
+    zero gradient; coincident self axes get a zero gradient (no direction).
+    """
 
     pipe_distance: np.ndarray     # (m, 2) segment s to [support, inspected] pipe surface [m]
     pipe_gradient: np.ndarray     # (m, 2, n) [m/rad]
@@ -302,8 +318,10 @@ class Clearances:
 
 def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
                ) -> Clearances:
-    """Link-pipe and link-link clearances of the capsule skeleton and their gradients, from the
-    placements and joint Jacobians in ``data`` (after ``pin.computeJointJacobians``)."""
+    """Link-pipe and link-link clearances of the capsule skeleton and their gradients.
+
+    From the placements and joint Jacobians in ``data`` (after ``pin.computeJointJacobians``).
+    """
     g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
     m2 = 2 * len(sk.seg_joint)
     normals = g.offsets / np.maximum(g.distance, 1e-9)[:, None]
@@ -345,8 +363,11 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
 
 def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndarray, directions: np.ndarray
                               ) -> np.ndarray:
-    """Rows J_p^T u (k, n) for unit forces u (k, 3) at points p (k, 3) in S on the given links (Pinocchio
-    joint ids) of a serial chain: joint j transmits the spatial force (u, p x u) iff j <= link."""
+    """Rows J_p^T u (k, n) for unit forces u (k, 3) at points p (k, 3) in S on the given links.
+
+    The links are Pinocchio joint ids of a serial chain: joint j transmits the spatial force (u, p x u)
+    iff j <= link.
+    """
     w = np.hstack([directions, cross_rows(points, directions)])
     n = data.J.shape[1]
     return (w @ data.J) * (np.arange(1, n + 1)[None, :] <= links[:, None])

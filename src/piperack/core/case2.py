@@ -73,8 +73,11 @@ class ScenarioConfig:
 
 @dataclass(frozen=True)
 class TimingConfig:
-    """Segment durations [s]: ``given`` (the paper's) or ``limits`` (derived from ``limits``, then
-    only ``hold_s`` is used from here)."""
+    """How the segment durations [s] are chosen.
+
+    ``given`` (the paper's) or ``limits`` (derived from ``limits``, then only ``hold_s`` is used from
+    here).
+    """
 
     mode: Literal['given', 'limits'] = 'given'
     unfold_s: float = 6.0
@@ -85,6 +88,7 @@ class TimingConfig:
     limits: MotionLimits = MotionLimits()
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('unfold_s', 'path_s', 'approach_s'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
@@ -94,15 +98,19 @@ class TimingConfig:
 
 @dataclass(frozen=True)
 class FinalPoseConfig:
-    """The inspection pose: probe tip ``standoff`` below the inspected pipe's surface, reached by a
-    vertical segment of ``approach_length`` from below [m], its x axis along the pipe turned by
-    ``probe_roll`` [rad] about the probe axis (z, up) on that segment."""
+    """The inspection pose and its approach.
+
+    The probe tip ``standoff`` below the inspected pipe's surface, reached by a vertical segment of
+    ``approach_length`` from below [m], its x axis along the pipe turned by ``probe_roll`` [rad] about
+    the probe axis (z, up) on that segment.
+    """
 
     standoff: float = 0.01
     approach_length: float = 0.10
     probe_roll: float = 0.0   # rotation of the inspection pose about the probe axis, on the approach [rad]
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.standoff < 0.0:
             raise ValueError(f'standoff: must be >= 0, got {self.standoff}')
         if self.approach_length <= 0.0:
@@ -120,12 +128,15 @@ class PlannerNodeConfig:
     use_sim_time: bool = True
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.publish_rate_hz <= 0.0:
             raise ValueError(f'publish_rate_hz: must be > 0, got {self.publish_rate_hz}')
 
 
 @dataclass(frozen=True)
 class Case2Config:
+    """The planner's whole configuration: the scenario (shared with the arm controller) and the node's own."""
+
     scenario: ScenarioConfig
     node: PlannerNodeConfig
     description: Description
@@ -170,6 +181,7 @@ class Case2Plan:
 
     @property
     def duration(self) -> float:
+        """Duration of the planned motion [s]."""
         return self.trajectory.duration
 
     def sample(self, t: float) -> TrajectorySample:
@@ -199,9 +211,12 @@ def inspection_pose(pipe_center: tuple[float, float], pipe_radius: float, x: flo
 
 def _check_unplanned_segments(rest: np.ndarray, first: np.ndarray, approach: np.ndarray, goal: np.ndarray,
                               obstacles: tuple[Obstacle, ...], inflation: float) -> None:
-    """The two segments Algorithm 1 does not plan must stay outside the inflated obstacles: the unfold
-    (rest -> first inspection pose), and the approach except against the inspected pipe, which it
-    meets from below by construction, ending ``standoff`` from its surface.  Exact, in y-z."""
+    """Check that the two segments Algorithm 1 does not plan stay outside the inflated obstacles.
+
+    They are the unfold (rest -> first inspection pose), and the approach except against the inspected
+    pipe, which it meets from below by construction, ending ``standoff`` from its surface.  Exact, in
+    y-z.
+    """
     for o in obstacles:
         d = segment_clearance(rest[1:], first[1:], [o])
         if d <= inflation:
@@ -218,8 +233,10 @@ def _check_unplanned_segments(rest: np.ndarray, first: np.ndarray, approach: np.
 
 def plan_case2(scenario_path: str | Path, overrides: Mapping[str, Any] | None = None,
                model: rm.RobotModel | None = None) -> Case2Plan:
-    """Build the Case-2 plan from a scenario file (see the module docstring).  Raises PlanningError
-    if no collision-free path exists, ConfigError for a bad scenario file."""
+    """Build the Case-2 plan from a scenario file (see the module docstring).
+
+    Raises PlanningError if no collision-free path exists, ConfigError for a bad scenario file.
+    """
     cfg = load_case2_config(scenario_path, overrides)
     model = model or rm.load_robot_model()
     data = rm.create_data(model)
@@ -282,8 +299,10 @@ def _times(plan: Case2Plan, dt: float) -> np.ndarray:
 
 
 def probe_clearance(plan: Case2Plan, dt: float = 0.01) -> tuple[float, float]:
-    """(smallest distance of the probe tip to any true obstacle surface [m], time it occurs [s]),
-    sampled every ``dt``."""
+    """The probe tip's closest approach to the obstacles, sampled every ``dt``.
+
+    (smallest distance of the probe tip to any true obstacle surface [m], time it occurs [s]).
+    """
     best, when = math.inf, 0.0
     for t in _times(plan, dt):
         yz = plan.sample(t).pose.translation[1:]

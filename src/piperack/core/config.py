@@ -32,8 +32,10 @@ class ConfigError(ValueError):
 
 
 def read_yaml(path: Path, missing: str, error: type[Exception] = ConfigError) -> Any:
-    """The YAML document of ``path``; ``error`` naming the file when it is absent (``missing``) or not
-    YAML."""
+    """The YAML document of ``path``.
+
+    ``error`` names the file when it is absent (``missing``) or not YAML.
+    """
     if not path.is_file():
         raise error(f'{path}: {missing}')
     try:
@@ -43,8 +45,9 @@ def read_yaml(path: Path, missing: str, error: type[Exception] = ConfigError) ->
 
 
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read a ROS 2 parameter YAML file into ``{node_name: parameters}`` (a block keyed by a node's full
-    name, ``/robot1/mpc_node``, is the node ``mpc_node``'s).
+    """Read a ROS 2 parameter YAML file into ``{node_name: parameters}``.
+
+    A block keyed by a node's full name, ``/robot1/mpc_node``, is the node ``mpc_node``'s).
 
     Raises ConfigError if the file is missing, is not YAML, or is not in ``node: ros__parameters:`` form.
     """

@@ -22,6 +22,7 @@ class ForceProfile:
     ramp_duration_s: float = 2.0
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if len(self.levels_N) != len(self.ramp_start_s) or not self.levels_N:
             raise ValueError(f'levels_N and ramp_start_s need the same (non-zero) length, got '
                              f'{len(self.levels_N)} and {len(self.ramp_start_s)}')
@@ -48,7 +49,7 @@ class ForceProfile:
         return f
 
     def rate(self, t: float) -> float:
-        """d f_des / dt [N/s]."""
+        """Rate of the force reference, d f_des / dt [N/s]."""
         for start, lo, hi in self._ramps():
             if start < t < start + self.ramp_duration_s:
                 return (hi - lo) * quintic((t - start) / self.ramp_duration_s)[1] / self.ramp_duration_s

@@ -57,7 +57,7 @@ def rotate(roll: float, v: np.ndarray) -> np.ndarray:
 
 
 def com_angle(com: np.ndarray, center: np.ndarray) -> float:
-    """theta = atan2 of C_0 - O from the vertical (positive about +x)."""
+    """The angle theta = atan2 of C_0 - O from the vertical (positive about +x)."""
     d = np.asarray(com, dtype=float)[:2] - np.asarray(center, dtype=float)[:2]
     return math.atan2(-d[0], d[1])
 
@@ -90,8 +90,11 @@ def wheel_centers(rover: RoverParams, origin: np.ndarray, roll: float) -> tuple[
 
 def rover_pipe_geometry(rover: RoverParams, pipe: PipeParams, origin: np.ndarray, roll: float,
                         com_in_s: np.ndarray) -> RoverPipeGeometry:
-    """The Sec. 6 parameters for the rover with S at ``origin`` (y, z in W), rolled by ``roll``,
-    and the whole-robot CoM ``com_in_s`` (3-vector in S)."""
+    """The Sec. 6 parameters of the rover at one pose.
+
+    S at ``origin`` (y, z in W), rolled by ``roll``, and the whole-robot CoM ``com_in_s`` (3-vector in
+    S).
+    """
     origin = np.asarray(origin, dtype=float)
     center = np.asarray(pipe.center, dtype=float)
     c0 = origin + rotate(roll, np.asarray(com_in_s, dtype=float)[1:3])

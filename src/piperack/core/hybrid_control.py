@@ -87,6 +87,7 @@ class HybridParams:
     stabilization: StabilizationParams = field(default_factory=StabilizationParams)
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('period', 'k_p', 'k_d'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
@@ -115,8 +116,11 @@ def load_hybrid_params(path: str | Path, node: str = CONFIG_NODE) -> HybridParam
 
 
 def cosine_step(d: float, d_contact: float, d_free: float) -> float:
-    """lambda(d): 1 for d <= d_contact, 0 for d >= d_free, 0.5 (1 + cos(pi (d - d_c) / (d_f - d_c)))
-    in between (C^1: zero slope at both ends)."""
+    """The contact blend lambda(d) of the selection matrix, from the surface distance d.
+
+    1 for d <= d_contact, 0 for d >= d_free, 0.5 (1 + cos(pi (d - d_c) / (d_f - d_c))) in between (C^1:
+    zero slope at both ends).
+    """
     if d <= d_contact:
         return 1.0
     if d >= d_free:
@@ -145,6 +149,8 @@ class HybridState:
 
 @dataclass(frozen=True)
 class Diagnostics:
+    """One step's diagnostics of the hybrid controller (the /arm/status fields)."""
+
     lam: float
     surface_distance: float              # probe tip to inspected pipe surface [m]
     roll: float                          # the filtered roll the step used [rad]
@@ -166,6 +172,8 @@ class Diagnostics:
 
 @dataclass(frozen=True)
 class HybridOutput:
+    """One step's result: the joint torques, the controller's memory for the next step, its diagnostics."""
+
     tau: np.ndarray                      # (n,) joint torques [N m]
     state: HybridState
     diagnostics: Diagnostics
@@ -173,8 +181,11 @@ class HybridOutput:
 
 
 class HybridController:
-    """Eqs. (11)-(17) for one arm; holds only reusable Pinocchio/numpy workspaces (no control memory:
-    that travels in :class:`HybridState`), so ``step`` is deterministic."""
+    """Eqs. (11)-(17) for one arm.
+
+    Holds only reusable Pinocchio/numpy workspaces (no control memory: that travels in
+    :class:`HybridState`), so ``step`` is deterministic.
+    """
 
     def __init__(self, robot: RobotModel, rover: RoverParams, rack: RackParams,
                  params: HybridParams = HybridParams(), posture: ArmReference | None = None):
@@ -201,7 +212,9 @@ class HybridController:
 
     def set_posture_reference(self, posture: ArmReference | None) -> None:
         """The whole-arm reference q_ref(t) of the posture task (None: damping of the self-motion only).
-        Set once, before the run: it is part of the controller's fixed data, like the gains."""
+
+        Set once, before the run: it is part of the controller's fixed data, like the gains.
+        """
         if posture is not None and posture.q.shape[1] != self.robot.n:
             raise ValueError(f'posture reference has {posture.q.shape[1]} joints, the arm {self.robot.n}')
         stab = self.params.stabilization
@@ -215,14 +228,16 @@ class HybridController:
 
     def _relative_to_posture(self, request: StabilizationRequest, t: float, am: ArmMoment, pipe_center: np.ndarray,
                              offset: float) -> StabilizationRequest:
-        """The rover task around the posture reference, written as the request M'* of the unchanged
-        task sigma'' = -k_d (sigma' - k_r M'*) (docs/ARM_REFERENCE.md):
+        """The rover task around the posture reference, as the request M'* of the priority-2 task.
+
+        The task is unchanged, sigma'' = -k_d (sigma' - k_r M'*) (docs/ARM_REFERENCE.md):
 
             sigma'' = sigma''_ref + K_Ps (sigma_ref + offset - sigma) + K_Ds (sigma'_ref + k_r M* - sigma'),
 
         sigma_ref = sigma(q_ref), offset = int k_r M* dt.  Why: the planned motion's own weight shift
         is no disturbance for the task to damp, and sigma cannot drift off sigma_ref through the
-        posture task, which lies below it; the MPC's request keeps its meaning (a rate of sigma)."""
+        posture task, which lies below it; the MPC's request keeps its meaning (a rate of sigma).
+        """
         stab, p = self.params.stabilization, self.params
         if self.posture is None:
             raise RuntimeError('the weight-shift task follows the posture reference: set it first')
@@ -260,8 +275,11 @@ class HybridController:
     def step(self, state: HybridState, q: np.ndarray, dq: np.ndarray, roll: float, roll_rate: float,
              reference: TrajectorySample, f_des: float, request: StabilizationRequest,
              wrench: np.ndarray) -> HybridOutput:
-        """One control step.  ``f_des``: pressing force wanted along the probe's z [N] (>= 0);
-        ``wrench``: (6,) wrench the pipe exerts on the probe, in B, [f; m] (the /probe/wrench topic)."""
+        """One control step.
+
+        ``f_des``: pressing force wanted along the probe's z [N] (>= 0); ``wrench``: (6,) wrench the pipe
+        exerts on the probe, in B, [f; m] (the /probe/wrench topic).
+        """
         p, arm, data = self.params, self.arm, self.data
         ee = self.robot.ee_frame
         roll = self.filtered_roll(state, roll, roll_rate)
@@ -399,13 +417,16 @@ class HybridController:
         return HybridOutput(tau, HybridState(integral, lam, offset, contact, roll, roll_rate), diag, ddq)
 
     def filtered_roll(self, state: HybridState, roll: float, roll_rate: float) -> float:
-        """Complementary filter of the roll: the prediction from the previous estimate and the measured
-        rate (trapezoidal), corrected toward the measured roll with gain c = ``roll_filter``:
+        """Complementary filter of the roll.
+
+        The prediction from the previous estimate and the measured rate (trapezoidal), corrected toward
+        the measured roll with gain c = ``roll_filter``:
 
             roll_pred = roll_f,k-1 + Ts (rate_k-1 + rate_k) / 2,  roll_f,k = roll_pred + c (roll_k - roll_pred).
 
         The rate carries the motion without lag; the roll's white noise is attenuated to
-        sqrt(c / (2 - c)) of its sigma (0.16 at c = 0.05).  c = 1 (or no estimate yet) is the raw roll."""
+        sqrt(c / (2 - c)) of its sigma (0.16 at c = 0.05).  c = 1 (or no estimate yet) is the raw roll.
+        """
         c = self.params.roll_filter
         if c >= 1.0 or not math.isfinite(state.roll):
             return roll

@@ -1,6 +1,7 @@
-"""What the arm's own motion can do to theta when the wheels are saturated (Sec. 6-7.2, the paper's
-claim that "the stabilization task leverages the ... snake-like arm's dynamics" when the wheel torques
-saturate).  Derivation and the measured consequences: docs/STABILIZATION.md, "The bound".
+"""What the arm's own motion can do to theta when the wheels are saturated (Sec. 6-7.2).
+
+The paper claims that "the stabilization task leverages the ... snake-like arm's dynamics" when the wheel
+torques saturate).  Derivation and the measured consequences: docs/STABILIZATION.md, "The bound".
 
 About the support pipe's axis (the line along x through o; the normal forces of the pipe on the wheels
 pass through it) only gravity and the wheels' traction have a moment, so the whole robot's angular
@@ -46,8 +47,11 @@ class InternalMotion:
 
 def internal_angle_jacobian(robot: RobotModel, data: ModelData, q: np.ndarray, pipe_center: np.ndarray,
                             A_o: np.ndarray, I_pipe: float) -> InternalMotion:
-    """e(q) of (IM-1) for the arm at ``q``: ``pipe_center`` is o in S [m], ``A_o`` the arm's momentum row
-    about the pipe axis [kg m^2] and ``I_pipe`` the whole robot's inertia about it [kg m^2]."""
+    """e(q) of (IM-1) for the arm at ``q``.
+
+    ``pipe_center`` is o in S [m], ``A_o`` the arm's momentum row about the pipe axis [kg m^2] and
+    ``I_pipe`` the whole robot's inertia about it [kg m^2].
+    """
     d = rm.robot_com(robot, data, q) - pipe_center
     Jc = rm.robot_com_jacobian(robot, data, q)
     r2 = d[1] ** 2 + d[2] ** 2
@@ -57,8 +61,10 @@ def internal_angle_jacobian(robot: RobotModel, data: ModelData, q: np.ndarray, p
 
 
 def max_internal_angle_rate(e: np.ndarray, J: np.ndarray | None, v_max: np.ndarray) -> float:
-    """(IM-2): the largest |e q'| [rad/s] over joint rates |q'_i| <= ``v_max`` [rad/s] that keep the
-    task J q' = 0 (``J`` None: the arm free)."""
+    """(IM-2): the largest |e q'| [rad/s] over the joint rates that keep the task.
+
+    Over |q'_i| <= ``v_max`` [rad/s] with J q' = 0 (``J`` None: the arm free).
+    """
     bounds = list(zip(-np.asarray(v_max, dtype=float), np.asarray(v_max, dtype=float)))
     A_eq = None if J is None else np.asarray(J, dtype=float)
     b_eq = None if A_eq is None else np.zeros(A_eq.shape[0])

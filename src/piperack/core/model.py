@@ -106,6 +106,7 @@ class ArmConfiguration:
     @classmethod
     def from_mapping(cls, model: RobotModel, mapping: dict[str, float], default: float = 0.0
                      ) -> 'ArmConfiguration':
+        """The configuration of ``mapping`` (name -> value), ``default`` for the joints it does not name."""
         unknown = sorted(set(mapping) - set(model.joint_names))
         if unknown:
             raise KeyError(f'unknown arm joint(s) {unknown}; joints are {list(model.joint_names)}')
@@ -113,6 +114,7 @@ class ArmConfiguration:
 
     @classmethod
     def from_vector(cls, model: RobotModel, q) -> 'ArmConfiguration':
+        """The configuration of the vector ``q`` in the model's joint order."""
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (model.n,):
             raise ValueError(f'expected {model.n} arm joint values, got {q.shape[0]}')
@@ -122,6 +124,7 @@ class ArmConfiguration:
         return float(self.values[self.names.index(name)])
 
     def as_dict(self) -> dict[str, float]:
+        """Joint name -> value [rad]."""
         return {n: float(v) for n, v in zip(self.names, self.values)}
 
 
@@ -196,7 +199,7 @@ def arm_com(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
 
 
 def arm_com_jacobian(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
-    """d CoM_manip / dq, 3 x n, in S."""
+    """Jacobian of the arm's CoM, d CoM_manip / dq, 3 x n, in S."""
     return np.array(pin.jacobianCenterOfMass(model.arm, data.arm, q))
 
 
@@ -206,7 +209,7 @@ def robot_com(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
 
 
 def robot_com_jacobian(model: RobotModel, data: ModelData, q: np.ndarray) -> np.ndarray:
-    """d C_0 / dq, 3 x n, in S (the rover's own CoM is fixed in S)."""
+    """Jacobian of the whole-robot CoM, d C_0 / dq, 3 x n, in S (the rover's own CoM is fixed in S)."""
     return arm_com_jacobian(model, data, q) * (model.arm_mass / model.total_mass)
 
 

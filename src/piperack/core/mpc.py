@@ -56,6 +56,7 @@ class MpcCommand:
 
     @property
     def ok(self) -> bool:
+        """False for a fallback step (u is the last safe command)."""
         return not self.status.startswith('error')
 
     @property
@@ -65,8 +66,11 @@ class MpcCommand:
 
 
 def terminal_weight(model: RoverModel, geo: RoverPipeGeometry, params: MpcParams) -> np.ndarray:
-    """P of the terminal cost sigma x'Px and set x'Px <= delta: the DARE solution of (6) linearised at
-    theta = 0 with the inputs the controller may use (F_p only if ``use_arm_force``)."""
+    """P of the terminal cost sigma x'Px and of the terminal set x'Px <= delta.
+
+    The DARE solution of (6) linearised at theta = 0 with the inputs the controller may use (F_p only if
+    ``use_arm_force``).
+    """
     A, B = rd.jacobians(model, geo, np.zeros(2), params.sample_time)
     cols = [0, 1, 2] if params.use_arm_force else [1, 2]
     return scipy.linalg.solve_discrete_are(A, B[:, cols], np.diag(params.q_diag),
@@ -81,15 +85,17 @@ TERMINAL_REFRESH_REL = 1.0e-3
 
 def offset_free_target(beta: tuple[float, float, float], d_acc: float, r: np.ndarray, u_hi: np.ndarray
                        ) -> np.ndarray:
-    """u_s = argmin u'Ru s.t. beta.u = -d_acc, |u| <= u_hi: the input that holds x = 0 against the
-    disturbance d (d_acc = d / I [rad/s^2]), the target of the offset-free MPC (docs/MPC.md, "Target
+    """u_s = argmin u'Ru s.t. beta.u = -d_acc, |u| <= u_hi: the target of the offset-free MPC.
+
+    The input that holds x = 0 against the disturbance d (d_acc = d / I [rad/s^2]; docs/MPC.md, "Target
     within the bounds").  ``u_hi`` are the target's bounds: (9) with the wheels limited to
     ``target_wheel_share`` of theirs, 0 for an input the controller may not use.  Without bounds the
-    target of a disturbance beyond the wheels' authority asks for wheel torques they cannot give and
-    the QP weighs F_p against that unreachable target instead of the held state; without the share the
-    wheels hold the target at their limit with nothing left for the feedback.  Exact for a diagonal R
-    and one equality: an input whose share leaves its box is fixed at the bound and the rest re-shared.
-    If even every bound cannot hold d the target is the bounds (the QP's slacks then say so)."""
+    target of a disturbance beyond the wheels' authority asks for wheel torques they cannot give and the
+    QP weighs F_p against that unreachable target instead of the held state; without the share the wheels
+    hold the target at their limit with nothing left for the feedback.  Exact for a diagonal R and one
+    equality: an input whose share leaves its box is fixed at the bound and the rest re-shared.  If even
+    every bound cannot hold d the target is the bounds (the QP's slacks then say so).
+    """
     b = np.asarray(beta, dtype=float) * (np.asarray(u_hi) > 0.0)
     u = np.zeros(len(b))
     free = b != 0.0
@@ -108,8 +114,11 @@ def offset_free_target(beta: tuple[float, float, float], d_acc: float, r: np.nda
 
 
 class MpcController:
-    """The Section-6 linear MPC.  ``rover_model`` is the robot's true model; the controller uses it in
-    ``params.model_form`` with every mass scaled by ``params.mass_scale``."""
+    """The Section-6 linear MPC.
+
+    ``rover_model`` is the robot's true model; the controller uses it in ``params.model_form`` with every
+    mass scaled by ``params.mass_scale``.
+    """
 
     def __init__(self, params: MpcParams, rover_model: RoverModel) -> None:
         self.params = params
@@ -260,11 +269,13 @@ class MpcController:
         return self._d
 
     def _observe(self, om: float) -> None:
-        """Disturbance observer of the offset-free MPC (docs/MPC.md): the one-step prediction error of
-        theta_dot under (6) plus the current d, d_raw = I ((om - om_prev) / Ts - alpha sin(th_prev) -
-        beta.u_prev), I = L / beta_0 the model's inertia about the pipe axis, low-passed
-        d <- d + c (d_raw - d).  Only theta_dot enters the innovation: theta's noise reaches d through
-        alpha sin(th_prev) alone, attenuated by the filter."""
+        """Disturbance observer of the offset-free MPC (docs/MPC.md).
+
+        The one-step prediction error of theta_dot under (6) plus the current d, d_raw = I ((om -
+        om_prev) / Ts - alpha sin(th_prev) - beta.u_prev), I = L / beta_0 the model's inertia about the
+        pipe axis, low-passed d <- d + c (d_raw - d).  Only theta_dot enters the innovation: theta's
+        noise reaches d through alpha sin(th_prev) alone, attenuated by the filter.
+        """
         c = self.params.disturbance_filter
         if c <= 0.0 or self._prev is None:
             return
@@ -274,10 +285,12 @@ class MpcController:
         self._d += c * (acc * L / beta[0] - self._d)
 
     def _estimate_theta(self, th: float, om: float) -> float:
-        """theta of the observer: the previous estimate advanced by the measured theta_dot (trapezoidal),
-        corrected toward the measured theta with gain c = ``theta_filter`` (1: the measurement itself).
-        theta_dot carries the motion without lag; theta's white noise is attenuated to sqrt(c / (2 - c))
-        of its sigma."""
+        """Estimate theta: the observer's, from the measured theta and theta_dot.
+
+        The previous estimate advanced by the measured theta_dot (trapezoidal), corrected toward the
+        measured theta with gain c = ``theta_filter`` (1: the measurement itself).  theta_dot carries the
+        motion without lag; theta's white noise is attenuated to sqrt(c / (2 - c)) of its sigma.
+        """
         c = self.params.theta_filter
         if c >= 1.0 or self._prev is None:
             return th

@@ -43,6 +43,7 @@ class MpcParams:
     target_wheel_share: float = 0.9   # fraction of the wheel limit the offset-free target may use
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.horizon < 1:
             raise ValueError(f'horizon: must be >= 1, got {self.horizon}')
         if self.terminal_facets < 3:

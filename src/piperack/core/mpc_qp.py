@@ -26,8 +26,11 @@ BOX_FAMILIES = ('F_p_bound', 'tau_w1_bound', 'tau_w2_bound')
 
 
 class QpLayout:
-    """Fixed QP structure over z = [x_0..x_K, u_0..u_{K-1}, s]: triplets (row, col, slot) of the
-    constraint matrix and a bound slot per row; a slot names one per-step coefficient."""
+    """Fixed QP structure over z = [x_0..x_K, u_0..u_{K-1}, s].
+
+    Triplets (row, col, slot) of the constraint matrix and a bound slot per row; a slot names one
+    per-step coefficient.
+    """
 
     def __init__(self, K: int, facets: int) -> None:
         self.K = K
@@ -44,15 +47,19 @@ class QpLayout:
         self._build(facets)
 
     def ix(self, i: int) -> int:
+        """Index of x_i in z."""
         return NX * i
 
     def iu(self, i: int) -> int:
+        """Index of u_i in z."""
         return NX * (self.K + 1) + NU * i
 
     def slot(self, name: str) -> int:
+        """The index of the per-step coefficient ``name`` (a new slot at its first use)."""
         return self.slot_names.setdefault(name, len(self.slot_names))
 
     def row(self, family: str, step: int, entries: list[tuple[int, str]], lo: str, hi: str) -> None:
+        """Append one constraint row: ``entries`` (column, coefficient slot), bound slots ``lo`` and ``hi``."""
         r = self.n
         self.n += 1
         for col, name in entries:

@@ -1,5 +1,7 @@
-"""Nonlinear reference of the Section-6 MPC: the problem of :mod:`piperack.core.mpc` with the nonlinear
-dynamics (6) and constraints (7), (8) along the horizon, solved by CasADi + IPOPT.
+"""Nonlinear reference of the Section-6 MPC, solved by CasADi + IPOPT.
+
+The problem of :mod:`piperack.core.mpc` with the nonlinear dynamics (6) and constraints (7), (8) along
+the horizon, solved by CasADi + IPOPT.
 
 Only tests and benchmarks use it (to validate the linear MPC and to measure the speed ratio); casadi is
 imported lazily, so piperack.core does not depend on it.  Same decision variables, cost, terminal

@@ -40,6 +40,7 @@ class RoverParams:
     wheel_velocity_limit: float = 100.0
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('body_mass', 'bogie_mass', 'wheel_mass', 'wheel_radius', 'wheel_width',
                      'wheel_y', 'wheel_torque_limit'):
             if getattr(self, name) <= 0.0:
@@ -79,6 +80,7 @@ class ArmParams:
     joint_friction: float = 0.05
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.n_modules < 1:
             raise ValueError(f'n_modules: must be >= 1, got {self.n_modules}')
         for name in ('module_pitch', 'module_mass', 'probe_length', 'effort_limit', 'velocity_limit',
@@ -94,6 +96,8 @@ class ArmParams:
 
 @dataclass(frozen=True)
 class RobotParams:
+    """The robot of ``robot.yaml``: the rover and the arm."""
+
     rover: RoverParams = RoverParams()
     arm: ArmParams = ArmParams()
 
@@ -107,6 +111,7 @@ class PipeParams:
     length: float = 3.5
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.radius <= 0.0 or self.length <= 0.0:
             raise ValueError(f'pipe radius and length must be > 0, got {self.radius}, {self.length}')
 

@@ -65,6 +65,7 @@ class Circle:
         return np.linalg.norm(nearest - c, axis=-1) - self.radius
 
     def as_dict(self, inflation: float) -> dict:
+        """The obstacle as JSON-able values (plan.json), with its radius inflated by ``inflation``."""
         return {'name': self.name, 'shape': 'circle', 'center': list(self.center),
                 'radius': self.radius, 'inflated_radius': self.radius + inflation}
 
@@ -88,7 +89,7 @@ class Rectangle:
         return float(np.linalg.norm(gap))
 
     def _crosses(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Liang-Barsky: does segment a-b meet the closed rectangle?"""
+        """Whether segment a-b meets the closed rectangle (Liang-Barsky)."""
         u0, u1 = 0.0, 1.0
         d = b - a
         for k in range(2):
@@ -113,10 +114,12 @@ class Rectangle:
                    + [_point_segment_distance(c, a, b) for c in corners])
 
     def cell_distance(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """Distance [m] from the rectangle to each cell box [lower, upper] (0 where they overlap)."""
         gap = np.maximum(np.maximum(np.asarray(self.lower) - upper, lower - np.asarray(self.upper)), 0.0)
         return np.linalg.norm(gap, axis=-1)
 
     def as_dict(self, inflation: float) -> dict:
+        """The obstacle as JSON-able values (plan.json), with the inflation used."""
         return {'name': self.name, 'shape': 'rectangle', 'lower': list(self.lower),
                 'upper': list(self.upper), 'inflation': inflation}
 
@@ -136,6 +139,7 @@ class GridConfig:
     connectivity: int = 4
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.resolution <= 0.0:
             raise ValueError(f'grid.resolution: must be > 0, got {self.resolution}')
         if min(self.size) < self.resolution:
@@ -151,8 +155,11 @@ class GridConfig:
 
 @dataclass(frozen=True)
 class ObstacleConfig:
-    """One extra obstacle, as a named sub-map of ``extra_obstacles`` (ROS parameters have no lists of
-    maps).  ``circle`` uses ``center`` and ``radius``; ``rectangle`` uses ``lower`` and ``upper``."""
+    """One extra obstacle, as a named sub-map of ``extra_obstacles``.
+
+    ROS parameters have no lists of maps.  ``circle`` uses ``center`` and ``radius``; ``rectangle`` uses
+    ``lower`` and ``upper``.
+    """
 
     shape: Literal['circle', 'rectangle']
     center: Vec2 = (0.0, 0.0)
@@ -161,12 +168,14 @@ class ObstacleConfig:
     upper: Vec2 = (0.0, 0.0)
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.shape == 'circle' and self.radius <= 0.0:
             raise ValueError(f'radius: a circle needs radius > 0, got {self.radius}')
         if self.shape == 'rectangle' and not (self.lower[0] < self.upper[0] and self.lower[1] < self.upper[1]):
             raise ValueError(f'lower/upper: a rectangle needs lower < upper, got {self.lower}, {self.upper}')
 
     def obstacle(self, name: str) -> Obstacle:
+        """The obstacle this parameter block describes, named ``name``."""
         if self.shape == 'circle':
             return Circle(self.center, self.radius, name)
         return Rectangle(self.lower, self.upper, name)
@@ -182,12 +191,14 @@ class PlannerConfig:
     extra_obstacles: dict[str, ObstacleConfig] = field(default_factory=dict)
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         if self.robot_radius < 0.0 or self.safety_margin < 0.0:
             raise ValueError(f'robot_radius and safety_margin must be >= 0, got '
                              f'{self.robot_radius}, {self.safety_margin}')
 
     @property
     def inflation(self) -> float:
+        """How far the obstacles are inflated [m]: robot radius plus safety margin."""
         return self.robot_radius + self.safety_margin
 
     def obstacles(self) -> list[Obstacle]:
@@ -207,6 +218,7 @@ class GridMap:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """Number of cells along y and z."""
         return self.blocked.shape
 
     def cell_of(self, p: np.ndarray) -> tuple[int, int] | None:
@@ -221,9 +233,11 @@ class GridMap:
         return int(k[0]), int(k[1])
 
     def center(self, cell: tuple[int, int]) -> np.ndarray:
+        """Centre (y, z) [m] of ``cell``."""
         return self.origin + (np.asarray(cell, dtype=float) + 0.5) * self.resolution
 
     def bounds(self) -> tuple[Vec2, Vec2]:
+        """Lower and upper corners (y, z) [m] of the grid."""
         upper = self.origin + np.array(self.shape) * self.resolution
         return (float(self.origin[0]), float(self.origin[1])), (float(upper[0]), float(upper[1]))
 
@@ -260,8 +274,11 @@ def neighbours(grid: GridMap, cell: tuple[int, int], connectivity: int) -> list[
 
 
 def wavefront(grid: GridMap, goal: tuple[int, int], connectivity: int) -> np.ndarray:
-    """Algorithm 1, lines 15-23: integer potential, 0 at ``goal``, +1 per ring; BLOCKED for obstacle
-    cells and UNREACHED for free cells with no connection to the goal."""
+    """Algorithm 1, lines 15-23: the navigation function's integer potential.
+
+    0 at ``goal``, +1 per ring; BLOCKED for obstacle cells and UNREACHED for free cells with no
+    connection to the goal.
+    """
     potential = np.full(grid.shape, UNREACHED, dtype=int)
     potential[grid.blocked] = BLOCKED
     potential[goal] = 0
@@ -296,9 +313,11 @@ def segment_clearance(a: np.ndarray, b: np.ndarray, obstacles: Sequence[Obstacle
 
 def shortcut(points: Sequence[np.ndarray], obstacles: Sequence[Obstacle], inflation: float
              ) -> list[np.ndarray]:
-    """Remove every waypoint whose skip-segment stays farther than ``inflation`` from all obstacles,
-    sweeping until a sweep removes nothing.  Endpoints are kept; the result is never longer than the
-    input (triangle inequality)."""
+    """Shortcut the path: remove every waypoint whose skip-segment stays clear of all obstacles.
+
+    Clear: farther than ``inflation``; sweeping until a sweep removes nothing.  Endpoints are kept; the
+    result is never longer than the input (triangle inequality).
+    """
     path = [np.asarray(p, dtype=float) for p in points]
     changed = True
     while changed:

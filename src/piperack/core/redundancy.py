@@ -1,5 +1,7 @@
-"""Prioritised redundancy resolution of Section 7.2: eqs. (15) and (17), after Siciliano-Slotine [34]
-and Antonelli [35], at the acceleration level with the dynamically consistent (inertia-weighted) inverse.
+"""Prioritised redundancy resolution of Section 7.2: eqs. (15) and (17).
+
+After Siciliano-Slotine [34] and Antonelli [35], at the acceleration level with the dynamically
+consistent (inertia-weighted) inverse.
 
 For a task Jacobian J (m x n) and the joint-space inertia B (n x n):
 
@@ -45,8 +47,11 @@ _syevd = get_lapack_funcs('syevd', (np.zeros(1),))
 
 
 def damped_task_inverse(J: np.ndarray, B_inv: np.ndarray, eps: float, max_damping: float) -> TaskInverse:
-    """Lambda and J# of a task (see the module docstring).  ``eps`` is the singular-value threshold of
-    J B^-1/2 below which damping starts, ``max_damping`` the mu_max^2 reached at sigma = 0."""
+    """Lambda and J# of a task (see the module docstring).
+
+    ``eps`` is the singular-value threshold of J B^-1/2 below which damping starts, ``max_damping`` the
+    mu_max^2 reached at sigma = 0.
+    """
     BJt = B_inv @ J.T
     M = J @ BJt
     if M.shape == (1, 1):

@@ -73,8 +73,10 @@ class RoverModel:
 
 @dataclass(frozen=True)
 class ConstraintCoefficients:
-    """Coefficients of (7), (8) for one geometry: F_n = mg cos(theta) + n_u.u, F_t = mg sin(theta) + t_u.u,
-    tau_bound_j = k_j cos(theta)."""
+    """Coefficients of (7), (8) for one geometry.
+
+    F_n = mg cos(theta) + n_u.u, F_t = mg sin(theta) + t_u.u, tau_bound_j = k_j cos(theta).
+    """
 
     mg: float
     n_u: tuple[float, float, float]
@@ -129,8 +131,10 @@ def jacobians(model: RoverModel, geo: RoverPipeGeometry, x: np.ndarray, Ts: floa
 def plant_step(model: RoverModel, geo: RoverPipeGeometry, x: np.ndarray, u: np.ndarray, Ts: float,
                substeps: int = 10, moment: float = 0.0) -> np.ndarray:
     """The continuous-time model integrated over Ts with u held (RK4, ``substeps`` steps): the plant.
+
     ``moment``: an external moment about the pipe axis [N m], positive about +x, held over Ts; it adds
-    moment / I to theta_ddot, I = L / beta_0 the model's inertia about the axis (both forms)."""
+    moment / I to theta_ddot, I = L / beta_0 the model's inertia about the axis (both forms).
+    """
     alpha, beta = dynamics_coefficients(model, geo)
     drive = beta[0] * u[0] + beta[1] * u[1] + beta[2] * u[2] + moment * beta[0] / geo.L
     h = Ts / substeps
@@ -187,9 +191,12 @@ def standing_geometry(rover: RoverParams, pipe: PipeParams, com_in_s: np.ndarray
 
 def rolling_configuration(robot: RobotModel, rover: RoverParams, pipe: PipeParams, q_arm: np.ndarray,
                           roll: float) -> tuple[np.ndarray, np.ndarray]:
-    """The full model's configuration with the rover standing on ``pipe`` rolled by ``roll`` and the arm
-    at ``q_arm``, and G = dq/dphi of rolling (no slip): S's origin turns about the pipe centre, the roll
-    joint turns by phi, each wheel turns relative to the rover by (R_p/R_w) phi."""
+    """The full model's configuration standing on ``pipe``, and the Jacobian G of rolling on it.
+
+    The rover rolled by ``roll`` and the arm at ``q_arm``, and G = dq/dphi of rolling (no slip): S's
+    origin turns about the pipe centre, the roll joint turns by phi, each wheel turns relative to the
+    rover by (R_p/R_w) phi.
+    """
     full = robot.full
     origin = geometry.standing_pose(rover, pipe, roll)
     q = pin.neutral(full)

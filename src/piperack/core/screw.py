@@ -1,5 +1,6 @@
-"""Screw-theory kinematics of Section 4: product of exponentials (eq. 1) and the iterative spatial
-Jacobian (eq. 2), with Pinocchio's exp6 and adjoint (no hand-written matrix exponentials).
+"""Screw-theory kinematics of Section 4: product of exponentials (eq. 1), spatial Jacobian (eq. 2).
+
+The iterative spatial Jacobian, with Pinocchio's exp6 and adjoint (no hand-written matrix exponentials).
 
 Screw axes are read from the model at q = 0: s_i is the i-th column of the spatial Jacobian at home,
 [v; w] = [-w x b; w] in S (Pinocchio's [linear; angular] order).  This is an independent route to the

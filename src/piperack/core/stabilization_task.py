@@ -56,6 +56,7 @@ class StabilizationParams:
     min_lever: float = 0.05          # below this lever arm the assist is off [m]
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('k_r', 'k_d', 'max_acceleration', 'singular_threshold', 'max_damping', 'contact_min_force',
                      'contact_max_change', 'min_lever'):
             if getattr(self, name) < 0.0:
@@ -64,8 +65,11 @@ class StabilizationParams:
 
 @dataclass(frozen=True)
 class StabilizationRequest:
-    """What the MPC asks of the arm: the moment M* = L u1 about the pipe axis [N m] and the wheel
-    torques it applies now [N m] (to know how much reaction the wheels can still absorb)."""
+    """What the MPC asks of the arm.
+
+    The moment M* = L u1 about the pipe axis [N m] and the wheel torques it applies now [N m] (to know
+    how much reaction the wheels can still absorb).
+    """
 
     moment: float = 0.0
     wheel_torques: tuple[float, float] = (0.0, 0.0)
@@ -123,6 +127,8 @@ def arm_moment(arm: pin.Model, data: pin.Data, q: np.ndarray, dq: np.ndarray, pi
 
 @dataclass(frozen=True)
 class StabilizationResult:
+    """The priority-2 acceleration of one step and the quantities it was computed from."""
+
     ddq: np.ndarray          # (n,) the projected priority-2 acceleration N u'' of eq. (15)
     sigma_acc_des: float     # sigma''_des [N m / s^2]
     scale: float             # reaction limit factor in [0, 1]
@@ -132,8 +138,11 @@ class StabilizationResult:
 
 def stabilization_acceleration(moment: ArmMoment, request: StabilizationRequest, params: StabilizationParams,
                                ddq_above: np.ndarray, N: np.ndarray, B_inv: np.ndarray) -> StabilizationResult:
-    """Priority-2 joint acceleration: sigma'' = -k_d (sigma' - k_r M*), in the null space N of the E-E
-    task, scaled so that its reaction on the rover stays within the wheels' headroom."""
+    """Priority-2 joint acceleration: sigma'' = -k_d (sigma' - k_r M*).
+
+    In the null space N of the E-E task, scaled so that its reaction on the rover stays within the
+    wheels' headroom.
+    """
     acc = -params.k_d * (moment.sigma_dot - params.k_r * request.moment)
     acc = float(np.clip(acc, -params.max_acceleration, params.max_acceleration))
     task = solve_in_null_space(moment.J_sigma[None, :], np.array([acc - moment.sigma_bias]), ddq_above, N,
@@ -145,19 +154,24 @@ def stabilization_acceleration(moment: ArmMoment, request: StabilizationRequest,
 
 
 def pressing_lever(tip: np.ndarray, probe_z: np.ndarray, pipe_center: np.ndarray) -> float:
-    """ell = x . ((p_tip - o) x (-z_B)) [m]: the moment about the support pipe's axis on the robot per
-    newton of pressing force (the pipe pushes the probe back along -z_B); all vectors in S."""
+    """Lever of the pressing force about the support pipe: ell = x . ((p_tip - o) x (-z_B)) [m].
+
+    The moment about the support pipe's axis on the robot per newton of pressing force (the pipe pushes
+    the probe back along -z_B); all vectors in S.
+    """
     r = np.asarray(tip, dtype=float) - np.asarray(pipe_center, dtype=float)
     return float(-(r[1] * probe_z[2] - r[2] * probe_z[1]))
 
 
 def contact_force_change(moment: float, lever: float, f_des: float, params: StabilizationParams) -> float:
-    """Delta f [N] of the contact assist: the change of the pressing force whose moment on the rover is
-    the MPC's request M* = L u1 (Delta f = M* / ell), kept within |Delta f| <= contact_max_change, and
-    never lowering the force below contact_min_force (a reference already below it is left as it is).
-    With the probe in contact this is u_stab = B^-1 J^T P F_p of Sec. 7.2 read literally: a force along
-    the force-controlled axis of P that the pipe pushes back, an external moment on the robot
-    (docs/STABILIZATION.md, "Contact assist")."""
+    """Delta f [N] of the contact assist.
+
+    The change of the pressing force whose moment on the rover is the MPC's request M* = L u1 (Delta f =
+    M* / ell), kept within |Delta f| <= contact_max_change, and never lowering the force below
+    contact_min_force (a reference already below it is left as it is).  With the probe in contact this is
+    u_stab = B^-1 J^T P F_p of Sec. 7.2 read literally: a force along the force-controlled axis of P that
+    the pipe pushes back, an external moment on the robot (docs/STABILIZATION.md, "Contact assist").
+    """
     if abs(lever) < params.min_lever:
         return 0.0
     low = max(params.contact_min_force - f_des, -params.contact_max_change)

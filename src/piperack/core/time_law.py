@@ -59,14 +59,17 @@ class MotionLimits:
     max_angular_acceleration: float = 2.0
 
     def validate(self) -> None:
+        """Raise ValueError naming the first parameter out of its range."""
         for name in ('max_speed', 'max_acceleration', 'max_angular_speed', 'max_angular_acceleration'):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
 
 
 def segment_duration(start: pin.SE3, end: pin.SE3, limits: MotionLimits) -> float:
-    """Shortest T for which the quintic segment respects ``limits``:
-    peak speed 15/8 L/T and peak acceleration 10/sqrt(3) L/T^2, for the distance L and the angle."""
+    """Shortest T for which the quintic segment respects ``limits``.
+
+    Peak speed 15/8 L/T and peak acceleration 10/sqrt(3) L/T^2, for the distance L and the angle.
+    """
     length = float(np.linalg.norm(end.translation - start.translation))
     angle = float(np.linalg.norm(pin.log3(start.rotation.T @ end.rotation)))
     return max(PEAK_SPEED * length / limits.max_speed,
@@ -116,9 +119,11 @@ class Segment:
 
 @dataclass(frozen=True)
 class PoseTrajectory:
-    """Concatenation of quintic segments through knot poses at knot times (Sec. 5, "the entire
-    trajectory is obtained as a concatenation of rectilinear paths").  Before the first knot and after
-    the last, the pose is held with zero twist."""
+    """Concatenation of quintic segments through knot poses at knot times.
+
+    Sec. 5: "the entire trajectory is obtained as a concatenation of rectilinear paths".  Before the
+    first knot and after the last, the pose is held with zero twist.
+    """
 
     times: tuple[float, ...]
     poses: tuple[pin.SE3, ...]
@@ -135,6 +140,7 @@ class PoseTrajectory:
     @classmethod
     def from_durations(cls, poses: Sequence[pin.SE3], durations: Sequence[float], t0: float = 0.0
                        ) -> 'PoseTrajectory':
+        """The trajectory through ``poses`` with the given segment durations [s], starting at ``t0``."""
         if len(durations) != len(poses) - 1:
             raise ValueError(f'{len(poses)} poses need {len(poses) - 1} durations, got {len(durations)}')
         times = t0 + np.concatenate([[0.0], np.cumsum(durations)])
@@ -142,17 +148,21 @@ class PoseTrajectory:
 
     @property
     def start_time(self) -> float:
+        """Time of the first knot [s]."""
         return self.times[0]
 
     @property
     def end_time(self) -> float:
+        """Time of the last knot [s]."""
         return self.times[-1]
 
     @property
     def duration(self) -> float:
+        """Duration [s]."""
         return self.times[-1] - self.times[0]
 
     def segment(self, k: int) -> Segment:
+        """Segment ``k``, from knot k to knot k + 1."""
         return Segment(self.times[k], self.times[k + 1] - self.times[k], self.poses[k], self.poses[k + 1])
 
     def sample(self, t: float) -> TrajectorySample:
@@ -172,8 +182,11 @@ def sample_uniformly(trajectory: PoseTrajectory, rate_hz: float) -> list[Traject
 
 
 def samples_to_arrays(samples: Sequence[TrajectorySample]) -> dict[str, np.ndarray]:
-    """Flat arrays for a message: ``times`` (N,) [s], ``positions`` (N, 3) [m], ``quaternions``
-    (N, 4) as x, y, z, w (geometry_msgs order), ``twists`` and ``accelerations`` (N, 6) [v; w]."""
+    """Flat arrays for a message.
+
+    ``times`` (N,) [s], ``positions`` (N, 3) [m], ``quaternions`` (N, 4) as x, y, z, w (geometry_msgs
+    order), ``twists`` and ``accelerations`` (N, 6) [v; w].
+    """
     frames = {s.frame for s in samples}
     if len(frames) > 1:
         raise ValueError(f'samples mix frames {sorted(frames)}')
@@ -221,16 +234,20 @@ class SampledTrajectory:
 
     @property
     def period(self) -> float:
+        """Sampling period [s]."""
         return (self.samples[-1].t - self.samples[0].t) / (len(self.samples) - 1)
 
     @property
     def start_time(self) -> float:
+        """Time of the first sample [s]."""
         return self.samples[0].t
 
     @property
     def duration(self) -> float:
+        """Duration [s]."""
         return self.samples[-1].t - self.samples[0].t
 
     def sample(self, t: float) -> TrajectorySample:
+        """The sample of the tick at or before ``t`` (the first or last outside the span)."""
         k = int(math.floor((t - self.start_time) / self.period + 1e-6 / self.period))
         return self.samples[min(max(k, 0), len(self.samples) - 1)]

@@ -15,6 +15,8 @@ import pinocchio as pin
 
 @dataclass(frozen=True)
 class TrajectorySample:
+    """The desired E-E motion at time ``t`` [s]: pose, twist and acceleration [v; w], in ``frame``."""
+
     t: float
     pose: pin.SE3
     twist: np.ndarray          # (6,) [v; w] in ``frame`` [m/s, rad/s]
@@ -22,9 +24,11 @@ class TrajectorySample:
     frame: str = 'world'
 
     def in_frame(self, T_frame_world: pin.SE3, name: str) -> 'TrajectorySample':
-        """The same motion expressed in another frame F fixed to the world: pose F<-B, and the twist
-        and acceleration rotated into F (valid for a frame that is not moving; the hybrid controller
-        accounts for the rover's own motion separately)."""
+        """The same motion expressed in another frame F fixed to the world.
+
+        Pose F<-B, and the twist and acceleration rotated into F (valid for a frame that is not moving;
+        the hybrid controller accounts for the rover's own motion separately).
+        """
         R = T_frame_world.rotation
         rot6 = np.zeros((6, 6))
         rot6[:3, :3] = R
