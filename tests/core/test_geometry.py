@@ -71,3 +71,17 @@ def test_start_pose_against_reference(setup):
     bounds = sorted(mu * mass * 9.81 * Rw * L * math.cos(g.theta) / den for L in (g.L1_sx, g.L1_dx))
     assert bounds[0] > 1.0
     assert bounds[0] == pytest.approx(1.9, rel=0.2) and bounds[1] == pytest.approx(2.1, rel=0.2)
+
+
+def test_com_angle_rate_is_the_derivative_of_com_angle():
+    d, d_dot = np.array([-0.2, 0.35]), np.array([0.7, -0.4])
+    dt = 1e-7
+    numeric = (geo.com_angle(d + d_dot * dt, np.zeros(2)) - geo.com_angle(d, np.zeros(2))) / dt
+    assert geo.com_angle_rate(d, d_dot) == pytest.approx(numeric, rel=1e-5)
+    assert geo.com_angle_rate(d, d) == 0.0   # moving along C_0 - O: no rotation about O
+
+
+@pytest.mark.parametrize('roll', [-2.5, -0.1745, 0.0, 0.3, 3.0])
+def test_roll_from_quaternion_inverts_a_rotation_about_x(roll):
+    x, w = math.sin(0.5 * roll), math.cos(0.5 * roll)
+    assert geo.roll_from_quaternion(x, 0.0, 0.0, w) == pytest.approx(roll, abs=1e-12)

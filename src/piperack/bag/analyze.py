@@ -8,7 +8,6 @@ those columns — the same function the launcher's summary.json uses.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import yaml
 
 from piperack import labels, metrics
 from piperack.bag.recorder import TYPESTORE
+from piperack.core.geometry import roll_from_quaternion
 
 TRUTH, MPC, ARM = '/plant/truth', '/mpc/status', '/arm/status'
 JOINT_STATES, ODOM, PATH = '/joint_states', '/rover/odom', '/planner/path'
@@ -45,11 +45,6 @@ class BagData:
     counts: dict[str, int] = field(default_factory=dict)
     custom: dict[str, str] = field(default_factory=dict)
     namespace: str = ''   # the run's namespace ('' or '/robot1'); the series are keyed by contract name
-
-
-def _roll(q) -> float:
-    """Roll about x of a quaternion (the rover only rolls about the pipe axis)."""
-    return math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
 
 
 def bag_namespace(topics: list[str]) -> str:
@@ -86,8 +81,9 @@ def read_bag(bag_dir: str | Path) -> BagData:
                                list(msg.name), list(msg.position)))
             elif topic == ODOM:
                 p = msg.pose.pose
+                o = p.orientation
                 odom.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
-                             p.position.y, p.position.z, _roll(p.orientation)))
+                             p.position.y, p.position.z, roll_from_quaternion(o.x, o.y, o.z, o.w)))
             else:
                 out.path_yz = np.array([[ps.pose.position.y, ps.pose.position.z] for ps in msg.poses])
     info = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

@@ -64,5 +64,4 @@ def com_state(model: rm.RobotModel, data: rm.ModelData, rover: RoverParams, pipe
     c_dot = np.asarray(origin_rate, dtype=float) + roll_rate * np.array([-c[1], c[0]]) \
         + geometry.rotate(roll, com_rate_s[1:3])
     d = np.asarray(origin, dtype=float) + c - np.asarray(pipe.center, dtype=float)
-    theta_dot = float((d[0] * c_dot[1] - d[1] * c_dot[0]) / (d @ d))
-    return ComState(geo.theta, theta_dot, geo, com_s)
+    return ComState(geo.theta, geometry.com_angle_rate(d, c_dot), geo, com_s)

@@ -62,6 +62,19 @@ def com_angle(com: np.ndarray, center: np.ndarray) -> float:
     return math.atan2(-d[0], d[1])
 
 
+def com_angle_rate(d: np.ndarray, d_dot: np.ndarray) -> float:
+    """The rate theta' of :func:`com_angle` from d = C_0 - O and its rate (y, z) [rad/s].
+
+    theta' = (d_y d_z' - d_z d_y') / |d|^2, the derivative of atan2(-d_y, d_z).
+    """
+    return float((d[0] * d_dot[1] - d[1] * d_dot[0]) / (d @ d))
+
+
+def roll_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """The roll about +x [rad] of a unit quaternion (x, y, z, w): S's orientation in W (S only rolls)."""
+    return math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x ** 2 + y ** 2))
+
+
 def standing_height(rover: RoverParams, pipe: PipeParams) -> float:
     """Height of the S origin above the pipe axis at zero roll with every wheel touching the pipe [m]."""
     reach = pipe.radius + rover.wheel_radius

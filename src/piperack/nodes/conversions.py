@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from piperack import labels
+from piperack.core.geometry import roll_from_quaternion
 from piperack.core.trajectory import TrajectorySample
 
 WORLD_FRAME = 'world'
@@ -173,7 +174,7 @@ def parse_odometry(msg: Odometry) -> RoverState:
     norm = math.sqrt(o.x ** 2 + o.y ** 2 + o.z ** 2 + o.w ** 2)
     if abs(norm - 1.0) > 1e-3:
         raise Rejected(f'odometry orientation is not a unit quaternion (norm {norm:.4g})')
-    roll = math.atan2(2.0 * (o.w * o.x + o.y * o.z), 1.0 - 2.0 * (o.x ** 2 + o.y ** 2))
+    roll = roll_from_quaternion(o.x, o.y, o.z, o.w)
     return RoverState(stamp_ns(msg.header.stamp), float(p.y), float(p.z), roll, float(v.y), float(v.z),
                       float(w.x))
 

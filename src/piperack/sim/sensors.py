@@ -26,7 +26,7 @@ import pybullet as p
 
 from piperack.core import model as rm
 from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques
-from piperack.core.geometry import com_angle
+from piperack.core.geometry import com_angle, com_angle_rate
 from piperack.core.model import RobotModel
 from piperack.core.params import RackParams
 from piperack.sim.world import World
@@ -185,8 +185,7 @@ class CenterOfMass:
 
 def theta_from_com(com: np.ndarray, vcom: np.ndarray, center: np.ndarray) -> tuple[float, float]:
     """theta = atan2(-(c_y - O_y), c_z - O_z) (core.geometry.com_angle) and its rate [rad, rad/s]."""
-    dy, dz = com[1] - center[0], com[2] - center[1]
-    return com_angle(com[1:], center), float((dy * vcom[2] - dz * vcom[1]) / (dy * dy + dz * dz))
+    return com_angle(com[1:], center), com_angle_rate(com[1:3] - np.asarray(center)[:2], vcom[1:3])
 
 
 def skeleton_clearances(model: RobotModel, data: rm.ModelData, skeleton: Skeleton, rack: RackParams,
