@@ -30,6 +30,7 @@ import yaml
 import zenoh
 from rosbags.typesys import Stores, get_typestore
 
+from piperack.bench.timing import bench_parser, emit
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.synthetic import fields
 
@@ -213,21 +214,13 @@ def run(quick: bool) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='piperack.bench.bridge_bench', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true')
-    parser.add_argument('--out', type=Path)
+    parser = bench_parser('piperack.bench.bridge_bench', __doc__)
     parser.add_argument('--direct-publisher', metavar='ENDPOINT', help=argparse.SUPPRESS)
     parser.add_argument('--duration', type=float, default=10.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.direct_publisher:
         return direct_publisher(args.direct_publisher, args.duration)
-    result = run(args.quick)
-    text = json.dumps(result, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
-    print(text)
-    return 0
+    return emit(run(args.quick), args.out)
 
 
 if __name__ == '__main__':

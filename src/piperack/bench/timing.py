@@ -54,15 +54,25 @@ def machine() -> dict[str, object]:
             'load_average_1min': os.getloadavg()[0] if hasattr(os, 'getloadavg') else None}
 
 
-def bench_main(run: Callable[[bool], dict], prog: str, doc: str, argv: list[str] | None = None) -> int:
-    """The command line every benchmark module shares: ``[--quick] [--out FILE.json]``, JSON printed."""
+def bench_parser(prog: str, doc: str) -> argparse.ArgumentParser:
+    """The options every benchmark module shares: ``[--quick] [--out FILE.json]``."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     parser.add_argument('--out', type=Path, help='also write the JSON here')
-    args = parser.parse_args(argv)
-    text = json.dumps(run(args.quick), indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + '\n')
+    return parser
+
+
+def emit(result: dict, out: Path | None) -> int:
+    """Print a benchmark's result as JSON, and write it to ``out`` too when given; exit status 0."""
+    text = json.dumps(result, indent=2)
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + '\n')
     print(text)
     return 0
+
+
+def bench_main(run: Callable[[bool], dict], prog: str, doc: str, argv: list[str] | None = None) -> int:
+    """The command line every benchmark module shares: ``[--quick] [--out FILE.json]``, JSON printed."""
+    args = bench_parser(prog, doc).parse_args(argv)
+    return emit(run(args.quick), args.out)
