@@ -21,8 +21,9 @@ test: setup lint
 test-fast: setup
 	@$(PY) -m pytest -m "not ros and not slow" $(PYTEST_ARGS)
 
-# ruff (pyflakes, pycodestyle, import order; pyproject.toml), mypy on the pure layers, and the layer
-# contract of import-linter (core <- sim/bag/bridge <- nodes <- launch <- cli; bench above all).
+# ruff (pyflakes, pycodestyle, import order, the core's docstrings; pyproject.toml), mypy on the pure
+# layers, and the layer contract of import-linter (core <- sim/bag/bridge <- nodes <- launch <- cli;
+# bench above all).
 lint: setup
 	@$(VENV)/bin/ruff check src tests
 	@$(VENV)/bin/mypy
