@@ -18,7 +18,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture
 def caller(monkeypatch):
-    """The caller's state: a ROS environment the run must override and give back, its own SIGINT handler."""
+    """The caller's own SIGINT handler, and a ROS environment the run must override and give back."""
     monkeypatch.setenv('ROS_DOMAIN_ID', '3')
     monkeypatch.setenv('ROS_LOCALHOST_ONLY', '1')
     monkeypatch.delenv('ROS_LOG_DIR', raising=False)
@@ -27,7 +27,7 @@ def caller(monkeypatch):
         pass
 
     previous = signal.signal(signal.SIGINT, handler)
-    yield dict(os.environ), handler
+    yield handler
     signal.signal(signal.SIGINT, previous)
 
 
@@ -37,7 +37,7 @@ def _options(tmp_path):
 
 
 def test_a_failed_run_returns_with_the_process_as_it_was(caller, tmp_path, monkeypatch):
-    environ, handler = caller
+    handler, environ = caller, dict(os.environ)
     inside = {}
 
     def domain_taken(monitor, domain):
@@ -58,7 +58,7 @@ def test_a_failed_run_returns_with_the_process_as_it_was(caller, tmp_path, monke
 
 
 def test_a_run_that_raises_leaves_the_process_as_it_was(caller, tmp_path, monkeypatch):
-    environ, handler = caller
+    handler, environ = caller, dict(os.environ)
 
     class BrokenMonitor:
         def __init__(self, namespace):
