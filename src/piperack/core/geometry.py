@@ -57,9 +57,22 @@ def rotate(roll: float, v: np.ndarray) -> np.ndarray:
 
 
 def com_angle(com: np.ndarray, center: np.ndarray) -> float:
-    """theta = atan2 of C_0 - O from the vertical (positive about +x)."""
+    """The angle theta = atan2 of C_0 - O from the vertical (positive about +x)."""
     d = np.asarray(com, dtype=float)[:2] - np.asarray(center, dtype=float)[:2]
     return math.atan2(-d[0], d[1])
+
+
+def com_angle_rate(d: np.ndarray, d_dot: np.ndarray) -> float:
+    """The rate theta' of :func:`com_angle` from d = C_0 - O and its rate (y, z) [rad/s].
+
+    theta' = (d_y d_z' - d_z d_y') / |d|^2, the derivative of atan2(-d_y, d_z).
+    """
+    return float((d[0] * d_dot[1] - d[1] * d_dot[0]) / (d @ d))
+
+
+def roll_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """The roll about +x [rad] of a unit quaternion (x, y, z, w): S's orientation in W (S only rolls)."""
+    return math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x ** 2 + y ** 2))
 
 
 def standing_height(rover: RoverParams, pipe: PipeParams) -> float:
@@ -90,8 +103,11 @@ def wheel_centers(rover: RoverParams, origin: np.ndarray, roll: float) -> tuple[
 
 def rover_pipe_geometry(rover: RoverParams, pipe: PipeParams, origin: np.ndarray, roll: float,
                         com_in_s: np.ndarray) -> RoverPipeGeometry:
-    """The Sec. 6 parameters for the rover with S at ``origin`` (y, z in W), rolled by ``roll``,
-    and the whole-robot CoM ``com_in_s`` (3-vector in S)."""
+    """The Sec. 6 parameters of the rover at one pose.
+
+    S at ``origin`` (y, z in W), rolled by ``roll``, and the whole-robot CoM ``com_in_s`` (3-vector in
+    S).
+    """
     origin = np.asarray(origin, dtype=float)
     center = np.asarray(pipe.center, dtype=float)
     c0 = origin + rotate(roll, np.asarray(com_in_s, dtype=float)[1:3])

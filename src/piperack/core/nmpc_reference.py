@@ -1,5 +1,7 @@
-"""Nonlinear reference of the Section-6 MPC: the problem of :mod:`piperack.core.mpc` with the nonlinear
-dynamics (6) and constraints (7), (8) along the horizon, solved by CasADi + IPOPT.
+"""Nonlinear reference of the Section-6 MPC, solved by CasADi + IPOPT.
+
+The problem of :mod:`piperack.core.mpc` with the nonlinear dynamics (6) and constraints (7), (8) along
+the horizon, solved by CasADi + IPOPT.
 
 Only tests and benchmarks use it (to validate the linear MPC and to measure the speed ratio); casadi is
 imported lazily, so piperack.core does not depend on it.  Same decision variables, cost, terminal
@@ -15,7 +17,9 @@ import numpy as np
 
 from piperack.core import rover_dynamics as rd
 from piperack.core.geometry import RoverPipeGeometry
-from piperack.core.mpc import SOFT_FAMILIES, MpcCommand, MpcParams, terminal_weight
+from piperack.core.mpc import MpcCommand, terminal_weight
+from piperack.core.mpc_params import MpcParams
+from piperack.core.mpc_qp import SOFT_FAMILIES
 from piperack.core.rover_dynamics import RoverModel
 
 # Parameter vector: x_bar (2), alpha, beta (3), mg, n_u1, n_u2, t_u (3), tan_gamma, k1, k2, P (3 entries).

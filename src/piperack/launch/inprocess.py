@@ -2,12 +2,12 @@
 
 The reference of the distributed system's speed (docs/PERFORMANCE.md) and a cheap way to run a
 scenario many times (the physics-settings trade-off).  It reads the same effective scenario as
-``piperack run`` (:func:`piperack.launch.run.prepare`: file, ``--set`` overrides, duration) and makes
+``piperack run`` (:func:`piperack.launch.prepare.prepare`: file, ``--set`` overrides, duration) and makes
 the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM.md):
 
 - step k, state of t_k: the plant's :class:`~piperack.sim.plant.Measurement` is what plant_node
   publishes (/joint_states, /rover/odom, /probe/wrench, all stamped t_k);
-- mpc_node: ``conversions.robot_state`` of the odometry and the arm joints, then
+- mpc_node: ``core.com_state`` of the odometry and the arm joints, then
   ``MpcController.step(x, geometry)`` -> u = (u1, tau_w1, tau_w2); the MPC is built from the first
   state's arm configuration;
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
@@ -43,12 +43,13 @@ from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.core.case2 import plan_case2
+from piperack.core.com_state import com_state
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
-from piperack.launch import run as launch_run
+from piperack.launch import prepare as launch_prepare
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
 from piperack.runtime.schedule import command_step
@@ -77,9 +78,9 @@ class InProcessResult:
 def effective_scenario(scenario: str | Path, overrides: list[str] = (), duration: float | None = None
                        ) -> tuple[scn.Scenario, dict[str, dict[str | None, Any]]]:
     """The effective scenario of ``piperack run SCENARIO --set ... --duration D`` and its sections."""
-    options = launch_run.RunOptions(Path(scenario), overrides=list(overrides), duration=duration,
+    options = launch_prepare.RunOptions(Path(scenario), overrides=list(overrides), duration=duration,
                                     mode='lockstep')
-    effective = launch_run.prepare(options)
+    effective = launch_prepare.prepare(options)
     return effective, scn.validate(effective)
 
 
@@ -159,7 +160,8 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             t0 = clock()
             if mpc is None:
                 mpc = MpcController(mpc_params, rd.rover_model_from_urdf(model, rover, rack.support, q))
-            rs = cv.robot_state(model, data, rover, rack.support, odom, q, dq)
+            rs = com_state(model, data, rover, rack.support, odom.origin, odom.roll, odom.origin_rate, odom.roll_dot,
+                           q, dq)
             cmd = mpc.step(rs.x, rs.geometry)
             u1, tau1, tau2 = cmd.u
             t1 = clock()
