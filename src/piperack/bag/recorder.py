@@ -12,6 +12,11 @@ previous summary.  Between checkpoints the file on disk is a complete, readable 
 to the last checkpoint.  :meth:`BagRecorder.write` checkpoints once 0.5 s of sim time or of wall time
 has passed since the last one, and the node calls :meth:`BagRecorder.poll` from a timer so an idle
 stream is also flushed: a SIGKILL loses less than the last second of data.
+
+metadata.yaml is written by rosbags with ruamel.yaml, whose representer is pure Python: about 0.1 s of
+CPU per checkpoint for the ~20 topics of a run, a third of the recorder's CPU at two checkpoints per
+second.  :class:`LibyamlDumper` stands in for it (the same document through PyYAML's libyaml emitter,
+about 6 times cheaper); ``piperack.bench.recorder_bench`` measures a checkpoint.
 """
 from __future__ import annotations
 
@@ -23,8 +28,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
+import yaml
 from rosbags.interfaces import Connection, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.rosbag2 import writer as rosbags_writer
 from rosbags.typesys import Stores, get_typestore
 
 BAG_VERSION = 9
@@ -32,6 +39,22 @@ BAG_VERSION = 9
 # message (100 Hz streams) or the node's next poll (0.1 s timer), so a kill loses < 1 s with margin.
 CHECKPOINT_PERIOD_NS = 500_000_000
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class LibyamlDumper:
+    """The part of ruamel.yaml's ``YAML(typ='safe')`` that rosbags' ``Writer.close`` uses (``dump``,
+    ``default_flow_style``), through PyYAML's C emitter: keys sorted and block style, as ruamel writes them."""
+
+    def __init__(self, typ: str = 'safe') -> None:
+        if typ != 'safe':
+            raise ValueError(f'LibyamlDumper: only typ="safe", got {typ!r}')
+        self.default_flow_style = False
+
+    def dump(self, data, stream) -> None:
+        yaml.dump(data, stream, Dumper=yaml.CSafeDumper, default_flow_style=self.default_flow_style)
+
+
+rosbags_writer.YAML = LibyamlDumper  # type: ignore[attr-defined]
 
 
 def message_class(msgtype: str):
