@@ -9,6 +9,7 @@ from piperack.core.avoidance import (
     avoidance_torques,
     build_skeleton,
     clearances,
+    min_clearances,
     pipe_amplitude,
     point_jacobians_transpose,
     segment_points,
@@ -264,3 +265,22 @@ def test_exempt_links_and_parallel_pairs(robot):
         pa, pb = reference_segment_segment(starts[sk.pair_a[i]], ends[sk.pair_a[i]], starts[sk.pair_b[i]],
                                            ends[sk.pair_b[i]])
         assert c.self_axis_dist[i] == pytest.approx(np.linalg.norm(pa - pb), abs=1e-12)
+
+
+def test_min_clearances_from_placements_equal_those_of_the_full_evaluation(robot):
+    """The truth's clearances from forward kinematics alone are exactly the minima avoidance_torques
+    reports after computeJointJacobians (same placements, same rows)."""
+    m, data = robot
+    rng = np.random.default_rng(5)
+    sk = build_skeleton(m.arm, P)
+    pipes, radius = np.array([[0.0, -0.2611], [0.05, -0.05]]), np.array([0.1368, 0.05])
+    fk_data = m.arm.createData()
+    for _ in range(8):
+        q = np.r_[rng.uniform(-1.5, 1.5, 2), rng.uniform(-0.4, 0.4, m.n - 2)]
+        pin.computeJointJacobians(m.arm, data, q)
+        pin.updateFramePlacements(m.arm, data)
+        full = avoidance_torques(data, data.oMf[m.ee_frame].translation, sk, pipes, radius, np.eye(m.n), P)
+        pin.forwardKinematics(m.arm, fk_data, q)
+        pin.updateFramePlacements(m.arm, fk_data)
+        assert min_clearances(fk_data, fk_data.oMf[m.ee_frame].translation, sk, pipes, radius) == (
+            full.min_pipe_distance, full.min_self_distance)

@@ -361,6 +361,20 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     return AvoidanceResult(tau, g.clearance[:m2].reshape(-1, 2), g.clearance[m2:], kp, len(rows) - kp)
 
 
+def min_clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
+                   ) -> tuple[float, float]:
+    """The smallest link-pipe and link-link clearances [m] of the skeleton (eq. (16)'s distances).
+
+    Without the gradients and torques of eq. (16): needs only the placements in ``data``
+    (``pin.forwardKinematics``); equal to :attr:`AvoidanceResult.min_pipe_distance` and
+    :attr:`AvoidanceResult.min_self_distance`.
+    """
+    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    m2 = 2 * len(sk.seg_joint)
+    pairs = g.clearance[m2:]
+    return float(g.clearance[:m2].min()), float(pairs.min()) if pairs.size else float('inf')
+
+
 def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndarray, directions: np.ndarray
                               ) -> np.ndarray:
     """Rows J_p^T u (k, n) for unit forces u (k, 3) at points p (k, 3) in S on the given links.

@@ -133,7 +133,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
         def record_truth(m: Measurement) -> None:
             fields = m.truth_fields()
             fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = skeleton_clearances(
-                model, truth_data, skeleton, rack, avoidance, m.arm_position, m.truth.rover_pose)
+                model, truth_data, skeleton, rack, m.arm_position, m.truth.rover_pose)
             fields.update(counters)
             rows['truth'].append(fields)
 

@@ -4,6 +4,11 @@ At start it plans from the scenario file it was given (``--params-file``: the ``
 and this node's block), publishes /planner/ee_trajectory (every control tick of the plan, in W) and
 /planner/path (the knots), both transient-local, and then only keeps them available.  A planning
 failure is an ERROR and exit status 1 (the launcher stops the run naming this node).
+
+It follows sim time (``use_sim_time``, for its /diagnostics stamps) but needs no sample at once: its
+only subscription, the TimeSource's /clock, is taken in batches every ``RECEPTION_BATCH_S``
+(piperack.nodes.executor; /clock is best effort with a depth of 1, so only the newest is taken),
+instead of a wake-up of this process in every control period.
 """
 from __future__ import annotations
 
@@ -20,9 +25,12 @@ from piperack.nodes import conversions as cv
 
 # The whole node block is one PlannerNodeConfig; the shared scenario block is ScenarioConfig.
 SECTIONS = {None: PlannerNodeConfig, 'scenario': ScenarioConfig}
+RECEPTION_BATCH_S = 0.1
 
 
 class PlannerNode(common.PiperackNode):
+    reception_batch_s = RECEPTION_BATCH_S
+
     def __init__(self) -> None:
         super().__init__(interface.PLANNER)
         plan = plan_case2(common.params_file())

@@ -200,8 +200,8 @@ class PlantNode(common.PiperackNode):
     def _publish_truth(self, m: Measurement) -> None:
         fields = m.truth_fields()
         fields['min_obstacle_distance_m'], fields['min_self_distance_m'] = skeleton_clearances(
-            self.model, self.model_data, self.skeleton, self.plant.description.rack, self.avoidance,
-            m.arm_position, m.truth.rover_pose)
+            self.model, self.model_data, self.skeleton, self.plant.description.rack, m.arm_position,
+            m.truth.rover_pose)
         fields.update({k: float(v) for k, v in self.counters.items()})
         fields.update(self.timing)
         self.pub_truth.publish(cv.labelled_msg(fields))

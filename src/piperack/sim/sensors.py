@@ -25,7 +25,7 @@ import pinocchio as pin
 import pybullet as p
 
 from piperack.core import model as rm
-from piperack.core.avoidance import AvoidanceParams, Skeleton, avoidance_torques
+from piperack.core.avoidance import Skeleton, min_clearances
 from piperack.core.geometry import com_angle, com_angle_rate
 from piperack.core.model import RobotModel
 from piperack.core.params import RackParams
@@ -189,14 +189,13 @@ def theta_from_com(com: np.ndarray, vcom: np.ndarray, center: np.ndarray) -> tup
 
 
 def skeleton_clearances(model: RobotModel, data: rm.ModelData, skeleton: Skeleton, rack: RackParams,
-                        params: AvoidanceParams, arm_position: np.ndarray, rover_pose: np.ndarray
-                        ) -> tuple[float, float]:
+                        arm_position: np.ndarray, rover_pose: np.ndarray) -> tuple[float, float]:
     """(min arm-pipe, min arm-arm clearance) [m] of the avoidance skeleton (piperack.core.avoidance) at
     the plant's arm configuration and TRUE rover pose (y, z, roll): the truth fields
     ``min_obstacle_distance_m`` and ``min_self_distance_m``, from the same capsules the controller
     avoids with, without its measurement noise on the rover."""
     arm, d = model.arm, data.arm
-    pin.computeJointJacobians(arm, d, arm_position)
+    pin.forwardKinematics(arm, d, arm_position)
     pin.updateFramePlacements(arm, d)
     tip = d.oMf[model.ee_frame].translation
     y, z, roll = rover_pose
@@ -204,6 +203,4 @@ def skeleton_clearances(model: RobotModel, data: rm.ModelData, skeleton: Skeleto
     pipes = np.array([(R.T @ (np.array([0.0, *p.center]) - np.array([0.0, y, z])))[1:]
                       for p in (rack.support, rack.inspected)])
     radius = np.array([rack.support.radius, rack.inspected.radius])
-    # The clearances do not depend on the effective masses that scale the repulsions: identity.
-    av = avoidance_torques(d, tip, skeleton, pipes, radius, np.eye(model.n), params)
-    return av.min_pipe_distance, av.min_self_distance
+    return min_clearances(d, tip, skeleton, pipes, radius)
