@@ -117,3 +117,33 @@ def test_batched_reception_takes_every_sample_in_arrival_order(context):
 def test_batch_period_must_be_positive():
     with pytest.raises(ValueError, match='batch_period_s'):
         LeanExecutor(batch_period_s=0.0)
+
+
+def test_lazy_samples_run_before_the_sample_that_wakes_the_executor(context):
+    """A lazy /clock-type subscription never wakes the executor: its samples run, in arrival order, when
+    another subscription's sample wakes it (the clock published just before the state runs first), and
+    without any other sample they still arrive within the drain period."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    node = rclpy.create_node('lean_lazy', context=context)
+    executor = LeanExecutor(context=context, lazy_types=(ClockMsg,))
+    executor.add_node(node)
+    got = []
+    node.create_subscription(ClockMsg, 'lazy_clock', lambda m: got.append(('clock', m.clock.sec)), 100)
+    node.create_subscription(Int32, 'state', lambda m: got.append(('state', m.data)), 100)
+    pub_clock = node.create_publisher(ClockMsg, 'lazy_clock', 100)
+    pub_state = node.create_publisher(Int32, 'state', 100)
+    assert spin_until(executor, lambda: pub_clock.get_subscription_count() == 1
+                      and pub_state.get_subscription_count() == 1)
+    for k in range(10):
+        msg = ClockMsg()
+        msg.clock.sec = k
+        pub_clock.publish(msg)
+        pub_state.publish(Int32(data=k))
+    assert spin_until(executor, lambda: len(got) == 20)
+    assert got == [item for k in range(10) for item in (('clock', k), ('state', k))]
+    msg = ClockMsg()
+    msg.clock.sec = 99
+    pub_clock.publish(msg)
+    assert spin_until(executor, lambda: got[-1] == ('clock', 99))
+    executor.shutdown()
+    node.destroy_node()

@@ -20,6 +20,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from piperack import interface
 from piperack.core import config
@@ -125,9 +126,12 @@ class PiperackNode(Node):
     Subclasses override :meth:`run` when they own their loop (the plant); the default spins.
     ``reception_batch_s``: None (a sample's callback runs as soon as it arrives) or the period of
     batched reception (piperack.nodes.executor) for a node that only records or watches.
+    ``lazy_types``: message types whose samples never wake the node (piperack.nodes.executor): /clock,
+    which the plant publishes just before the state (and the plant's own TimeSource receives too).
     """
 
     reception_batch_s: float | None = None
+    lazy_types: tuple[type, ...] = (ClockMsg,)
 
     def __init__(self, name: str) -> None:
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
@@ -167,7 +171,7 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
               flush=True)
         return 1
-    executor = LeanExecutor(batch_period_s=node.reception_batch_s)
+    executor = LeanExecutor(batch_period_s=node.reception_batch_s, lazy_types=node.lazy_types)
     executor.add_node(node)
     try:
         node.run(executor)

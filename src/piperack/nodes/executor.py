@@ -13,13 +13,18 @@ conditions of the node, waitables (QoS events) — is served by the base executo
 every ``slow_period_s`` of wall time (also while the node is otherwise idle), so no rclpy feature is
 lost; only their latency is bounded by that period instead of immediate.
 
-**Batched reception** (``batch_period_s``, for the nodes that only record or watch: the recorder, the
-launcher's monitor): the wait set then holds no subscription at all, and every ``batch_period_s`` the
-executor takes every sample that has arrived on every subscription and runs their callbacks in the
-order the middleware received them (``received_timestamp`` of the MessageInfo).  A sample then costs
-one take instead of a wake-up, a wait and a take — the wake-ups are most of a reception's CPU
-(docs/PERFORMANCE.md) — at the price of up to ``batch_period_s`` of latency; the subscriptions' history
-must hold a period's samples (the series are 200 deep, the recorder's 1000).
+**Lazy subscriptions.**  A subscription the node needs no wake-up for is kept out of the wait set; its
+samples are taken whenever the executor wakes for another reason and at least every drain period,
+together with every sample of the woken subscriptions, and the callbacks of the samples taken at such a
+moment run in the order the middleware received them (``received_timestamp`` of the MessageInfo).  A lazy sample
+costs one take instead of a wake-up, a wait and a take — the wake-ups are most of a reception's CPU
+(docs/PERFORMANCE.md).  ``lazy_types``: the subscriptions of these message types are lazy, drained
+every ``LAZY_PERIOD_S`` (the nodes' /clock: it arrives just before the state that wakes them, and an
+idle node still sees sim time advance within that period).  **Batched reception**
+(``batch_period_s``, for the nodes that only record or watch: the recorder, the launcher's monitor,
+the bridge): every subscription is lazy, drained every ``batch_period_s``; at most that much latency,
+and the subscriptions' history must hold a period's samples (the series are 200 deep, the recorder's
+1000).
 
 Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (not at all if
 0; None or negative: until something is ready, or at most until the next slow-path visit) and runs the
@@ -40,24 +45,28 @@ from rclpy.timer import Timer
 
 SLOW_PERIOD_S = 0.1
 SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst waits one more period
+LAZY_PERIOD_S = 0.02
 
 
 class LeanExecutor(SingleThreadedExecutor):
     """rclpy's single-threaded executor with the lean path of the module text for subscriptions and timers."""
 
     def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S,
-                 batch_period_s: float | None = None) -> None:
+                 batch_period_s: float | None = None, lazy_types: tuple[type, ...] = ()) -> None:
         if batch_period_s is not None and not batch_period_s > 0.0:
             raise ValueError(f'batch_period_s must be > 0 s or None, got {batch_period_s!r}')
         super().__init__(context=context)
         self._slow_period_s = slow_period_s
         self._batch_period_s = batch_period_s
+        self._lazy_types = lazy_types
+        self._drain_period_s = LAZY_PERIOD_S if batch_period_s is None else batch_period_s
         self._next_slow = 0.0
-        self._next_batch = 0.0
+        self._next_drain = 0.0
         self._wait_set = None
         self._entities: tuple = ()
         self._subscriptions: list[Subscription] = []
-        self._waited: list[Subscription] = []   # the subscriptions in the wait set (none when batched)
+        self._waited: list[Subscription] = []   # the subscriptions in the wait set
+        self._lazy: list[Subscription] = []     # the others (module text)
         self._timers: list = []
 
     # -- the wait set ------------------------------------------------------------------------------
@@ -69,7 +78,8 @@ class LeanExecutor(SingleThreadedExecutor):
         if self._is_shutdown or (key == self._entities and self._wait_set is not None):
             return
         self._subscriptions, self._timers, self._entities = subs, timers, key
-        self._waited = [] if self._batch_period_s is not None else subs
+        self._lazy = [s for s in subs if self._batch_period_s is not None or issubclass(s.msg_type, self._lazy_types)]
+        self._waited = [s for s in subs if s not in self._lazy]
         with self._context.handle:
             self._wait_set = _rclpy.WaitSet(len(self._waited), 2, len(timers), 0, 0, 0, self._context.handle)
 
@@ -143,10 +153,11 @@ class LeanExecutor(SingleThreadedExecutor):
         if taken is not None:  # None: a spurious wake-up
             self._call(sub, taken)
 
-    def _drain(self) -> None:
-        """Batched reception: every sample of every subscription, callbacks in reception order."""
+    def _run_in_arrival_order(self, ready: list[Subscription]) -> None:
+        """Every sample of the ready and of the lazy subscriptions, callbacks in the order the
+        middleware received them (a sample arriving meanwhile waits for the next call)."""
         batch = []
-        for sub in self._subscriptions:
+        for sub in (*ready, *self._lazy):
             while (taken := self._take_one(sub)) is not None:
                 batch.append((taken[1].get('received_timestamp', 0), len(batch), sub, taken))
         batch.sort(key=lambda item: item[:2])
@@ -160,16 +171,17 @@ class LeanExecutor(SingleThreadedExecutor):
             now = time.monotonic()
         self._refresh()
         wait_s = max(0.0, self._next_slow - now)
-        if self._batch_period_s is not None:
-            wait_s = min(wait_s, max(0.0, self._next_batch - now))
+        if self._lazy:
+            wait_s = min(wait_s, max(0.0, self._next_drain - now))
         if timeout_sec is not None and timeout_sec >= 0:
             wait_s = min(timeout_sec, wait_s)
         subs, timers = self._wait(int(wait_s * 1e9))
-        if self._batch_period_s is not None and time.monotonic() >= self._next_batch:
-            self._next_batch = time.monotonic() + self._batch_period_s
-            self._drain()
-        for sub in subs:
-            self._take(sub)
+        if self._lazy and (subs or time.monotonic() >= self._next_drain):
+            self._next_drain = time.monotonic() + self._drain_period_s
+            self._run_in_arrival_order(subs)
+        else:
+            for sub in subs:
+                self._take(sub)
         for tmr in timers:
             with tmr.handle:
                 if not tmr.handle.is_timer_ready():
