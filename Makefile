@@ -13,9 +13,16 @@ setup:
 run: setup
 	@$(VENV)/bin/piperack main
 
+# Two sessions (tests/conftest.py): every test not marked exclusive on PYTEST_WORKERS workers
+# (pytest-xdist), then the exclusive ones (realtime runs, runs under a CPU hog) alone on the machine.
+# Each session alone may select nothing (exit 5, e.g. PYTEST_ARGS=tests/core); both together may not.
+PYTEST_WORKERS ?= 2
 test: setup lint
-	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
-	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
+	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder -m "not exclusive" $(PYTEST_ARGS); \
+	rc1=$$?; if [ $$rc1 -ne 0 ] && [ $$rc1 -ne 5 ]; then exit $$rc1; fi; \
+	$(PY) -m pytest -m exclusive $(PYTEST_ARGS); rc2=$$?; \
+	if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi; \
+	if [ $$rc1 -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi
 
 # The inner loop: unit tests only (no ROS processes, nothing slow).
 test-fast: setup

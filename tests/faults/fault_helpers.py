@@ -3,7 +3,9 @@ injected while a run is going, and the measurements the RELIABILITY table report
 
 Runs reuse tests/system/system_helpers (Run, scenario, ROOT); only the domain differs: this suite owns
 ROS_DOMAIN_ID 30..39 (the system tests 1..29, the bridge tests 40..60, the bag tests 61..90) and
-rotates its slots by the session's process id like the system tests do.  Other sessions on the
+rotates its slots by the session's number like the system tests do (system_helpers.session_number).
+The whole suite runs on one worker of a parallel session (tests/conftest.py), so its slots need be
+distinct only among the runs that overlap within it (run_together).  Other sessions on the
 machine may hold a domain (the bridge tests draw theirs from 30..60): when the launcher refuses a
 domain in use, the run is retried on the next slots (ATTEMPTS).
 """
@@ -19,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from system_helpers import ROOT, Run
+from system_helpers import ROOT, Run, session_number
 
 FIRST_DOMAIN, DOMAINS = 30, 10
 ATTEMPTS = 3
@@ -29,7 +31,7 @@ IN_USE = 'is in use by another run'
 
 def domain(slot: int, attempt: int = 0) -> int:
     """The ROS domain of fault slot 0..9 in this session (30..39), at the given retry."""
-    return FIRST_DOMAIN + (slot + 3 * attempt + os.getpid()) % DOMAINS
+    return FIRST_DOMAIN + (slot + 3 * attempt + session_number()) % DOMAINS
 
 
 def command(scenario_path: Path, run_dir: Path, domain_id: int, *args: str) -> list[str]:

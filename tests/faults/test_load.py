@@ -12,7 +12,8 @@ import pytest
 from fault_helpers import run
 from system_helpers import scenario
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# exclusive: the hog's load is the measurement's condition; no other test may add to it or suffer it.
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.exclusive]
 GROUP = 'load'
 CASE1 = scenario('case1_stabilization.yaml')
 

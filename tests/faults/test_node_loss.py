@@ -32,6 +32,7 @@ def _ended_naming(run, pids, victim: str) -> tuple[bool, str]:
                 f'{survivors or "none"}')
 
 
+@pytest.mark.exclusive  # realtime: a parallel test's load would change what is measured
 @pytest.mark.parametrize('victim, slot, topic, input_', [
     ('mpc_node', 0, 'mpc', 'wheel'),
     ('arm_controller_node', 1, 'arm', 'arm'),

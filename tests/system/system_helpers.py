@@ -1,9 +1,11 @@
 """Helpers of the system tests: `piperack run` as a real subprocess, each run in its own ROS domain.
 
 ROS_DOMAIN_ID values 1..29 belong to these tests, with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (set
-by the launcher).  Every test names its own slot 1..29; :func:`domain` rotates the slots by the
-session's process id, so two test sessions on one machine are unlikely to share a domain (and the
-launcher refuses a domain where another run's plant is already publishing /clock).
+by the launcher).  Every test that starts ROS names its own slot 1..29, used by no other test (slots
+6..9: the viewer's tests); :func:`domain` rotates the slots by the session's number
+(:func:`session_number`: the same in every xdist worker of a session), so the tests of one session
+never share a domain, even on two workers, and two sessions on one machine are unlikely to (the
+launcher also refuses a domain where another run's plant is already publishing /clock).
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import json
 import os
 import subprocess
 import sys
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,9 +49,17 @@ class Run:
         return json.loads((self.run_dir / NODES_FILE).read_text())
 
 
+def session_number() -> int:
+    """A number shared by every process of this pytest session: the xdist workers of a parallel run
+    read their run's id (PYTEST_XDIST_TESTRUNUID, the same in every worker), a plain session uses its
+    process id."""
+    run_id = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+    return zlib.crc32(run_id.encode()) if run_id else os.getpid()
+
+
 def domain(slot: int) -> int:
     """The ROS domain of test slot 1..29 in this session."""
-    return 1 + (slot - 1 + os.getpid()) % 29
+    return 1 + (slot - 1 + session_number()) % 29
 
 
 def command(scenario_path: Path, run_dir: Path, slot: int, *args: str) -> list[str]:
@@ -60,3 +71,39 @@ def piperack_run(scenario_path: Path, run_dir: Path, slot: int, *args: str, time
     proc = subprocess.run(command(scenario_path, run_dir, slot, *args), capture_output=True, text=True,
                           timeout=timeout, cwd=ROOT)
     return Run(proc.returncode, proc.stdout, proc.stderr, run_dir)
+
+
+# summary.json entries measured on the wall clock or the CPU, or naming the run's directory: they differ
+# between any two runs.  Every other entry of a lockstep run is a function of the scenario alone.
+WALL_CLOCK_ENTRIES = frozenset({'wall_time_s', 'run_dir', 'real_time_factor', 'cpu_ms_per_step', 'command_wait_ms',
+                                'plant_step_ms', 'mpc_solve_ms', 'controller_step_ms', 'realtime_verdict'})
+EXPECTED_SUMMARIES = Path(__file__).with_name('expected_summaries.json')
+UPDATE_OPTION = '--update-expected-summaries'
+
+
+def behaviour(summary: dict) -> dict:
+    """The entries of a lockstep run's summary.json that its scenario determines, as JSON stores them."""
+    return json.loads(json.dumps({k: v for k, v in summary.items() if k not in WALL_CLOCK_ENTRIES}))
+
+
+def summary_differences(config, name: str, summary: dict) -> dict[str, tuple]:
+    """``{entry: (committed, this run)}`` for every entry of ``summary`` that differs from the value
+    committed under ``name`` in expected_summaries.json (NaN equals NaN: compared as JSON text).
+
+    With ``pytest --update-expected-summaries`` the run's values are written there first (the other
+    names in the file are kept), for a deliberate change of behaviour: review the diff and commit it."""
+    actual = behaviour(summary)
+    if config.getoption(UPDATE_OPTION):
+        import fcntl
+        import tempfile
+        with open(Path(tempfile.gettempdir()) / 'piperack-expected-summaries.lock', 'w') as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # the workers of a parallel session write one file
+            stored = json.loads(EXPECTED_SUMMARIES.read_text()) if EXPECTED_SUMMARIES.exists() else {}
+            stored[name] = actual
+            EXPECTED_SUMMARIES.write_text(json.dumps(stored, indent=1, sort_keys=True) + '\n')
+    expected = json.loads(EXPECTED_SUMMARIES.read_text()).get(name, {})
+
+    def text(value) -> str:
+        return json.dumps(value, sort_keys=True)
+    return {k: (expected.get(k), actual.get(k)) for k in sorted(expected.keys() | actual.keys())
+            if text(expected.get(k)) != text(actual.get(k))}

@@ -1,6 +1,7 @@
 """Arm assist, the paper's central claim, in the physics plant with real processes: with the wheels
 limited so that they cannot hold the rover against the probe's 9 N on pipe 2 (config/arm_assist.yaml),
-the run falls with F_p disabled (--set mpc.use_arm_force=false) and is held with it enabled."""
+the run falls with F_p disabled (--set mpc.use_arm_force=false) and is held with it enabled.  Each run
+once (module fixtures), read by its claims and by the regression test of its summary."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 
 from piperack.core import config
 
-from system_helpers import piperack_run, scenario
+from system_helpers import piperack_run, scenario, summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -28,9 +29,23 @@ def test_arm_assist_is_case2_nominal_but_for_the_marked_values():
     assert assist['/**.mpc.wheel_torque_limit'] == assist['plant_node.plant.wheel_torque_limit'] == 0.55
 
 
-def test_falls_without_arm_force(tmp_path):
-    run = piperack_run(scenario('arm_assist.yaml'), tmp_path / 'run', 3, '--set', 'mpc.use_arm_force=false')
+@pytest.fixture(scope='module')
+def without_arm_force(tmp_path_factory):
+    run = piperack_run(scenario('arm_assist.yaml'), tmp_path_factory.mktemp('without') / 'run', 3,
+                       '--set', 'mpc.use_arm_force=false')
     assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+@pytest.fixture(scope='module')
+def with_arm_force(tmp_path_factory):
+    run = piperack_run(scenario('arm_assist.yaml'), tmp_path_factory.mktemp('with') / 'run', 4)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+def test_falls_without_arm_force(without_arm_force):
+    run = without_arm_force
     s = run.summary
     assert s['overrides'] == {'mpc.use_arm_force': False}
     assert s['fell'] is True, s
@@ -42,9 +57,8 @@ def test_falls_without_arm_force(tmp_path):
     assert fell_at > RAMP_START_S + 1.0, s['fall_reason']
 
 
-def test_held_with_arm_force(tmp_path):
-    run = piperack_run(scenario('arm_assist.yaml'), tmp_path / 'run', 4)
-    assert run.returncode == 0, run.stdout + run.stderr
+def test_held_with_arm_force(with_arm_force):
+    run = with_arm_force
     s = run.summary
     assert s['fell'] is False, s['fall_reason']
     assert abs(s['theta_final_rad']) < 1e-3
@@ -57,3 +71,14 @@ def test_held_with_arm_force(tmp_path):
     # ... and the probe stays in contact, pressing with what the wheels can hold (the pipe's push on the
     # probe is along -z of B)
     assert np.all(-truth['probe_force_z_N'][truth['t'] > RAMP_START_S + 3.0] > 6.0)
+
+
+@pytest.mark.parametrize('name, run', [('arm_assist', 'with_arm_force'),
+                                       ('arm_assist_without_arm_force', 'without_arm_force')])
+def test_summary_equals_the_committed_values(request, pytestconfig, name, run):
+    """The run's summary.json, wall-clock and CPU entries aside, equals the values committed in
+    tests/system/expected_summaries.json: a lockstep run is deterministic, so a change that alters any
+    metric, count or sample of this scenario fails here (regenerate deliberately with
+    ``pytest tests/system --update-expected-summaries``, review the diff, commit it)."""
+    differing = summary_differences(pytestconfig, name, request.getfixturevalue(run).summary)
+    assert not differing, differing

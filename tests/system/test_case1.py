@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from system_helpers import piperack_run, scenario
+from system_helpers import piperack_run, scenario, summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -46,3 +46,12 @@ def test_no_fall_and_a_clean_lockstep_run(case1):
 
 def test_zero_constraint_violations(case1):
     assert case1.summary['constraint_violations'] == 0
+
+
+def test_summary_equals_the_committed_values(case1, pytestconfig):
+    """The run's summary.json, wall-clock and CPU entries aside, equals the values committed in
+    tests/system/expected_summaries.json: a lockstep run is deterministic, so a change that alters any
+    metric, count or sample of this scenario fails here (regenerate deliberately with
+    ``pytest tests/system --update-expected-summaries``, review the diff, commit it)."""
+    differing = summary_differences(pytestconfig, 'case1_stabilization', case1.summary)
+    assert not differing, differing

@@ -12,7 +12,7 @@ import pytest
 from piperack.core import config
 from piperack.launch import run as launch_run
 
-from system_helpers import piperack_run, scenario
+from system_helpers import piperack_run, scenario, summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 PAPER_THETA_SS_RAD = 0.0269
@@ -81,6 +81,15 @@ def test_theta_steady_state_error_within_the_papers(summary):
     assert summary['theta_ss_error_rad'] <= PAPER_THETA_SS_RAD
     print(f"theta steady-state error {summary['theta_ss_error_rad']:.4f} rad (paper {PAPER_THETA_SS_RAD}, "
           f"aim {PAPER_THETA_SS_RAD / 2:.4f})")
+
+
+def test_summary_equals_the_committed_values(summary, pytestconfig):
+    """The run's summary.json, wall-clock and CPU entries aside, equals the values committed in
+    tests/system/expected_summaries.json: a lockstep run is deterministic, so a change that alters any
+    metric, count or sample of this scenario fails here (regenerate deliberately with
+    ``pytest tests/system --update-expected-summaries``, review the diff, commit it)."""
+    differing = summary_differences(pytestconfig, 'case2_inspection', summary)
+    assert not differing, differing
 
 
 def test_nominal_scenario_differs_only_in_noise_and_model_mass():

@@ -67,6 +67,7 @@ def test_set_reaches_the_nodes_and_duration_ends_the_run(tmp_path):
     assert 'initial_theta: -0.05' in effective
 
 
+@pytest.mark.exclusive  # realtime: a parallel test's load would change what is measured
 def test_realtime_mode_counts_deadline_misses(tmp_path):
     run = piperack_run(scenario(CASE1), tmp_path / 'run', 22, '--duration', '1.0', '--mode', 'realtime')
     assert run.returncode == 0, run.stdout + run.stderr

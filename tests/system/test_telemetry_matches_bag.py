@@ -35,7 +35,7 @@ def stamp(msg: dict) -> tuple[int, int]:
 def test_telemetry_decodes_what_the_bag_recorded(tmp_path):
     port = free_port()
     endpoint = f'tcp/127.0.0.1:{port}'
-    run = subprocess.Popen(command(scenario('case1_stabilization.yaml'), tmp_path / 'run', 27, '--duration', '8',
+    run = subprocess.Popen(command(scenario('case1_stabilization.yaml'), tmp_path / 'run', 19, '--duration', '8',
                                    '--bridge', '--bag-dir', str(tmp_path / 'bags'), '--quiet',
                                    '--set', f"zenoh_bridge_node.bridge.listen=['{endpoint}']"),
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

@@ -1,6 +1,12 @@
 """Watchdogs and malformed messages on the running graph: a controller that stops answering makes
 the plant report a lockstep timeout and hold its safe default (never a silent hang), and a malformed
-command is rejected with a diagnostic, never applied; the run recovers and ends normally."""
+command is rejected with a diagnostic, never applied; the run recovers and ends normally.
+
+The run lasts 2 s of sim time: the fault is injected once sim time has started (the first progress
+line after 0.00 s) and, in lockstep, sim time stands still while the MPC is stopped, so the whole
+fault (the stop, the malformed commands, the 3 s of wall time beyond the lockstep timeout) happens
+at the same sim time whatever the duration; the rest of the run is the recovery to its end, which
+1.8 s of sim time shows as well as a longer run (every later step is a normal lockstep step)."""
 from __future__ import annotations
 
 import json
@@ -16,6 +22,7 @@ from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SLOT = 26
+DURATION_S = '2'
 
 
 def _publish_malformed_wheel_command(monkeypatch) -> None:
@@ -44,7 +51,7 @@ def _publish_malformed_wheel_command(monkeypatch) -> None:
 
 def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     run_dir = tmp_path / 'run'
-    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, SLOT, '--duration', '5'),
+    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, SLOT, '--duration', DURATION_S),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stdout:
@@ -68,6 +75,6 @@ def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort: non-finite value at index 0' in out
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort of wheel_1 = 1e+09 N m exceeds the limit' in out
     assert '[plant_node] WARN: no fresh command: safe default for wheel' in out
-    assert s['steps'] == 501 and s['fell'] is False
+    assert s['steps'] == 201 and s['fell'] is False
     truth = run.series['truth']
     assert not any(math.isnan(v) for v in truth['tau_w1_applied'])  # the NaN never reached the plant

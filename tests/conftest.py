@@ -1,0 +1,88 @@
+"""The suite's scheduling: which tests share a worker of a parallel session, which run alone, in what order.
+
+`make test` runs the suite in two sessions (Makefile): every test not marked ``exclusive`` on two
+workers (pytest-xdist, ``-n 2 --dist loadgroup --no-loadscope-reorder``), then the ``exclusive`` ones
+(realtime runs and runs under a CPU hog: their measurements must not share the machine with another
+test) in a plain session of their own.  A plain ``pytest`` runs everything in one process, as before.
+
+Groups (a group is one unit of work of ``--dist loadgroup``, run on one worker in collection order; the
+scheduler below takes them from the test's path: pytest-xdist's own ``xdist_group`` mark no longer
+reaches its scheduler under pytest 9, which stores node ids apart from ``Item._nodeid``):
+
+- tests/faults: one group.  Its runs share the session's undisturbed reference (``clean_case1``) and
+  the suite's ten ROS domains 30..39 (tests/faults/fault_helpers.py), so they run one after another.
+- tests/bridge: one group.  Its ROS domains come from a counter of the process (bridge_helpers.ros_env).
+- tests/sweep: one group (the session's tiny sweep, tests/sweep/conftest.py, is run once).
+- every other module: a group of its own, so a module fixture (one ``piperack run`` read by several
+  tests) is set up once.  The system tests' ROS domains are distinct per test across modules
+  (system_helpers.domain), so two modules on two workers never share a domain.
+
+Order: the groups holding the longest runs first (LONG_FIRST), so that the two workers end together.
+
+Option ``--update-expected-summaries``: the regression tests of the scenarios' summaries write their
+runs' values into tests/system/expected_summaries.json instead of only comparing (system_helpers).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).resolve().parent
+GROUPED_DIRECTORIES = ('faults', 'bridge', 'sweep')
+# Path prefixes (relative to tests/) whose groups start first, longest first (measured durations).
+LONG_FIRST = ('faults/', 'system/test_case2_end_to_end.py', 'system/test_arm_assist.py', 'system/test_launcher.py',
+              'system/test_multihost.py', 'system/test_telemetry_matches_bag.py', 'system/', 'bridge/', 'bag/',
+              'cli/test_assist_cmd.py', 'sweep/')
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption('--update-expected-summaries', action='store_true', default=False,
+                     help='write the summaries of the scenario runs into tests/system/expected_summaries.json '
+                          '(a deliberate change of behaviour; review the diff, then commit it)')
+
+
+def _relative(item: pytest.Item) -> str:
+    return Path(str(item.path)).resolve().relative_to(TESTS).as_posix()
+
+
+def group_of(nodeid: str) -> str:
+    """The group of a test by its node id (``tests/faults/test_load.py::test_x[a]`` -> ``faults``)."""
+    path = nodeid.split('::', 1)[0]
+    rel = path.split('tests/', 1)[1] if path.startswith('tests/') else path
+    top = rel.split('/', 1)[0]
+    return top if top in GROUPED_DIRECTORIES else rel
+
+
+def _rank(item: pytest.Item) -> int:
+    rel = _relative(item)
+    return next((i for i, prefix in enumerate(LONG_FIRST) if rel.startswith(prefix)), len(LONG_FIRST))
+
+
+def _parallel(config: pytest.Config) -> bool:
+    """True in the workers (and the controller) of an xdist session."""
+    return hasattr(config, 'workerinput') or bool(getattr(config.option, 'numprocesses', None))
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config: pytest.Config, log):
+    """``--dist loadgroup`` with the groups above (other --dist modes: pytest-xdist's own)."""
+    if config.getvalue('dist') != 'loadgroup':
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class GroupScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return group_of(nodeid)
+
+    return GroupScheduling(config, log)
+
+
+@pytest.hookimpl(trylast=True)  # after -m/-k have deselected
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    exclusive = [i.nodeid for i in items if i.get_closest_marker('exclusive')]
+    if exclusive and _parallel(config):
+        raise pytest.UsageError(
+            f'{len(exclusive)} test(s) marked exclusive (e.g. {exclusive[0]}) must run alone on the machine: '
+            'deselect them here (-m "not exclusive") and run them in a session without -n (`make test` does both)')
+    items.sort(key=_rank)  # stable: collection order within a rank
