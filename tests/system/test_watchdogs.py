@@ -2,11 +2,9 @@
 the plant report a lockstep timeout and hold its safe default (never a silent hang), and a malformed
 command is rejected with a diagnostic, never applied; the run recovers and ends normally.
 
-The run lasts 2 s of sim time: the fault is injected once sim time has started (the first progress
-line after 0.00 s) and, in lockstep, sim time stands still while the MPC is stopped, so the whole
-fault (the stop, the malformed commands, the 3 s of wall time beyond the lockstep timeout) happens
-at the same sim time whatever the duration; the rest of the run is the recovery to its end, which
-1.8 s of sim time shows as well as a longer run (every later step is a normal lockstep step)."""
+The malformed publisher (a node of this test process) joins the run's domain before the run starts:
+a participant that joins late is discovered by the others only at their next periodic announcement
+(up to 3 s), and the run must still be going when its commands arrive."""
 from __future__ import annotations
 
 import json
@@ -22,36 +20,40 @@ from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SLOT = 26
-DURATION_S = '2'
 
 
-def _publish_malformed_wheel_command(monkeypatch) -> None:
-    """/rover/wheel_torques with a NaN and with an absurd effort, from a node of this test process."""
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain(SLOT)))
+@pytest.fixture
+def malformed_publisher(monkeypatch):
+    """A node of this test process in the run's domain, publishing on /rover/wheel_torques; call it to
+    send a NaN and an absurd effort (once the plant and the arm controller are matched)."""
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from sensor_msgs.msg import JointState
 
     from piperack.nodes import common
     from piperack.nodes import conversions as cv
-    rclpy.init(args=[])
-    try:
-        node = rclpy.create_node('malformed_publisher')
-        pub = node.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
+    context = rclpy.Context()
+    rclpy.init(args=[], context=context, domain_id=domain(SLOT))
+    node = rclpy.create_node('malformed_publisher', context=context)
+    pub = node.create_publisher(JointState, '/rover/wheel_torques', common.RELIABLE)
+
+    def publish() -> None:
         deadline = time.monotonic() + 10.0
         while pub.get_subscription_count() < 2 and time.monotonic() < deadline:  # plant and arm
             time.sleep(0.05)
         for effort in ((math.nan, 0.0), (1.0e9, 0.0), (math.nan, 0.0)):
             pub.publish(cv.joint_state_msg(0, cv.EQUIVALENT_WHEELS, effort=effort))
             time.sleep(0.1)
-        node.destroy_node()
+    try:
+        yield publish
     finally:
-        rclpy.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
-def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
+def test_stalled_controller_and_malformed_command(tmp_path, malformed_publisher):
     run_dir = tmp_path / 'run'
-    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, SLOT, '--duration', DURATION_S),
+    proc = subprocess.Popen(command(scenario('case1_stabilization.yaml'), run_dir, SLOT, '--duration', '5'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for line in proc.stdout:
@@ -59,7 +61,7 @@ def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
                 break
         mpc = json.loads((run_dir / 'nodes.json').read_text())['mpc_node']['pid']
         os.kill(mpc, signal.SIGSTOP)
-        _publish_malformed_wheel_command(monkeypatch)
+        malformed_publisher()
         time.sleep(3.0)  # > run.lockstep_timeout_s
         os.kill(mpc, signal.SIGCONT)
         out, err = proc.communicate(timeout=120)
@@ -75,6 +77,6 @@ def test_stalled_controller_and_malformed_command(tmp_path, monkeypatch):
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort: non-finite value at index 0' in out
     assert '[plant_node] WARN: rejected /rover/wheel_torques: effort of wheel_1 = 1e+09 N m exceeds the limit' in out
     assert '[plant_node] WARN: no fresh command: safe default for wheel' in out
-    assert s['steps'] == 201 and s['fell'] is False
+    assert s['steps'] == 501 and s['fell'] is False
     truth = run.series['truth']
     assert not any(math.isnan(v) for v in truth['tau_w1_applied'])  # the NaN never reached the plant
