@@ -9,8 +9,9 @@ Groups (a group is one unit of work of ``--dist loadgroup``, run on one worker i
 scheduler below takes them from the test's path: pytest-xdist's own ``xdist_group`` mark no longer
 reaches its scheduler under pytest 9, which stores node ids apart from ``Item._nodeid``):
 
-- tests/faults: one group.  Its runs share the session's undisturbed reference (``clean_case1``) and
-  the suite's ten ROS domains 30..39 (tests/faults/fault_helpers.py), so they run one after another.
+- tests/faults and tests/system/test_case1.py: one group.  The faults share the suite's ten ROS domains
+  30..39 (tests/faults/fault_helpers.py), so they run one after another, and they compare their runs
+  with the Case-1 run of test_case1 (the session fixture ``case1_reference`` below).
 - tests/bridge: one group.  Its ROS domains come from a counter of the process (bridge_helpers.ros_env).
 - tests/sweep: one group (the session's tiny sweep, tests/sweep/conftest.py, is run once).
 - every other module: a group of its own, so a module fixture (one ``piperack run`` read by several
@@ -30,10 +31,11 @@ import pytest
 
 TESTS = Path(__file__).resolve().parent
 GROUPED_DIRECTORIES = ('faults', 'bridge', 'sweep')
+GROUPED_MODULES = {'system/test_case1.py': 'faults'}
 # Path prefixes (relative to tests/) whose groups start first, longest first (measured durations).
-LONG_FIRST = ('faults/', 'system/test_case2_end_to_end.py', 'system/test_arm_assist.py', 'system/test_launcher.py',
-              'system/test_multihost.py', 'system/test_telemetry_matches_bag.py', 'system/', 'bridge/', 'bag/',
-              'cli/test_assist_cmd.py', 'sweep/')
+LONG_FIRST = ('faults/', 'system/test_case1.py', 'system/test_case2_end_to_end.py', 'system/test_arm_assist.py',
+              'system/test_launcher.py', 'system/test_multihost.py', 'system/test_telemetry_matches_bag.py',
+              'system/', 'bridge/', 'bag/', 'cli/test_assist_cmd.py', 'sweep/')
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -51,7 +53,7 @@ def group_of(nodeid: str) -> str:
     path = nodeid.split('::', 1)[0]
     rel = path.split('tests/', 1)[1] if path.startswith('tests/') else path
     top = rel.split('/', 1)[0]
-    return top if top in GROUPED_DIRECTORIES else rel
+    return top if top in GROUPED_DIRECTORIES else GROUPED_MODULES.get(rel, rel)
 
 
 def _rank(item: pytest.Item) -> int:
@@ -86,3 +88,15 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f'{len(exclusive)} test(s) marked exclusive (e.g. {exclusive[0]}) must run alone on the machine: '
             'deselect them here (-m "not exclusive") and run them in a session without -n (`make test` does both)')
     items.sort(key=_rank)  # stable: collection order within a rank
+
+
+@pytest.fixture(scope='session')
+def case1_reference(tmp_path_factory):
+    """Case 1 (config/case1_stabilization.yaml) as it is, lockstep, every node its own process: the claims of
+    tests/system/test_case1.py and the undisturbed reference of the fault suite (system test slot 1)."""
+    import sys
+    sys.path.insert(0, str(TESTS / 'system'))
+    from system_helpers import piperack_run, scenario
+    run = piperack_run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('case1'), slot=1)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run

@@ -47,14 +47,11 @@ def reliability(request):
 
 
 @pytest.fixture(scope='session')
-def clean_case1(tmp_path_factory):
-    """The undisturbed reference: Case 1, lockstep, 2 s (bit-identical whenever the run is deterministic)."""
-    from fault_helpers import run
-    from system_helpers import scenario
-    result = run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('clean') / 'run', 5,
-                 '--duration', '2')
-    assert result.returncode == 0, result.stdout + result.stderr
-    return result
+def clean_case1(case1_reference):
+    """The undisturbed reference: Case 1, lockstep, its whole 4 s (the run of tests/system/test_case1.py,
+    tests/conftest.py).  A lockstep run is deterministic and its duration only ends it, so every faulted
+    run is compared with the reference over the steps of both."""
+    return case1_reference
 
 
 HEADER = """# Reliability: the fault-injection suite's results

@@ -75,8 +75,8 @@ def test_bad_commands_are_rejected_never_applied(tmp_path, reliability, clean_ca
     run, injected = _inject(tmp_path, 6, ','.join(KINDS))
     sent, s = injected['sent'], run.summary
     truth, clean = run.series['truth'], clean_case1.series['truth']
-    n = len(clean['t'])  # the undisturbed run's 2 s
-    identical = all(np.array_equal(truth[k][:n], clean[k]) for k in PHYSICAL)
+    n = min(len(truth['t']), len(clean['t']))  # the steps of both runs: this run's, from the longer reference
+    identical = all(np.array_equal(truth[k][:n], clean[k][:n]) for k in PHYSICAL)
     genuine = _only_genuine_wheel_commands(run) and all(np.all(np.isfinite(truth[k])) for k in PHYSICAL)
     in_run = injected['sent_until_ns'] is not None and injected['sent_until_ns'] <= 1e9 * (DURATION_S - 0.5)
     to_plant = sum(n for t in ('/rover/wheel_torques', '/arm/joint_torques') for _, _, _, n, _ in sent[t])

@@ -4,7 +4,7 @@ restarted, all during one lockstep Case-1 run whose bridge is a client of that r
 requires user/password (config/zenoh/router_usrpwd.json5, docs/ZENOH.md); the bridge and the garbage
 client present the example's credentials, the unauthorised clients are refused.  The ROS side never
 stalls and nothing gets into the ROS graph (zenoh_to_ros is empty by default): the run's series equal
-an undisturbed run's bit for bit (over the undisturbed run's 2 s)."""
+an undisturbed run's bit for bit (over the steps of both)."""
 from __future__ import annotations
 
 import os
@@ -96,9 +96,9 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         processes.close()
     s = run.summary
     truth, clean = run.series['truth'], clean_case1.series['truth']
-    n = len(clean['t'])  # the undisturbed run is 2 s: compare its steps
-    identical = all(np.array_equal(truth[k][:n], clean[k]) for k in PHYSICAL) and \
-        np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'])
+    n = min(len(truth['t']), len(clean['t']))  # the steps of both runs
+    identical = all(np.array_equal(truth[k][:n], clean[k][:n]) for k in PHYSICAL) and \
+        np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'][:n])
     stalls = s['lockstep_timeouts'] + s['watchdog_holds']
     ok = during and run.returncode == 0 and identical and stalls == 0 and s['commands_rejected'] == 0
     reliability('bridge / network', 'Zenoh clients without credentials and with a wrong password, during the '

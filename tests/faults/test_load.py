@@ -50,6 +50,7 @@ def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_h
 def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, cpu_hog, clean_case1):
     result = run(CASE1, tmp_path / 'run', 2, '--duration', '2')
     loaded, clean = result.series, clean_case1.series
+    n = len(loaded['truth']['t'])   # the whole 2 s, against the same steps of the (longer) reference
     compared, differing = 0, []
     for key in ('truth', 'mpc', 'arm'):
         for name in sorted(set(clean[key]) | set(loaded[key])):
@@ -57,9 +58,9 @@ def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, cpu_hog, 
                 continue
             compared += 1
             a, b = loaded[key].get(name), clean[key].get(name)
-            if a is None or b is None or not np.array_equal(a, b, equal_nan=True):  # NaN: not computed
+            if a is None or b is None or not np.array_equal(a, b[:n], equal_nan=True):  # NaN: not computed
                 differing.append(f'{key}.{name}')
-    ok = result.returncode == 0 and compared > 0 and not differing and cpu_hog.poll() is None
+    ok = result.returncode == 0 and n == 201 and compared > 0 and not differing and cpu_hog.poll() is None
     reliability(GROUP, 'lockstep mode (Case 1, 2 s) with a CPU hog saturating a core',
                 'results unchanged by the load: every series bit for bit equal to an undisturbed run',
                 f'exit {result.returncode}; {compared} series compared ({len(loaded["truth"]["t"])} steps), '

@@ -8,16 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from system_helpers import piperack_run, scenario, summary_differences
+from system_helpers import summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 @pytest.fixture(scope='module')
-def case1(tmp_path_factory):
-    run = piperack_run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('case1'), slot=1)
-    assert run.returncode == 0, run.stdout + run.stderr
-    return run
+def case1(case1_reference):
+    """The session's Case-1 run (tests/conftest.py; also the fault suite's undisturbed reference)."""
+    return case1_reference
 
 
 def test_theta_converges_within_3_s(case1):

@@ -8,10 +8,12 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
-from system_helpers import ROOT, command, piperack_run, scenario
+from system_helpers import ROOT, Run, command, piperack_run, scenario
 
 pytestmark = [pytest.mark.ros]
 CASE1 = 'case1_stabilization.yaml'
@@ -117,8 +119,28 @@ def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
         assert analysed[key] == s[key], key
 
 
-def test_ctrl_c_stops_every_node_and_leaves_a_summary(tmp_path):
-    run_dir = tmp_path / 'run'
+def test_duplicated_values_must_agree(tmp_path):
+    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
+    assert run.returncode == 2
+    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr
+
+
+@dataclass
+class Interrupted:
+    nodes: dict
+    returncode: int
+    stderr: str
+    run_dir: Path
+    second: Run   # a second launcher started in the same domain while the run went on
+
+
+@pytest.fixture(scope='module')
+def interrupted(tmp_path_factory) -> Interrupted:
+    """One Case-1 run with the Zenoh bridge, read by two claims: while it runs, a second `piperack run` in
+    its domain is refused (the second launcher leaves before starting a node: the run is undisturbed);
+    then Ctrl-C (SIGINT to the launcher) stops it."""
+    tmp = tmp_path_factory.mktemp('interrupted')
+    run_dir = tmp / 'run'
     proc = subprocess.Popen(command(scenario(CASE1), run_dir, 28, '--duration', '60', '--bridge',
                                     '--set', 'zenoh_bridge_node.bridge.listen=[tcp/127.0.0.1:17462]'),
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -127,39 +149,26 @@ def test_ctrl_c_stops_every_node_and_leaves_a_summary(tmp_path):
             if line.startswith('sim time') and not line.startswith('sim time 0.00'):
                 break
         nodes = json.loads((run_dir / 'nodes.json').read_text())
-        assert set(nodes) == {'mpc_node', 'arm_controller_node', 'zenoh_bridge_node', 'plant_node'}
+        second = piperack_run(scenario(CASE1), tmp / 'second', 28, '--duration', '1')
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130
-    assert 'interrupted (Ctrl-C)' in err
-    for pid in (n['pid'] for n in nodes.values()):
+    return Interrupted(nodes, proc.returncode, err, run_dir, second)
+
+
+def test_a_domain_in_use_is_refused(interrupted):
+    assert interrupted.second.returncode == 1
+    assert 'is in use by another run (found' in interrupted.second.stderr
+
+
+def test_ctrl_c_stops_every_node_and_leaves_a_summary(interrupted):
+    assert set(interrupted.nodes) == {'mpc_node', 'arm_controller_node', 'zenoh_bridge_node', 'plant_node'}
+    assert interrupted.returncode == 130
+    assert 'interrupted (Ctrl-C)' in interrupted.stderr
+    for pid in (n['pid'] for n in interrupted.nodes.values()):
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
-    summary = json.loads((run_dir / 'summary.json').read_text())
+    summary = json.loads((interrupted.run_dir / 'summary.json').read_text())
     assert summary['error'] == 'interrupted (Ctrl-C)' and 0 < summary['steps'] < 6001
-
-
-def test_duplicated_values_must_agree(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
-    assert run.returncode == 2
-    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr
-
-
-def test_a_domain_in_use_is_refused(tmp_path):
-    first = subprocess.Popen(command(scenario(CASE1), tmp_path / 'a', 29, '--duration', '60'), cwd=ROOT,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        for line in first.stdout:
-            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
-                break
-        second = piperack_run(scenario(CASE1), tmp_path / 'b', 29, '--duration', '1')
-        assert second.returncode == 1
-        assert 'is in use by another run (found' in second.stderr
-        first.send_signal(signal.SIGINT)
-        first.communicate(timeout=60)
-    finally:
-        if first.poll() is None:
-            first.kill()
