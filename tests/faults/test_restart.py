@@ -1,9 +1,17 @@
 """Node loss with restart: `piperack run --restart mpc_node --restart arm_controller_node`, lockstep
-Case 1; kill -9 of the MPC at sim 0.8 s, then of the arm controller at sim 1.6 s.  Each is started
+Case 1; kill -9 of the MPC at sim 0.8 s, then of the arm controller at sim 3.0 s.  Each is started
 again by the launcher (said on its output, listed in summary.json ``restarts``, its log so far rotated);
 the plant waits for the missing command (lockstep timeout, reported), then serves it by its watchdog
 (last command one period, then the safe default) until the restarted node answers; control resumes
-without a fall."""
+without a fall.
+
+Timing: a restarted node needs wall time (a new process: imports, the model, then DDS discovery, where
+a participant that joins late hears of the others at their next periodic announcement, up to 3 s).
+The run must outlast it: after the plant's 2 s lockstep wait it steps on in degraded lockstep (one
+control period of wall per step for the missing command, plus the physics, so at most as fast as real
+time).  The kills come at the first progress line (every 0.6 s of sim time) at or after 0.8 s and 3.0 s:
+1.8 s of sim time from the MPC's kill to the arm's, 3 s from the arm's to the end, so at least 3.8 and
+5 s of wall, more on a slower (loaded) machine, whose restarts are slower too."""
 from __future__ import annotations
 
 import re
@@ -17,8 +25,8 @@ from fault_helpers import LiveRun, alive, hold_steps, steps
 from system_helpers import scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-VICTIMS = (('mpc_node', 'mpc', 0.8), ('arm_controller_node', 'arm', 1.6))
-DURATION_S = 3.0  # the plant's lockstep wait (2 s of wall) covers most of a restart
+VICTIMS = (('mpc_node', 'mpc', 0.8), ('arm_controller_node', 'arm', 3.0))
+DURATION_S = 6.0
 LOG_TIME = re.compile(r'^\[\w+\] \[(\d+\.\d+)\]')
 
 

@@ -15,6 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from piperack import interface
+
+# Stopped once every other node has exited: the recorder records what the others publish.
+STOPPED_LAST = frozenset({interface.RECORDER})
+
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of a run: its own ROS domain, discovery on this host only, logs under run_dir,
@@ -102,9 +107,22 @@ class Supervisor:
         return [p for p in self.processes if p.returncode is not None]
 
     def stop_all(self, grace_s: float = 5.0) -> dict[str, int]:
-        """Stop every node (reverse start order); returns name -> exit code."""
+        """Stop every node (reverse start order), the recorder after the others have exited: it takes
+        what they sent last from its queues while they shut down (SIGINT ends its spinning at once);
+        returns name -> exit code."""
         running = [p for p in reversed(self.processes) if p.returncode is None]
+        self._stop([p for p in running if p.name not in STOPPED_LAST], grace_s)
+        self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
+        for p in self.processes:
+            p.log.close()
+        return {p.name: p.popen.wait() for p in self.processes}
+
+    @staticmethod
+    def _stop(running: list[NodeProcess], grace_s: float) -> None:
+        """SIGINT, then SIGTERM after ``grace_s``, then SIGKILL (5 s more), until every one has exited."""
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if not running:
+                return
             for p in running:
                 if p.returncode is None:
                     try:
@@ -115,8 +133,3 @@ class Supervisor:
             while time.monotonic() < deadline and any(p.returncode is None for p in running):
                 time.sleep(0.05)
             running = [p for p in running if p.returncode is None]
-            if not running:
-                break
-        for p in self.processes:
-            p.log.close()
-        return {p.name: p.popen.wait() for p in self.processes}
