@@ -8,16 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from system_helpers import piperack_run, scenario
+from system_helpers import summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 @pytest.fixture(scope='module')
-def case1(tmp_path_factory):
-    run = piperack_run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('case1'), slot=1)
-    assert run.returncode == 0, run.stdout + run.stderr
-    return run
+def case1(case1_reference):
+    """The session's Case-1 run (tests/conftest.py; also the fault suite's undisturbed reference)."""
+    return case1_reference
 
 
 def test_theta_converges_within_3_s(case1):
@@ -46,3 +45,12 @@ def test_no_fall_and_a_clean_lockstep_run(case1):
 
 def test_zero_constraint_violations(case1):
     assert case1.summary['constraint_violations'] == 0
+
+
+def test_summary_equals_the_committed_values(case1, pytestconfig):
+    """The run's summary.json, wall-clock and CPU entries aside, equals the values committed in
+    tests/system/expected_summaries.json: a lockstep run is deterministic, so a change that alters any
+    metric, count or sample of this scenario fails here (regenerate deliberately with
+    ``pytest tests/system --update-expected-summaries``, review the diff, commit it)."""
+    differing = summary_differences(pytestconfig, 'case1_stabilization', case1.summary)
+    assert not differing, differing
