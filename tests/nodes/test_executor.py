@@ -147,3 +147,30 @@ def test_lazy_samples_run_before_the_sample_that_wakes_the_executor(context):
     assert spin_until(executor, lambda: got[-1] == ('clock', 99))
     executor.shutdown()
     node.destroy_node()
+
+
+def test_drain_takes_everything_received_without_waiting(context):
+    """One drain() runs every sample already received (a witness reader of the same writer has them all:
+    the writer delivers to both in the same publish), in order, with no periodic drain due."""
+    node = rclpy.create_node('lean_drain', context=context)
+    executor = LeanExecutor(context=context, batch_period_s=60.0)
+    executor.add_node(node)
+    witness_node = rclpy.create_node('lean_drain_witness', context=context)
+    witness = LeanExecutor(context=context)
+    witness.add_node(witness_node)
+    got, seen = [], []
+    node.create_subscription(Int32, 'queued', lambda m: got.append(m.data), 100)
+    witness_node.create_subscription(Int32, 'queued', lambda m: seen.append(m.data), 100)
+    pub = node.create_publisher(Int32, 'queued', 100)
+    assert spin_until(witness, lambda: pub.get_subscription_count() == 2)
+    executor.spin_once(timeout_sec=0.0)   # the drain due at start
+    for k in range(30):
+        pub.publish(Int32(data=k))
+    assert spin_until(witness, lambda: len(seen) == 30)
+    assert got == []                      # nothing runs before a drain (the period is 60 s)
+    executor.drain()
+    assert got == list(range(30))
+    executor.shutdown()
+    witness.shutdown()
+    node.destroy_node()
+    witness_node.destroy_node()

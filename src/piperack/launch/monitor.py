@@ -143,8 +143,10 @@ class Monitor(Node):
             subs = {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}
             if pub not in pubs or sub not in subs:
                 missing.append((topic, pub, sub))
-        if interface.RECORDER in running:  # the recorder finds topics by discovery: wait for the series
-            for topic in (interface.CLOCK, *SERIES_TOPICS.values()):
+        if interface.RECORDER in running:  # the recorder finds topics by discovery: wait for all of them
+            published = {t for t, pub, _ in interface.expected_edges(running | {interface.LAUNCHER})
+                         if pub != interface.LAUNCHER}
+            for topic in sorted(published | {interface.CLOCK}):
                 resolved = self.resolve_topic_name(topic)
                 if interface.RECORDER not in {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}:
                     missing.append((topic, '-', interface.RECORDER))

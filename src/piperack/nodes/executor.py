@@ -189,6 +189,12 @@ class LeanExecutor(SingleThreadedExecutor):
                 tmr.handle.call_timer()
             tmr.callback()
 
+    def drain(self) -> None:
+        """Take and run every sample already received on every subscription, in arrival order, without
+        waiting (a recorder's last samples before it closes its bag)."""
+        self._refresh()
+        self._run_in_arrival_order(self._waited)
+
     def spin(self) -> None:
         while self._context.ok() and not self._is_shutdown:
             self.spin_once()

@@ -163,6 +163,7 @@ class RecorderNode(PiperackNode):
         try:
             while not _STOP.is_set():
                 executor.spin_once(timeout_sec=0.1)
+            executor.drain()  # what arrived before the signal is recorded too
         finally:
             self.close()
 
