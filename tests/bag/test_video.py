@@ -4,8 +4,8 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
-from conftest import copy_without
 
+from conftest import copy_without
 from piperack.bag.analyze import read_bag
 from piperack.bag.video import write_video
 from piperack.cli.analyze_cmd import main as analyze_main

@@ -4,8 +4,8 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import copy_without, decode_all_mcap
 
+from conftest import copy_without, decode_all_mcap
 from piperack.bag.viewer import augment
 from piperack.cli.bag_cmd import main as bag_main
 from piperack.resources import robot_urdf_path
