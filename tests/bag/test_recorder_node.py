@@ -21,7 +21,8 @@ from rosbags.highlevel import AnyReader
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / 'bags' / 'samples' / 'case2_excerpt'
-VIEWER = ('/robot_description', '/tf_static', '/tf', '/rack/markers')   # written by the recorder itself
+# Written by the recorder itself.
+VIEWER = ('/robot_description', '/tf_static', '/tf', '/rack/markers', '/rack/probe_force')
 
 
 class Processes:
@@ -106,7 +107,8 @@ def test_records_every_message_at_contract_rates(procs, mcap_counts):
         Counter(sent['counts']) - Counter({'/diagnostics': sent['counts']['/diagnostics']})
     viewer = bag_counts(bag, viewer=True)
     assert viewer['/tf'] == sent['counts']['/joint_states']
-    assert viewer['/rack/markers'] >= sent['counts']['/probe/wrench']
+    assert viewer['/rack/probe_force'] == sent['counts']['/probe/wrench']
+    assert viewer['/rack/markers'] == 1 + sent['counts']['/planner/path']   # the pipes, then with the path
     assert viewer['/robot_description'] == viewer['/tf_static'] == 1
 
 

@@ -5,7 +5,7 @@ import pytest
 from piperack.core.model import WHEEL_JOINTS
 from piperack.sim.params import NoiseParams, PlantParams
 from piperack.sim.plant import Plant, PlantCommand
-from piperack.viz.frames import WORLD_FRAME, RobotFrames, compose
+from piperack.viz.frames import WORLD_FRAME, RobotFrames, compose, robot_axes
 
 ARM = [f'arm_joint_{i}' for i in range(1, 22)]
 
@@ -72,3 +72,25 @@ def test_not_the_piperack_robot(tmp_path):
 def test_compose_names_a_missing_frame(frames):
     with pytest.raises(KeyError, match='gripper'):
         compose(frames.transforms(ARM + list(WHEEL_JOINTS), np.zeros(25), 0.0, 0.0, 0.0), 'gripper')
+
+
+def test_every_link_composes_to_pinocchios_forward_kinematics(frames):
+    """The per-joint poses (origin, then the joint's motion) against the whole robot's FK, every link."""
+    rng = np.random.default_rng(4)
+    names = ARM + list(WHEEL_JOINTS)
+    for _ in range(5):
+        positions, (y, z, roll) = rng.uniform(-3.0, 3.0, 25), rng.uniform(-3.0, 3.0, 3)
+        transforms = frames.transforms(names, positions, y, z, roll)
+        placed = frames.placements(frames.configuration(names, positions, y, z, roll))
+        for link in frames.links:
+            assert np.abs(compose(transforms, link).homogeneous - placed[link].homogeneous).max() < 1e-12, link
+
+
+def test_a_joint_read_otherwise_than_pinocchio_reads_it_is_refused(tmp_path, frames):
+    """The axes come from the URDF text, the origins from Pinocchio: a disagreement is an error."""
+    urdf = tmp_path / 'robot.urdf'
+    urdf.write_text(frames.urdf_path.read_text())
+    r = RobotFrames(urdf)
+    r.urdf_text = r.urdf_text.replace('<axis xyz="0 1 0"/>', '<axis xyz="1 0 0"/>', 1)
+    with pytest.raises(ValueError, match='does not follow its joint'):
+        r._setup_poses(robot_axes(r.urdf_text))

@@ -41,4 +41,5 @@ def test_layout_holds_the_scene_the_figures_and_the_diagnostics():
         == panels
     shown = json.dumps(data['layout'])
     assert all(p in shown for p in panels)
-    assert set(data['configById']['3D!robot']['topics']) == {'/robot_description', '/rack/markers'}
+    assert set(data['configById']['3D!robot']['topics']) == {'/robot_description', '/rack/markers',
+                                                                '/rack/probe_force'}

@@ -1,9 +1,11 @@
 """The viewer's topics in a bag: written live by the recorder, or added to an old bag (``bag augment``).
 
 :class:`BagViewer` puts what piperack.viz.scene.ViewerStream makes of the recorded messages into the
-same :class:`~piperack.bag.recorder.BagRecorder`, under the run's namespace: ``robot_description`` and
-``tf_static`` once at the start (latched QoS, stamp 0), ``tf`` and ``rack/markers`` stamped like the
-message that completed them.  :func:`augment` copies a bag recorded before them into a new bag with
+same :class:`~piperack.bag.recorder.BagRecorder`, under the run's namespace: ``robot_description``,
+``tf_static`` and ``rack/markers`` (the pipes) at the start with latched QoS (transient local, the
+topic's newest message is what a late reader gets) and stamp 0, ``rack/markers`` again (the pipes and
+the planned path) when the path comes; ``tf`` and ``rack/probe_force`` stamped like the message that
+completed them.  :func:`augment` copies a bag recorded before them into a new bag with
 them added; the input is never touched, and the output appears only once it is complete.
 """
 from __future__ import annotations

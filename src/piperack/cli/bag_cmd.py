@@ -1,7 +1,8 @@
 """`piperack bag augment BAG [--out DIR] [--urdf FILE]`: a copy of a bag with the 3D viewer's topics.
 
-A bag recorded before the recorder wrote them gains ``/robot_description``, ``/tf_static``, ``/tf`` and
-``/rack/markers`` (docs/VIEWING.md); the input is never touched and the output appears only complete.
+A bag recorded before the recorder wrote them gains ``/robot_description``, ``/tf_static``, ``/tf``,
+``/rack/markers`` and ``/rack/probe_force`` (docs/VIEWING.md); the input is never touched and the output
+appears only complete.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog='piperack bag', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='command', required=True)
-    aug = sub.add_parser('augment', help='copy BAG with /robot_description, /tf_static, /tf and /rack/markers added')
+    aug = sub.add_parser('augment', help="copy BAG with the 3D viewer's topics added (docs/VIEWING.md)")
     aug.add_argument('bag', type=Path, help='the bag directory (rosbag2, MCAP)')
     aug.add_argument('--out', type=Path, help='the new bag directory (default: BAG_viz beside BAG)')
     aug.add_argument('--urdf', type=Path, help='the robot\'s URDF (default: the one the plant loads)')

@@ -10,12 +10,16 @@ Parameters (ROS 2, ``foxglove_node: ros__parameters``):
 It serves, as ROS 2 messages (CDR, ``ros2msg`` schemas, the topic names of the bag; docs/VIEWING.md):
 the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``tf``,
 ``rack/markers``) and the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
-``diagnostics``.  Cheap by construction, so the control loop never waits for it: the subscriptions
-(raw CDR, no deserialisation) only keep the newest samples; a wall-time timer at ``rate_hz`` sends what
-is new since its last tick, and only to channels a client subscribed to; transforms are computed at
-that rate (the newest joint states with the odometry of the same stamp), not per control step.  The
-latched messages are sent again whenever a client subscribes to them.  Read-only: the server offers
-no publishing, services or parameters to its clients.
+``diagnostics``, and the scene's ``rack/probe_force``.  Cheap by construction, so the control loop
+never waits for it: batched reception (piperack.nodes.executor) at ``rate_hz``, so a sample costs no
+wake-up of its own; the subscriptions (raw CDR, no deserialisation) keep only the samples a tick uses
+(the newest one, a few joint states and odometries to pair by stamp, every diagnostics message); a
+wall-time timer at ``rate_hz`` sends what is new since its last tick, and only to channels a client
+subscribed to; transforms are computed at that rate (the newest joint states with the odometry of the
+same stamp), not per control step, by the viewer's fast paths (piperack.viz.messages).  The latched
+messages (``robot_description``, ``tf_static``, ``rack/markers``: the pipes and the planned path) are
+sent again whenever a client subscribes to them.  Read-only: the server offers no publishing, services
+or parameters to its clients.
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ from collections import deque
 import foxglove
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piperack import interface
 from piperack.bag.recorder import message_class
@@ -42,6 +47,13 @@ SERIES = {interface.TRUTH: 'std_msgs/msg/Float64MultiArray', interface.MPC_STATU
           interface.ARM_STATUS: 'std_msgs/msg/Float64MultiArray',
           interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
 PAIRING_DEPTH = 4  # joint states and odometry kept to pair by stamp (they arrive within one period)
+
+
+def _newest(depth: int) -> QoSProfile:
+    """Reliable and volatile like the contract's state and series, but only ``depth`` samples kept: with
+    batched reception a tick takes what is in the history, and it needs no older sample."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 class _Subscribed(foxglove.ServerListener):
@@ -69,7 +81,9 @@ class FoxgloveNode(PiperackNode):
         rate = float(params.get('rate_hz', 30.0))
         if not rate > 0.0:
             raise ConfigError(f'{common.params_file()}: {NAME}.rate_hz: must be > 0, got {rate}')
+        self.reception_batch_s = 1.0 / rate
         self.stream = viewer_stream(params.get('urdf') or None)
+        self._read_joints = mx.JointStateReader()
         self.fox_context = foxglove.Context()
         self.listener = _Subscribed()
         try:
@@ -93,7 +107,8 @@ class FoxgloveNode(PiperackNode):
         self._resend = set(scene.LATCHED)
         self.sent = 0
         for name, msgtype in {**scene.INPUTS, **SERIES}.items():
-            qos = common.LATCHED if name == scene.PATH else common.SERIES if name in SERIES else common.STATE
+            qos = (common.LATCHED if name == scene.PATH else common.SERIES if name == interface.DIAGNOSTICS
+                   else _newest(PAIRING_DEPTH) if name in (scene.JOINT_STATES, scene.ODOM) else _newest(1))
             self.create_subscription(message_class(msgtype), name, lambda data, n=name: self._keep(n, data), qos,
                                      raw=True)
         self.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -121,7 +136,7 @@ class FoxgloveNode(PiperackNode):
         resend = self._resend | {n for n in scene.LATCHED
                                  if interface.resolve(n, self.get_namespace()) in self.listener.take()}
         self._resend = set()
-        for name, data in self.stream.static():
+        for name, data in self.stream.static() if resend else ():
             if name in resend and name in wanted:
                 self._log(name, data, 0)
             elif name in resend:
@@ -151,15 +166,15 @@ class FoxgloveNode(PiperackNode):
         """/tf of the newest joint states whose odometry (same stamp) is in, if not sent yet."""
         if not self._joints:
             return
-        joints = mx.deserialize(self._joints[-1], scene.INPUTS[scene.JOINT_STATES])
-        stamp = mx.stamp_ns(joints.header)
-        if stamp <= self._tf_stamp:
-            return
-        for data in reversed(self._odom):
-            odom = mx.deserialize(data, scene.INPUTS[scene.ODOM])
-            if mx.stamp_ns(odom.header) == stamp:
+        poses = dict(mx.odometry_pose(data) for data in self._odom)
+        for data in reversed(self._joints):
+            stamp, names, positions = self._read_joints(data)
+            if stamp <= self._tf_stamp:
+                return
+            if stamp in poses:
                 self._tf_stamp = stamp
-                self._log(scene.TF, self.stream.transforms(joints, scene.rover_pose(odom)), stamp)
+                self._log(scene.TF, self.stream.transforms(stamp, names, positions, scene.rover_pose(poses[stamp])),
+                          stamp)
                 return
 
     def run(self, executor: LeanExecutor) -> None:

@@ -8,8 +8,8 @@ Parameters (ROS 2, ``recorder_node: ros__parameters``):
   ``discovery_period_s`` (float, 0.5): how often the graph is searched for new topics (wall time).
   ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
   ``viewer`` (bool, true): also write what a 3D viewer needs (``robot_description``, ``tf_static``, ``tf``,
-  ``rack/markers``: piperack.bag.viewer), made from the recorded joint states, odometry, wrench and
-  path; ``urdf`` (str): the robot's URDF for it (default: the one the plant loads).
+  ``rack/markers``, ``rack/probe_force``: piperack.bag.viewer), made from the recorded joint states,
+  odometry, wrench and path; ``urdf`` (str): the robot's URDF for it (default: the one the plant loads).
 
 Subscriptions are ``raw=True`` (CDR bytes, no deserialisation) with the QoS the publishers offer
 (transient-local when every publisher is, so latched plans are caught; best-effort when any

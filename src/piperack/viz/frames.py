@@ -1,12 +1,18 @@
 """The robot's transform tree for a 3D viewer: every URDF link placed from joint states and odometry.
 
-Forward kinematics by Pinocchio on the whole-robot model of the URDF (``pin.buildModelFromUrdf``, the
-same file the plant loads).  The tree is the URDF's own: one transform per URDF joint, parent link ->
-child link, and ``world`` -> the URDF root (``rack_anchor``, the identity: the plant places the anchor
-at the world origin).  The rover's planar joints ``rover_y``, ``rover_z``, ``rover_roll`` take the
-odometry's y, z and roll (the pose of ``rover_body`` in ``world``, which the plant publishes planar:
-x = 0, a roll about x only), so ``world`` -> ``rover_body`` composed along the tree is the odometry's
-pose; the wheels and the arm take the joint states.  Pure: no rclpy, no I/O but reading the URDF.
+The tree is the URDF's own: one transform per URDF joint, parent link -> child link, and ``world`` ->
+the URDF root (``rack_anchor``, the identity: the plant places the anchor at the world origin).  The
+rover's planar joints ``rover_y``, ``rover_z``, ``rover_roll`` take the odometry's y, z and roll (the
+pose of ``rover_body`` in ``world``, which the plant publishes planar: x = 0, a roll about x only), so
+``world`` -> ``rover_body`` composed along the tree is the odometry's pose; the wheels and the arm take
+the joint states.
+
+A joint's transform depends on its own value only: its origin (taken from Pinocchio's model of the
+URDF, ``pin.buildModelFromUrdf`` on the file the plant loads) followed by the rotation about, or the
+translation along, its axis.  :meth:`RobotFrames.poses` computes all of them at once with numpy (the
+per-step path); :meth:`RobotFrames.placements` is Pinocchio's forward kinematics of the whole robot,
+which they compose to (checked when the model is loaded, and by the tests).  Pure: no rclpy, no I/O
+but reading the URDF.
 """
 from __future__ import annotations
 
@@ -88,6 +94,7 @@ class RobotFrames:
                             for name in {self.root, *(j.child for j in self.joints)}}
         self._order: tuple[str, ...] = ()
         self._index: np.ndarray = np.zeros(0, dtype=int)
+        self._setup_poses(robot_axes(self.urdf_text))
 
     @property
     def links(self) -> tuple[str, ...]:
@@ -132,18 +139,96 @@ class RobotFrames:
     def transforms(self, names: Sequence[str], positions: Sequence[float], y: float, z: float,
                    roll: float) -> list[Transform]:
         """One transform per link: ``world`` -> root, then parent link -> child link per URDF joint."""
-        placed = self.placements(self.configuration(names, positions, y, z, roll))
-        out = [_transform(WORLD_FRAME, self.root, pin.SE3.Identity())]
-        for j in self.joints:
-            out.append(_transform(j.parent, j.child, placed[j.parent].actInv(placed[j.child])))
+        return [Transform(parent, child, (float(p[0]), float(p[1]), float(p[2])),
+                          (float(p[3]), float(p[4]), float(p[5]), float(p[6])))
+                for (parent, child), p in zip(self.pairs, self.poses(names, positions, y, z, roll))]
+
+    @property
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        """(parent, child) of every transform of :meth:`poses`, in its row order."""
+        return ((WORLD_FRAME, self.root), *((j.parent, j.child) for j in self.joints))
+
+    def poses(self, names: Sequence[str], positions: Sequence[float], y: float, z: float,
+              roll: float) -> np.ndarray:
+        """(33, 7) array: translation and quaternion (x, y, z, w) of each transform of :attr:`pairs`."""
+        names = tuple(names)
+        if names != self._order:
+            self.check_joint_names(names)
+            self._order = names
+            self._index = np.array([names.index(n) for n in self.state_joints])
+        values = np.empty(len(self._moving))
+        values[self._state_slots] = np.asarray(positions, dtype=float)[self._index]
+        values[self._rover_slots] = (y, z, roll)
+        return self._poses(values)
+
+    def _poses(self, values: np.ndarray) -> np.ndarray:
+        """The poses of the movable joints at ``values`` (in :attr:`_moving` order), the fixed ones."""
+        out = self._fixed.copy()
+        half = 0.5 * values * self._revolute
+        c, s = np.cos(half), np.sin(half)
+        rows = out[self._moving]
+        # origin * motion: the rotation about the axis composes the quaternion, the translation along it
+        # moves the origin (Ra = R(origin) axis); only one of them is not the identity per joint.
+        rows[:, :3] += self._shift * (values * self._prismatic)[:, None]
+        rows[:, 3:6] = c[:, None] * self._q0[:, :3] + s[:, None] * self._p
+        rows[:, 6] = c * self._q0[:, 3] - s * self._d
+        out[self._moving] = rows
         return out
 
+    def _setup_poses(self, axes: dict[str, tuple[str, np.ndarray]]) -> None:
+        """The constants of :meth:`_poses` from Pinocchio's placements at the zero configuration, checked
+        against its forward kinematics at another one (a URDF it reads otherwise: ValueError)."""
+        moving = [k + 1 for k, j in enumerate(self.joints) if j.kind != 'fixed']
+        movable = [self.joints[k - 1].name for k in moving]
+        self._moving = np.array(moving, dtype=np.intp)
+        self._state_slots = np.array([movable.index(n) for n in self.state_joints], dtype=np.intp)
+        self._rover_slots = np.array([movable.index(n) for n in ROVER_JOINTS], dtype=np.intp)
+        kinds = [axes[n][0] for n in movable]
+        unknown = sorted({k for k in kinds if k not in ('revolute', 'continuous', 'prismatic')})
+        if unknown:
+            raise ValueError(f'{self.urdf_path}: joint types {unknown} are not drawn')
+        self._revolute = np.array([k != 'prismatic' for k in kinds], dtype=float)
+        self._prismatic = 1.0 - self._revolute
+        zero = {n: 0.0 for n in (*self.state_joints, *ROVER_JOINTS)}
+        self._fixed = self._reference_poses(zero)
+        axis = np.array([axes[n][1] for n in movable])
+        q0 = self._fixed[self._moving, 3:]
+        self._q0 = q0
+        self._p = q0[:, 3:4] * axis + np.cross(q0[:, :3], axis)
+        self._d = np.einsum('ij,ij->i', q0[:, :3], axis)
+        rot = np.array([pin.Quaternion(w, x, y, z).toRotationMatrix() for x, y, z, w in q0])
+        self._shift = np.einsum('ijk,ik->ij', rot, axis) * self._prismatic[:, None]
+        check = {n: 0.3 + 0.1 * k for k, n in enumerate(sorted(zero))}
+        values = np.empty(len(movable))
+        values[self._state_slots] = [check[n] for n in self.state_joints]
+        values[self._rover_slots] = [check[n] for n in ROVER_JOINTS]
+        for (parent, child), mine, ref in zip(self.pairs, self._poses(values), self._reference_poses(check)):
+            a = pin.SE3(pin.Quaternion(mine[6], *mine[3:6]).toRotationMatrix(), mine[:3])
+            b = pin.SE3(pin.Quaternion(ref[6], *ref[3:6]).toRotationMatrix(), ref[:3])
+            if not np.allclose(a.homogeneous, b.homogeneous, atol=1e-9):
+                raise ValueError(f'{self.urdf_path}: {parent} -> {child} does not follow its joint\'s axis')
 
-def _transform(parent: str, child: str, pose: pin.SE3) -> Transform:
-    t = pose.translation
+    def _reference_poses(self, values: dict[str, float]) -> np.ndarray:
+        """The transforms of :attr:`pairs` by Pinocchio's forward kinematics (joint values by name)."""
+        state = [values[n] for n in self.state_joints]
+        placed = self.placements(self.configuration(self.state_joints, state, *(values[n] for n in ROVER_JOINTS)))
+        rel = [pin.SE3.Identity()] + [placed[j.parent].actInv(placed[j.child]) for j in self.joints]
+        return np.array([_pose(p) for p in rel])
+
+
+def robot_axes(urdf_text: str) -> dict[str, tuple[str, np.ndarray]]:
+    """Joint name -> (type, unit axis in the joint frame; URDF's default x) of a URDF text."""
+    out = {}
+    for j in ET.fromstring(urdf_text).findall('joint'):
+        found = j.find('axis')
+        axis = np.array([float(v) for v in (found.get('xyz', '1 0 0') if found is not None else '1 0 0').split()])
+        out[str(j.get('name'))] = (str(j.get('type')), axis / np.linalg.norm(axis))
+    return out
+
+
+def _pose(pose: pin.SE3) -> np.ndarray:
     q = pin.Quaternion(pose.rotation)
-    return Transform(parent, child, (float(t[0]), float(t[1]), float(t[2])),
-                     (float(q.x), float(q.y), float(q.z), float(q.w)))
+    return np.array([*pose.translation, q.x, q.y, q.z, q.w])
 
 
 def compose(transforms: Sequence[Transform], frame: str) -> pin.SE3:

@@ -1,7 +1,8 @@
 """The Foxglove layout of a piperack run (docs/foxglove/piperack_layout.json, docs/VIEWING.md).
 
 One layout for a bag and for the live view (both carry the same topics): the 3D panel with the robot
-(``/robot_description``), its transforms and the scene (``/rack/markers``), the paper's Fig. 7-9 as
+(``/robot_description``), its transforms and the scene (``/rack/markers``: the pipes and the planned
+path; ``/rack/probe_force``: the probe force), the paper's Fig. 7-9 as
 plots, and the diagnostics.  The time series are labelled Float64MultiArrays whose field order is the
 publisher's (docs/INTERFACES.md), so the plots do not index ``data[i]``: three user scripts of the
 layout look each field up by its label and publish it by name on ``/studio_script/<topic>``.
@@ -83,7 +84,8 @@ def _scene() -> dict[str, Any]:
             'scene': {'transforms': {'showLabel': False, 'axisScale': 0.5}},
             'transforms': {},
             'topics': {interface.resolve('robot_description'): {'visible': True},
-                       interface.resolve('rack/markers'): {'visible': True}},
+                       interface.resolve('rack/markers'): {'visible': True},
+                       interface.resolve('rack/probe_force'): {'visible': True}},
             'layers': {'grid': {'layerId': 'foxglove.Grid', 'visible': True, 'frameId': 'world', 'size': 4,
                                 'divisions': 40, 'position': [0.0, -1.45, 1.6], 'rotation': [0, 0, 0]}},
             'publish': {'type': 'point', 'poseTopic': '/move_base_simple/goal', 'pointTopic': '/clicked_point',

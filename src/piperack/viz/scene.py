@@ -7,13 +7,18 @@ again (docs/VIEWING.md):
 - ``robot_description`` (std_msgs/String, latched): the robot's URDF, the file the plant loads;
 - ``tf_static`` (tf2_msgs/TFMessage, latched): the pipe rack, ``world`` -> ``rack_base`` -> one frame
   per pipe on its axis (``support_pipe``, ``inspected_pipe``, as in the rack's URDF);
+- ``rack/markers`` (visualization_msgs/MarkerArray, latched): the two pipes, and the planned path once
+  ``planner/path`` is in; written at the start and again whenever the path comes (a viewer keeps a
+  marker of lifetime 0 until a marker of the same namespace and id replaces it, and a viewer opening
+  the bag at any time gets the topic's newest message);
 - ``tf`` (tf2_msgs/TFMessage): every link of the robot's URDF (piperack.viz.frames), once per step,
   when the joint states and the odometry of one stamp are both in (kept by stamp,
   piperack.runtime.pairing: the callbacks of two periods can interleave);
-- ``rack/markers`` (visualization_msgs/MarkerArray), once per probe wrench: the two pipes, the planned
-  path (once ``planner/path`` is in) and the probe force as an arrow in ``probe_tip``.
+- ``rack/probe_force`` (visualization_msgs/Marker), once per probe wrench: the force the pipe exerts
+  on the probe, an arrow in ``probe_tip``.
 
-Pure: no rclpy; every message is decoded and built by piperack.viz.messages.
+Pure: no rclpy; every message is decoded and built by piperack.viz.messages (per step by its fast
+paths: the same bytes as rosbags').
 """
 from __future__ import annotations
 
@@ -27,10 +32,11 @@ from piperack.runtime.pairing import StampedInputs
 from piperack.viz import messages as mx
 from piperack.viz.frames import WORLD_FRAME, RobotFrames, Transform
 
-ROBOT_DESCRIPTION, TF_STATIC, TF, MARKERS = 'robot_description', 'tf_static', 'tf', 'rack/markers'
-# Relative topic -> message type of what the stream writes; the first two are latched.
-OUTPUTS = {ROBOT_DESCRIPTION: mx.STRING, TF_STATIC: mx.TF, TF: mx.TF, MARKERS: mx.MARKERS}
-LATCHED = (ROBOT_DESCRIPTION, TF_STATIC)
+ROBOT_DESCRIPTION, TF_STATIC, MARKERS = 'robot_description', 'tf_static', 'rack/markers'
+TF, FORCE = 'tf', 'rack/probe_force'
+# Relative topic -> message type of what the stream writes; the first three are latched.
+OUTPUTS = {ROBOT_DESCRIPTION: mx.STRING, TF_STATIC: mx.TF, MARKERS: mx.MARKERS, TF: mx.TF, FORCE: mx.MARKER}
+LATCHED = (ROBOT_DESCRIPTION, TF_STATIC, MARKERS)
 JOINT_STATES, ODOM, WRENCH, PATH = 'joint_states', 'rover/odom', 'probe/wrench', 'planner/path'
 # Relative topic -> message type of what the stream reads.
 INPUTS = {JOINT_STATES: 'sensor_msgs/msg/JointState', ODOM: 'nav_msgs/msg/Odometry',
@@ -50,11 +56,11 @@ ALONG_X = (0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))
 Output = tuple[str, bytes]
 
 
-def rover_pose(odom) -> tuple[float, float, float]:
-    """(y, z, roll) of ``rover_body`` in ``world`` from a decoded nav_msgs/Odometry."""
-    p, o = odom.pose.pose.position, odom.pose.pose.orientation
-    roll = math.atan2(2.0 * (o.w * o.x + o.y * o.z), 1.0 - 2.0 * (o.x * o.x + o.y * o.y))
-    return float(p.y), float(p.z), roll
+def rover_pose(pose: Sequence[float]) -> tuple[float, float, float]:
+    """(y, z, roll) of ``rover_body`` in ``world`` from the odometry's pose (x, y, z, qx, qy, qz, qw)."""
+    _, y, z, qx, qy, qz, qw = pose
+    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    return float(y), float(z), roll
 
 
 def rack_transforms(rack: RackParams) -> list[Transform]:
@@ -77,9 +83,23 @@ def path_marker(ns: int, points: np.ndarray):
 
 def force_marker(ns: int, force: Sequence[float]):
     """The force the pipe exerts on the probe, an arrow from the tip (``probe_tip`` frame)."""
-    end = FORCE_SCALE_M_PER_N * np.asarray(force, dtype=float)
+    return _arrow(ns, tuple(FORCE_SCALE_M_PER_N * np.asarray(force, dtype=float)))
+
+
+def _arrow(ns: int, end: tuple[float, ...]):
     return mx.marker(ns, 'probe_tip', 'probe_force', 0, ARROW, scale=(0.008, 0.016, 0.02), rgba=FORCE_RGBA,
-                     points=[(0.0, 0.0, 0.0), tuple(end)])
+                     points=[(0.0, 0.0, 0.0), end])
+
+
+class ForceArrow:
+    """The bytes of :func:`force_marker` per wrench, from a template (piperack.viz.messages.CdrTemplate)."""
+
+    def __init__(self) -> None:
+        data = mx.serialize(_arrow(mx.SENTINEL_STAMP_NS, tuple(mx.sentinels(3))))
+        self._template = mx.CdrTemplate(data, 3, 1)
+
+    def encode(self, ns: int, force: Sequence[float]) -> bytes:
+        return self._template.fill(ns, FORCE_SCALE_M_PER_N * np.asarray(force, dtype=float))
 
 
 class ViewerStream:
@@ -92,40 +112,47 @@ class ViewerStream:
         self._emitted = -1
         self._names: tuple[str, ...] = ()
         self._path = np.zeros((0, 3))
-        self._force = (0.0, 0.0, 0.0)
+        self._read_joints = mx.JointStateReader()
+        self._tf = mx.TfEncoder(frames.pairs)
+        self._arrow = ForceArrow()
+        self._scene = self.markers(0)
+        self._static = [(ROBOT_DESCRIPTION, mx.string_message(self.frames.urdf_text)),
+                        (TF_STATIC, mx.tf_message(0, rack_transforms(self.rack)))]
 
-    def static(self, ns: int = 0) -> list[Output]:
-        """The latched messages: the robot description and the rack's static transforms."""
-        return [(ROBOT_DESCRIPTION, mx.string_message(self.frames.urdf_text)),
-                (TF_STATIC, mx.tf_message(ns, rack_transforms(self.rack)))]
+    def static(self) -> list[Output]:
+        """The latched messages (stamp 0): the robot description, the rack's static transforms and the
+        scene's markers as they are now (the pipes, and the planned path once it is in)."""
+        return [*self._static, (MARKERS, self._scene)]
 
     def feed(self, topic: str, data: bytes) -> list[Output]:
         """The viewer's messages that the message ``data`` of contract topic ``topic`` completes.
 
         ValueError when joint states do not match the URDF (piperack.viz.frames.RobotFrames)."""
-        if topic not in INPUTS:
-            return []
-        msg = mx.deserialize(data, INPUTS[topic])
         if topic == JOINT_STATES:
-            if tuple(msg.name) != self._names:
-                self.frames.check_joint_names(msg.name, f'{topic} (stamp {mx.stamp_ns(msg.header)} ns)')
-                self._names = tuple(msg.name)
-            self._state.put(JOINT_STATES, mx.stamp_ns(msg.header), msg)
+            stamp, names, positions = self._read_joints(data)
+            if names != self._names:
+                self.frames.check_joint_names(names, f'{topic} (stamp {stamp} ns)')
+                self._names = names
+            self._state.put(JOINT_STATES, stamp, (names, positions))
             return self._transforms()
         if topic == ODOM:
-            self._state.put(ODOM, mx.stamp_ns(msg.header), rover_pose(msg))
+            stamp, pose = mx.odometry_pose(data)
+            self._state.put(ODOM, stamp, rover_pose(pose))
             return self._transforms()
         if topic == WRENCH:
-            f = msg.wrench.force
-            self._force = (f.x, f.y, f.z)
-            return [(MARKERS, self.markers(mx.stamp_ns(msg.header)))]
-        self._path = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in msg.poses])
-        return [(MARKERS, self.markers(mx.stamp_ns(msg.header)))]
+            stamp, force = mx.wrench_force(data)
+            return [(FORCE, self._arrow.encode(stamp, force))]
+        if topic == PATH:
+            msg = mx.deserialize(data, INPUTS[PATH])
+            self._path = np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z) for p in msg.poses])
+            self._scene = self.markers(mx.stamp_ns(msg.header))
+            return [(MARKERS, self._scene)]
+        return []
 
-    def transforms(self, joints, pose: tuple[float, float, float]) -> bytes:
-        """/tf of decoded joint states ``joints`` with the rover at ``pose`` (y, z, roll)."""
-        return mx.tf_message(mx.stamp_ns(joints.header),
-                             self.frames.transforms(list(joints.name), joints.position, *pose))
+    def transforms(self, stamp_ns: int, names: Sequence[str], positions: Sequence[float],
+                   pose: tuple[float, float, float]) -> bytes:
+        """/tf at ``stamp_ns`` of joint positions by name with the rover at ``pose`` (y, z, roll)."""
+        return self._tf.encode(stamp_ns, self.frames.poses(names, positions, *pose))
 
     def _transforms(self) -> list[Output]:
         """/tf of every step now complete, in order (a step re-sent after its /tf: nothing)."""
@@ -133,14 +160,13 @@ class ViewerStream:
         while (stamp := self._state.due(self._emitted, oldest_first=True)) is not None:
             inputs = self._state.take(stamp)
             self._emitted = stamp
-            out.append((TF, self.transforms(inputs[JOINT_STATES], inputs[ODOM])))
+            out.append((TF, self.transforms(stamp, *inputs[JOINT_STATES], inputs[ODOM])))
         return out
 
     def markers(self, ns: int) -> bytes:
-        """The scene at ``ns``: the pipes, the planned path (if known) and the latest probe force."""
+        """The scene at ``ns``: the pipes and the planned path (if known)."""
         items = [pipe_marker(ns, frame, k, pipe)
                  for k, (frame, pipe) in enumerate(zip(PIPE_FRAMES, (self.rack.support, self.rack.inspected)))]
         if len(self._path):
             items.append(path_marker(ns, self._path))
-        items.append(force_marker(ns, self._force))
         return mx.marker_array(items)
