@@ -8,27 +8,32 @@ Parameters (ROS 2, ``foxglove_node: ros__parameters``):
   ``urdf`` (str): the robot's URDF (default: the one the plant loads).
 
 It serves, as ROS 2 messages (CDR, ``ros2msg`` schemas, the topic names of the bag; docs/VIEWING.md):
-the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``tf``,
-``rack/markers``) and the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
-``diagnostics``, and the scene's ``rack/probe_force``.  Cheap by construction, so the control loop
-never waits for it: batched reception (piperack.nodes.executor) at ``rate_hz``, so a sample costs no
-wake-up of its own; the subscriptions (raw CDR, no deserialisation) keep only the samples a tick uses
-(the newest one, a few joint states and odometries to pair by stamp, every diagnostics message); a
-wall-time timer at ``rate_hz`` sends what is new since its last tick, and only to channels a client
-subscribed to; transforms are computed at that rate (the newest joint states with the odometry of the
-same stamp), not per control step, by the viewer's fast paths (piperack.viz.messages).  The latched
-messages (``robot_description``, ``tf_static``, ``rack/markers``: the pipes and the planned path) are
-sent again whenever a client subscribes to them.  Read-only: the server offers no publishing, services
-or parameters to its clients.
+the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``rack/markers``,
+``tf``, ``rack/probe_force``) and the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
+``diagnostics``.  Cheap by construction, so the control loop never waits for it:
+
+- batched reception (piperack.nodes.executor) every 1/``rate_hz`` of wall time: a sample costs no
+  wake-up of its own, and the subscriptions (raw CDR, no deserialisation) keep only the samples a tick
+  uses (the newest one; a few joint states and odometries, to pair them by stamp; every diagnostics
+  message);
+- a tick after each batch (and every 1/``rate_hz`` while none comes; no timer, so no wake-up of its
+  own) sends what is new since the last one, and only to channels a client subscribed to; transforms
+  are computed per tick (the newest joint states with the odometry of the same stamp), not per control
+  step, by the viewer's fast paths (piperack.viz.messages);
+- the latched messages (``robot_description``, ``tf_static``, ``rack/markers``: the pipes and the
+  planned path) are sent again whenever a client subscribes to them, and ``rack/markers`` when the
+  path comes.
+
+Read-only: the server offers no publishing, services or parameters to its clients.
 """
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 
 import foxglove
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piperack import interface
@@ -111,11 +116,14 @@ class FoxgloveNode(PiperackNode):
                    else _newest(PAIRING_DEPTH) if name in (scene.JOINT_STATES, scene.ODOM) else _newest(1))
             self.create_subscription(message_class(msgtype), name, lambda data, n=name: self._keep(n, data), qos,
                                      raw=True)
-        self.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._period = 1.0 / rate
+        self._fresh = False
+        self._next_tick = 0.0
         self.get_logger().info(f'Foxglove WebSocket server on ws://{address}:{self.port} ({rate:g} Hz, read-only)')
         self.diagnostics.report('OK', 'serving', url=f'ws://{address}:{self.port}')
 
     def _keep(self, name: str, data: bytes) -> None:
+        self._fresh = True
         if name == scene.JOINT_STATES:
             self._joints.append(data)
         elif name == scene.ODOM:
@@ -178,8 +186,16 @@ class FoxgloveNode(PiperackNode):
                 return
 
     def run(self, executor: LeanExecutor) -> None:
+        """Spin; a tick (:meth:`publish`) after each batch of samples (taken every 1/rate_hz: batched
+        reception) and every 1/rate_hz while none come (the latched messages for a client subscribing
+        to a paused graph): the ticks need no timer, so they cost no wake-up of their own."""
         try:
-            executor.spin()
+            while self.context.ok():
+                executor.spin_once(timeout_sec=self._period)
+                now = time.monotonic()
+                if self._fresh or now >= self._next_tick:
+                    self._fresh, self._next_tick = False, now + self._period
+                    self.publish()
         finally:
             self.server.stop()
 
