@@ -11,12 +11,13 @@ running that tree's sources, alternately, through the API both trees have:
   its topics into a ``BagRecorder``: the thread CPU of the feed calls per control step (one joint
   state), the median of the repeats; ``stream_ms_per_step`` the same without the bag writes
   (``ViewerStream.feed`` alone).  In-process, pure Python: no middleware.
-- ``foxglove_ms_per_step`` (not with ``--no-ros``): ``foxglove_node`` as a process (that tree's
-  sources), fed by this tree's synthetic publisher at 1x (100 control steps per second of wall time,
-  every topic of the contract, /clock included) in ROS domain ``DOMAIN`` (localhost only), with one
-  WebSocket client here subscribed to every channel it advertises; the node's process CPU (user +
-  system, all threads, /proc) over the publishing (its first second and last half second left out),
-  divided by the steps published in that window.  Also the messages per second the client received.
+- ``foxglove_ms_per_step`` (not with ``--no-ros``; ``--ros-only``: this figure only): ``foxglove_node``
+  as a process (that tree's sources), fed by this tree's synthetic publisher at 1x (100 control steps
+  per second of wall time, every topic of the contract, /clock included) in ROS domain ``DOMAIN``
+  (localhost only), with one WebSocket client here subscribed to every channel it advertises; the
+  node's process CPU (user + system, all threads, /proc) over the publishing (its first second and
+  last half second left out), divided by the steps published in that window.  Also the messages per
+  second the client received.
 """
 from __future__ import annotations
 
@@ -186,7 +187,7 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
             'client_msgs_per_s': received / ((w1 - w0) * 1e-9)}
 
 
-def run(quick: bool = False, ros: bool = True) -> dict:
+def run(quick: bool = False, ros: bool = True, in_process: bool = True) -> dict:
     trees = {'this': resources.share_dir()}
     reference = os.environ.get('PIPERACK_REFERENCE_TREE')
     if reference:
@@ -194,7 +195,7 @@ def run(quick: bool = False, ros: bool = True) -> dict:
     rounds = 2 if quick else 3
     duration, repeats = (2.0, 3) if quick else (3.0, 5)
     raw: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
-    for _ in range(rounds):   # alternately, so a change of the machine's load falls on both trees
+    for _ in range(rounds if in_process else 0):   # alternately: a change of the machine's load falls on both
         for key, tree in trees.items():
             for name, values in recorder_cost(tree, duration, repeats).items():
                 if name != 'steps':
@@ -218,9 +219,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='viewer_bench', description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='fewer repeats')
     parser.add_argument('--no-ros', action='store_true', help='the in-process figures only (no foxglove_node)')
+    parser.add_argument('--ros-only', action='store_true', help='the foxglove_node figures only')
     parser.add_argument('--out', type=Path, help='also write the JSON here')
     args = parser.parse_args(argv)
-    result = run(args.quick, ros=not args.no_ros)
+    result = run(args.quick, ros=not args.no_ros, in_process=not args.ros_only)
     text = json.dumps(result, indent=2)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -168,8 +168,8 @@ class RobotFrames:
         c, s = np.cos(half), np.sin(half)
         rows = out[self._moving]
         # origin * motion: the rotation about the axis composes the quaternion, the translation along it
-        # moves the origin (Ra = R(origin) axis); only one of them is not the identity per joint.
-        rows[:, :3] += self._shift * (values * self._prismatic)[:, None]
+        # moves the origin (by R(origin) axis, zero for a revolute joint); the other is the identity.
+        rows[:, :3] += self._shift * values[:, None]
         rows[:, 3:6] = c[:, None] * self._q0[:, :3] + s[:, None] * self._p
         rows[:, 6] = c * self._q0[:, 3] - s * self._d
         out[self._moving] = rows
@@ -188,7 +188,6 @@ class RobotFrames:
         if unknown:
             raise ValueError(f'{self.urdf_path}: joint types {unknown} are not drawn')
         self._revolute = np.array([k != 'prismatic' for k in kinds], dtype=float)
-        self._prismatic = 1.0 - self._revolute
         zero = {n: 0.0 for n in (*self.state_joints, *ROVER_JOINTS)}
         self._fixed = self._reference_poses(zero)
         axis = np.array([axes[n][1] for n in movable])
@@ -197,7 +196,7 @@ class RobotFrames:
         self._p = q0[:, 3:4] * axis + np.cross(q0[:, :3], axis)
         self._d = np.einsum('ij,ij->i', q0[:, :3], axis)
         rot = np.array([pin.Quaternion(w, x, y, z).toRotationMatrix() for x, y, z, w in q0])
-        self._shift = np.einsum('ijk,ik->ij', rot, axis) * self._prismatic[:, None]
+        self._shift = np.einsum('ijk,ik->ij', rot, axis) * (1.0 - self._revolute)[:, None]
         check = {n: 0.3 + 0.1 * k for k, n in enumerate(sorted(zero))}
         values = np.empty(len(movable))
         values[self._state_slots] = [check[n] for n in self.state_joints]
