@@ -43,7 +43,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
-SLOW_PERIOD_S = 0.1
+# Parameter requests and QoS events wait at most this long; each visit builds rclpy's wait set of every
+# entity (the services, and a QoS event handler per publisher and subscription), which at 10 Hz was a
+# visible share of an otherwise idle node's CPU.
+SLOW_PERIOD_S = 0.5
 SLOW_CALLBACKS = 8  # per slow-path visit: services and events are rare; a burst waits one more period
 LAZY_PERIOD_S = 0.02
 

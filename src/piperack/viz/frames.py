@@ -112,15 +112,20 @@ class RobotFrames:
             raise ValueError(f'{where} do not match the URDF {self.urdf_path.name}: '
                              + '; '.join(p for p in parts if p))
 
-    def configuration(self, names: Sequence[str], positions: Sequence[float], y: float, z: float,
-                      roll: float) -> np.ndarray:
-        """Pinocchio's q of the whole robot: joint positions by name, the rover from (y, z, roll)."""
+    def _state_index(self, names: Sequence[str]) -> np.ndarray:
+        """Where each of :attr:`state_joints` is in a joint-state message naming ``names`` (checked, and
+        kept while the messages name the same joints in the same order)."""
         names = tuple(names)
         if names != self._order:
             self.check_joint_names(names)
             self._order = names
             self._index = np.array([names.index(n) for n in self.state_joints])
-        values = np.asarray(positions, dtype=float)[self._index]
+        return self._index
+
+    def configuration(self, names: Sequence[str], positions: Sequence[float], y: float, z: float,
+                      roll: float) -> np.ndarray:
+        """Pinocchio's q of the whole robot: joint positions by name, the rover from (y, z, roll)."""
+        values = np.asarray(positions, dtype=float)[self._state_index(names)]
         q = pin.neutral(self.model)
         for name, value in zip(self.state_joints, values):
             joint = self.model.joints[self.model.getJointId(name)]
@@ -151,13 +156,8 @@ class RobotFrames:
     def poses(self, names: Sequence[str], positions: Sequence[float], y: float, z: float,
               roll: float) -> np.ndarray:
         """(33, 7) array: translation and quaternion (x, y, z, w) of each transform of :attr:`pairs`."""
-        names = tuple(names)
-        if names != self._order:
-            self.check_joint_names(names)
-            self._order = names
-            self._index = np.array([names.index(n) for n in self.state_joints])
         values = np.empty(len(self._moving))
-        values[self._state_slots] = np.asarray(positions, dtype=float)[self._index]
+        values[self._state_slots] = np.asarray(positions, dtype=float)[self._state_index(names)]
         values[self._rover_slots] = (y, z, roll)
         return self._poses(values)
 
