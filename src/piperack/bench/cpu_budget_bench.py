@@ -6,9 +6,9 @@ benchmark starts ``piperack run config/case2_inspection.yaml`` with that tree's 
 /proc for the CPU time (user + system, all threads) of each node process and of the launcher.  Two
 runs per tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the
 difference of their steps is the CPU per control step, without the start-up (model loads, the plan,
-discovery).  Also the wall time of each long run (the lockstep run's real-time factor).  Column
-``viewers``: this tree again with the observers a user adds to look at a run, the recorder writing the
-viewer's topics (``--bag-dir``) and the Foxglove live view (``--foxglove 0``, no client connected).
+discovery).  Also the wall time of each long run (the lockstep run's real-time factor).  Columns
+``<tree>_observers``: the same tree with the observers that stay on in a monitored run, the recorder
+(``--bag-dir``, with its viewer topics where the tree writes them) and the Zenoh bridge (``--bridge``).
 """
 from __future__ import annotations
 
@@ -133,9 +133,9 @@ def run(quick: bool = False) -> dict:
                  'durations_s': [short, long], 'trees': {}}
     with tempfile.TemporaryDirectory(prefix='cpu_budget_') as tmp:
         for i, (key, tree) in enumerate(trees.items()):
-            out['trees'][key] = budget(tree, short, long, Path(tmp), DOMAIN + 2 * i)
-        out['trees']['viewers'] = budget(trees['this'], short, long, Path(tmp), DOMAIN + 2 * len(trees),
-                                         ('--bag-dir', str(Path(tmp) / 'bags'), '--foxglove', '0'))
+            out['trees'][key] = budget(tree, short, long, Path(tmp), DOMAIN + 4 * i)
+            out['trees'][f'{key}_observers'] = budget(tree, short, long, Path(tmp), DOMAIN + 4 * i + 2,
+                                                      ('--bag-dir', str(Path(tmp) / f'bags-{key}'), '--bridge'))
     return out
 
 

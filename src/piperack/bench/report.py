@@ -269,17 +269,19 @@ def _cpu_budget(results: Result) -> list[str]:
             f'(runs of {r["durations_s"][0]:g} s and {r["durations_s"][1]:g} s of sim time, their difference); '
             'one 10 ms period of two cores is 20 ms.  Columns: ' +
             '; '.join(f'`{k}` = commit {trees[k]["commit"]}' for k in keys) + '.', '']
-    header = ['process'] + [f'{k} [ms/step]' for k in keys] + (['reference / this'] if 'reference' in trees else [])
+    ratios = [(f'reference{s} / this{s}', f'this{s}', f'reference{s}') for s in ('', '_observers')
+              if f'reference{s}' in trees and f'this{s}' in trees]
+    header = ['process'] + [f'{k} [ms/step]' for k in keys] + [r[0] for r in ratios]
     rows = []
     for n in nodes:
         vals = [trees[k]['cpu_ms_per_step'].get(n) for k in keys]
         row = [n] + [_fmt(v) for v in vals]
-        if 'reference' in trees:
-            a, b = trees['this']['cpu_ms_per_step'].get(n), trees['reference']['cpu_ms_per_step'].get(n)
+        for _, this, ref in ratios:
+            a, b = trees[this]['cpu_ms_per_step'].get(n), trees[ref]['cpu_ms_per_step'].get(n)
             row.append(_ratio(b / a if a and b else None))
         rows.append(row)
     rows.append(['real-time factor of the long run'] +
-                [_fmt(trees[k]['long_run_real_time_factor']) for k in keys] + ([''] if 'reference' in trees else []))
+                [_fmt(trees[k]['long_run_real_time_factor']) for k in keys] + [''] * len(ratios))
     out += _md_table(header, rows) + ['']
     t = results.get('transport')
     if t is not None:
