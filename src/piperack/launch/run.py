@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -33,6 +34,7 @@ from piperack.launch.supervise import (
     RunFailed,
     check_domain_free,
     cpu_seconds,
+    domain_claim,
     follow,
     launcher_session,
     print_events,
@@ -79,7 +81,7 @@ def run(options: RunOptions) -> RunResult:
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
-    with launcher_session(env) as interrupted:
+    with launcher_session(env) as interrupted, ExitStack() as claims:
         monitor = Monitor(namespace)
         monitor.start()
         wall0 = time.monotonic()
@@ -87,6 +89,7 @@ def run(options: RunOptions) -> RunResult:
         cpu_marks: dict[str, dict[str, float]] = {}   # 'stepping': CPU when sim time started (see follow)
         try:
             if deployment is None:  # a deployment's domain holds the other hosts' nodes by design
+                claims.enter_context(domain_claim(domain))
                 check_domain_free(monitor, domain)
             for node in local_nodes:
                 supervisor.start(node, interface.NODE_MODULES[node], params_file)

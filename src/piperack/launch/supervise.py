@@ -7,10 +7,13 @@ the node and quotes its last log lines) when a node exits before the end or sim 
 """
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
+import tempfile
 import time
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
 import rclpy
@@ -88,6 +91,30 @@ def wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> N
         time.sleep(0.1)
     shown = '; '.join(f'{t}: {p} -> {s}' for t, p, s in missing[:6])
     raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}')
+
+
+@contextmanager
+def domain_claim(domain: int, lock_dir: Path | None = None) -> Iterator[Path]:
+    """This host's claim on a ROS domain for one run: an exclusive lock on one file per domain (in the
+    temporary directory), held while the run lasts and released by the kernel however the launcher
+    ends.  A second launcher on the host is refused at once (RunFailed), whatever the DDS discovery
+    timing: under load, discovery of a running graph can take longer than check_domain_free's wait,
+    and the second run's plant then disturbed the first one.  Other participants in the domain (not
+    piperack launchers) are still found by check_domain_free."""
+    path = (lock_dir or Path(tempfile.gettempdir())) / f'piperack-ros-domain-{domain}.lock'
+    with open(path, 'a+') as claim:
+        try:
+            fcntl.flock(claim, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunFailed(f'ROS_DOMAIN_ID={domain} is in use by another run (found a piperack launcher '
+                            f'holding {path}); choose another with --domain-id') from None
+        try:
+            claim.truncate(0)
+            claim.write(f'{os.getpid()}\n')
+            claim.flush()
+            yield path
+        finally:
+            fcntl.flock(claim, fcntl.LOCK_UN)
 
 
 def check_domain_free(monitor, domain: int) -> None:
