@@ -111,10 +111,9 @@ def _commit(tree: Path) -> str:
     return head + ('+' if dirty else '')
 
 
-def budget(tree: Path, short: float, long: float, workdir: Path, domain: int, extra: tuple[str, ...] = ()) -> dict:
-    """CPU per control step [ms] of every process of ``tree``, start-up removed (two runs)."""
-    a = run_case(tree, short, workdir, domain, extra)
-    b = run_case(tree, long, workdir, domain + 1, extra)
+def budget(tree: Path, a: dict, b: dict) -> dict:
+    """CPU per control step [ms] of every process of ``tree`` from its short run ``a`` and long run ``b``
+    (their difference: the start-up removed)."""
     steps = b['steps'] - a['steps']
     per_step = {n: 1e3 * (b['cpu_s'].get(n, 0.0) - a['cpu_s'].get(n, 0.0)) / steps
                 for n in sorted(set(a['cpu_s']) | set(b['cpu_s']))}
@@ -124,6 +123,9 @@ def budget(tree: Path, short: float, long: float, workdir: Path, domain: int, ex
 
 
 def run(quick: bool = False) -> dict:
+    """The columns' runs interleaved (short runs of every column, then the long ones, the columns in
+    turn): the host's speed drifts by tens of percent over minutes, and a column measured after another
+    would carry the drift as a difference."""
     short, long = (QUICK_SHORT_S, QUICK_LONG_S) if quick else (SHORT_S, LONG_S)
     trees = {'this': resources.share_dir()}
     reference = os.environ.get('PIPERACK_REFERENCE_TREE')
@@ -132,10 +134,16 @@ def run(quick: bool = False) -> dict:
     out: dict = {'machine': machine(), 'scenario': 'case2_inspection.yaml (lockstep)',
                  'durations_s': [short, long], 'trees': {}}
     with tempfile.TemporaryDirectory(prefix='cpu_budget_') as tmp:
-        for i, (key, tree) in enumerate(trees.items()):
-            out['trees'][key] = budget(tree, short, long, Path(tmp), DOMAIN + 4 * i)
-            out['trees'][f'{key}_observers'] = budget(tree, short, long, Path(tmp), DOMAIN + 4 * i + 2,
-                                                      ('--bag-dir', str(Path(tmp) / f'bags-{key}'), '--bridge'))
+        columns = {}
+        for key, tree in trees.items():
+            columns[key] = (tree, ())
+            columns[f'{key}_observers'] = (tree, ('--bag-dir', str(Path(tmp) / f'bags-{key}'), '--bridge'))
+        runs: dict[str, list[dict]] = {key: [] for key in columns}
+        for i, duration in enumerate((short, long)):
+            for j, (key, (tree, extra)) in enumerate(columns.items()):
+                runs[key].append(run_case(tree, duration, Path(tmp), DOMAIN + 2 * j + i, extra))
+        for key, (tree, _) in columns.items():
+            out['trees'][key] = budget(tree, *runs[key])
     return out
 
 
