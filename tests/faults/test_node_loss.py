@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from piperack.interface import RunParams
+
 from fault_helpers import LiveRun, alive, periods_to_safe_state, steps
 from system_helpers import scenario
 
@@ -112,7 +114,10 @@ def test_bridge_loss(tmp_path, reliability):
     ended, how = _ended_naming(run, pids, 'zenoh_bridge_node')
     s, series = run.summary, run.series
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
-    answered = min(len(series['mpc']['t']), len(series['arm']['t'])) >= len(series['truth']['t']) - 1
+    # Cut mid-run: the plant's truth of t_(k+1) needed the answers up to t_(k-d) only (d periods of
+    # command delay), so at the stop the answers' series may trail the truth by d + 1 samples.
+    lag = 1 + RunParams().command_delay_periods
+    answered = min(len(series['mpc']['t']), len(series['arm']['t'])) >= len(series['truth']['t']) - lag
     ok = ended and degraded == 0 and answered
     reliability(GROUP, 'kill -9 zenoh_bridge_node mid-run (--bridge, Case 1)',
                 'the ROS side never stalls (the bridge is not in the loop); run ends naming the node',
