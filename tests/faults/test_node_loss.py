@@ -116,7 +116,7 @@ def test_bridge_loss(tmp_path, reliability):
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
     # Cut mid-run: the plant's truth of t_(k+1) needed the answers up to t_(k-d) only (d periods of
     # command delay), so at the stop the answers' series may trail the truth by d + 1 samples.
-    lag = 1 + RunParams().command_delay_periods
+    lag = 1 + RunParams(duration=3.0).command_delay_periods   # the run above: Case 1, default schedule
     answered = min(len(series['mpc']['t']), len(series['arm']['t'])) >= len(series['truth']['t']) - lag
     ok = ended and degraded == 0 and answered
     reliability(GROUP, 'kill -9 zenoh_bridge_node mid-run (--bridge, Case 1)',
