@@ -1,9 +1,11 @@
-"""`piperack telemetry`: remote monitoring over Zenoh (no ROS needed); see piperack.bridge.telemetry."""
+"""`piperack telemetry`: remote monitoring over Zenoh (no ROS needed); see piperack.bridge.telemetry, and
+piperack.bridge.fleet for ``--fleet`` (one row per robot on the router mesh)."""
 from __future__ import annotations
 
 import argparse
 import sys
 
+from piperack.bridge import fleet
 from piperack.bridge.config import check_endpoint
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.telemetry import TelemetryClient, stream
@@ -19,6 +21,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--mode', choices=('client', 'peer'), default='client')
     parser.add_argument('--topic', action='append', default=[], metavar='NAME',
                         help='topic to show, e.g. /joint_states (repeatable; default: all)')
+    parser.add_argument('--fleet', action='store_true',
+                        help='one row per robot seen on the router mesh (<robot>/plant/truth, '
+                             '<robot>/diagnostics): state running / fell / stale with its age')
+    parser.add_argument('--stale-after', type=float, default=fleet.DEFAULT_STALE_AFTER_S, metavar='S',
+                        help=f'--fleet: a robot without ground truth for S seconds is stale '
+                             f'(default {fleet.DEFAULT_STALE_AFTER_S:g})')
     parser.add_argument('--count', type=int, default=0, help='exit after N decoded samples (0: run on)')
     parser.add_argument('--timeout', type=float, default=0.0, help='exit after S seconds (0: never)')
     output = parser.add_mutually_exclusive_group()
@@ -33,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if args.fleet and (args.topic or args.count):
+            raise ValueError('--fleet shows every robot: --topic and --count do not apply')
+        if not args.stale_after > 0.0:
+            raise ValueError(f'--stale-after must be positive, got {args.stale_after:g}')
         for endpoint in args.connect:
             check_endpoint(endpoint)
         session = open_session(session_config(args.mode, (), tuple(args.connect), config_file=args.config))
@@ -41,6 +53,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     mode = 'json' if args.json else 'plot' if args.plot else 'table'
     try:
+        if args.fleet:
+            return fleet.watch(lambda on_event, on_truth: fleet.FleetMonitor(session, args.stale_after, on_event,
+                                                                             on_truth),
+                               mode, args.timeout, plot_file=args.plot_file, live_plot=args.plot)
         return stream(lambda on_sample, on_event: TelemetryClient(session, tuple(args.topic), on_sample,
                                                                   on_event),
                       mode, args.count, args.timeout, plot_file=args.plot_file, live_plot=args.plot)
