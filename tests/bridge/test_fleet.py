@@ -225,3 +225,18 @@ def test_watch_json_lines(router):
     assert {'event': 'appeared', 'robot': '/rover7'}.items() <= lines[0].items()
     rows = [line for line in lines if 'state' in line]
     assert rows and rows[-1]['state'] == 'running' and rows[-1]['force_N'] == 3.0 and rows[-1]['theta'] == 0.002
+
+
+def test_fleet_plot_draws_theta_and_force_of_every_robot(tmp_path):
+    from matplotlib.figure import Figure
+    plot = fleet.FleetPlot()
+    for k in range(20):
+        plot('rover1', {'theta': 0.01 * k, 'probe_force_z_N': 3.0}, now=100.0 + 0.01 * k)
+        plot('rover2', {'theta': -0.01 * k}, now=100.0 + 0.01 * k)
+    figure = Figure()
+    plot.draw(figure)
+    theta_axes, force_axes = figure.axes
+    assert [line.get_label() for line in theta_axes.lines] == ['/rover1', '/rover2']
+    assert list(force_axes.lines[0].get_ydata()) == [3.0] * 20
+    assert all(y != y for y in force_axes.lines[1].get_ydata())   # no force field: NaN, not 0
+    figure.savefig(tmp_path / 'fleet.png')

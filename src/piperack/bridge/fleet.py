@@ -220,8 +220,9 @@ def truth_fields(msg: Any) -> dict[str, float]:
 
 
 def diagnostic_statuses(msg: Any) -> list[tuple[str, int, str]]:
-    level = (lambda v: int.from_bytes(v, 'little') if isinstance(v, (bytes, bytearray)) else int(v))
-    return [(s.name, level(s.level), s.message) for s in msg.status]
+    """(name, level, message) of every status of a rosbags-decoded DiagnosticArray (``byte`` level:
+    an int)."""
+    return [(s.name, int(s.level), s.message) for s in msg.status]
 
 
 class FleetMonitor:

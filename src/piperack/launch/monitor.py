@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -44,8 +45,12 @@ def received_monotonic(info: dict) -> float:
 
 
 class Monitor(Node):
-    def __init__(self, namespace: str = '') -> None:
+    """The launcher's node.  ``bridge_forwards(full_name)``: whether the run's Zenoh bridge forwards a
+    topic (its allow/deny lists), None when the run has no bridge."""
+
+    def __init__(self, namespace: str = '', bridge_forwards: Callable[[str], bool] | None = None) -> None:
         super().__init__(interface.LAUNCHER, namespace=namespace or None)
+        self.bridge_forwards = bridge_forwards
         self.lock = threading.Lock()
         self.sim_ns: int | None = None
         self.first_clock_wall: float | None = None
@@ -143,11 +148,17 @@ class Monitor(Node):
             subs = {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}
             if pub not in pubs or sub not in subs:
                 missing.append((topic, pub, sub))
-        if interface.RECORDER in running:  # the recorder finds topics by discovery: wait for all of them
+        # The recorder and the bridge find topics by discovery: the run waits for their subscription on
+        # every topic they take (all for the recorder, the selected ones for the bridge), so that a bag
+        # or a remote monitor gets every sample from step 0 on.
+        observers = [(node, selects) for node, selects in ((interface.RECORDER, lambda name: True),
+                                                           (interface.BRIDGE, self.bridge_forwards))
+                     if node in running and selects is not None]
+        if observers:
             published = {t for t, pub, _ in interface.expected_edges(running | {interface.LAUNCHER})
                          if pub != interface.LAUNCHER}
             for topic in sorted(published | {interface.CLOCK}):
                 resolved = self.resolve_topic_name(topic)
-                if interface.RECORDER not in {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}:
-                    missing.append((topic, '-', interface.RECORDER))
+                subs = {i.node_name for i in self.get_subscriptions_info_by_topic(resolved)}
+                missing += [(topic, '-', node) for node, selects in observers if selects(resolved) and node not in subs]
         return missing

@@ -23,7 +23,8 @@ from typing import Any, Callable
 import numpy as np
 
 from piperack import interface, metrics
-from piperack.core.config import ConfigError
+from piperack.bridge.config import BridgeConfig
+from piperack.core.config import ConfigError, build
 from piperack.deploy.spec import dds_environment
 from piperack.launch import report
 from piperack.launch import scenario as scn
@@ -82,7 +83,7 @@ def run(options: RunOptions) -> RunResult:
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
     with launcher_session(env) as interrupted, ExitStack() as claims:
-        monitor = Monitor(namespace)
+        monitor = Monitor(namespace, bridge_forwards(scenario))
         monitor.start()
         wall0 = time.monotonic()
         cpu_start = time.process_time()
@@ -127,6 +128,18 @@ def run(options: RunOptions) -> RunResult:
     save_series(rows, run_dir / SERIES_FILE)
     report.write(summary, run_dir / 'summary.json')
     return RunResult(run_dir, summary, code, message)
+
+
+def bridge_forwards(scenario: scn.Scenario) -> Callable[[str], bool] | None:
+    """Whether the run's Zenoh bridge forwards a topic (full ROS name), from its allow/deny lists; None
+    without a bridge.  Raises ConfigError for a malformed bridge block (before any process starts)."""
+    if interface.BRIDGE not in scenario.nodes:
+        return None
+    block = scenario.blocks.get(interface.BRIDGE, {}).get('bridge', {})
+    bridge = build(BridgeConfig, block, f'{interface.BRIDGE}.bridge')
+    writes = {topic for topic, _ in bridge.writes_topics}
+    selection = bridge.topic_filter
+    return lambda name: name not in writes and selection.selects(name)
 
 
 # Share of missed periods above which a realtime run did not keep real time (its results are not
