@@ -61,7 +61,7 @@ def test_a_run_that_raises_leaves_the_process_as_it_was(caller, tmp_path, monkey
     handler, environ = caller, dict(os.environ)
 
     class BrokenMonitor:
-        def __init__(self, namespace):
+        def __init__(self, *args):
             raise RuntimeError('no monitor')
 
     monkeypatch.setattr(launch_run, 'Monitor', BrokenMonitor)

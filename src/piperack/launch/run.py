@@ -67,6 +67,7 @@ def run(options: RunOptions) -> RunResult:
     except ValueError as exc:
         raise ConfigError(f'--namespace: {exc}') from None
     params = scenario.run_params()
+    forwards = bridge_forwards(scenario)
     run_dir = (options.run_dir or default_run_dir(options.scenario)).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     deployment = resolve_deployment(options, scenario.nodes)
@@ -83,7 +84,7 @@ def run(options: RunOptions) -> RunResult:
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
     with launcher_session(env) as interrupted, ExitStack() as claims:
-        monitor = Monitor(namespace, bridge_forwards(scenario))
+        monitor = Monitor(namespace, forwards)
         monitor.start()
         wall0 = time.monotonic()
         cpu_start = time.process_time()
