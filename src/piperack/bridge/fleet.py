@@ -33,6 +33,7 @@ import zenoh
 from rosbags.typesys import Stores, get_typestore
 
 from piperack import interface, labels
+from piperack.bridge.telemetry import draw_or_wait, open_live_figure, save_plot
 from piperack.bridge.tokens import all_tokens_selector, parse_route_token
 
 TRUTH_SUFFIX = interface.TRUTH              # 'plant/truth'
@@ -403,11 +404,7 @@ def watch(open_monitor: Callable[[Callable[[Event], None], Callable[[str, dict[s
 
     plot = FleetPlot() if (plot_file or live_plot) else None
     monitor = open_monitor(on_event, plot or (lambda robot, fields, now: None))
-    figure = None
-    if live_plot:
-        import matplotlib.pyplot as plt
-        plt.ion()
-        figure = plt.figure('piperack fleet')
+    figure = open_live_figure('piperack fleet') if live_plot else None
     start = time.monotonic()
     try:
         while not timeout or time.monotonic() - start < timeout:
@@ -421,17 +418,9 @@ def watch(open_monitor: Callable[[Callable[[Event], None], Callable[[str, dict[s
                     out.write('\x1b[2J\x1b[H' if out.isatty() else '\n')
                     out.write(render_fleet_table(rows) + '\n')
                 out.flush()
-            if figure is not None and plot is not None:
-                import matplotlib.pyplot as plt
-                plot.draw(figure)
-                plt.pause(refresh)
-            else:
-                time.sleep(refresh)
+            draw_or_wait(plot, figure, refresh, time.sleep)
     finally:
         monitor.close()
     if plot_file and plot is not None:
-        from matplotlib.figure import Figure  # no pyplot: renders headless with Agg
-        still = Figure(figsize=(9, 6))
-        plot.draw(still)
-        still.savefig(plot_file, dpi=80)
+        save_plot(plot, plot_file, (9, 6))
     return 0

@@ -15,7 +15,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Callable, TextIO
+from typing import Any, Callable, Protocol, TextIO
 
 import numpy as np
 import zenoh
@@ -260,6 +260,34 @@ def print_events(out: TextIO) -> Callable[[str], None]:
     return event
 
 
+class Drawable(Protocol):
+    def draw(self, figure: Any) -> None: ...
+
+
+def open_live_figure(title: str) -> Any:
+    """An interactive matplotlib figure (pyplot imported only for a live plot)."""
+    import matplotlib.pyplot as plt
+    plt.ion()
+    return plt.figure(title)
+
+
+def draw_or_wait(plot: Drawable | None, figure: Any, refresh: float, wait: Callable[[float], object]) -> None:
+    """Redraw the live plot and let its GUI run for ``refresh`` [s], or just ``wait(refresh)``."""
+    if figure is not None and plot is not None:
+        import matplotlib.pyplot as plt
+        plot.draw(figure)
+        plt.pause(refresh)
+    else:
+        wait(refresh)
+
+
+def save_plot(plot: Drawable, path: str, size: tuple[float, float]) -> None:
+    from matplotlib.figure import Figure  # no pyplot: renders headless with Agg
+    still = Figure(figsize=size)
+    plot.draw(still)
+    still.savefig(path, dpi=80)
+
+
 def stream(client_factory: Callable[[Callable[[Sample], None], Callable[[str], None]], TelemetryClient],
            mode: str, count: int, timeout: float, out: TextIO = sys.stdout, plot_file: str = '',
            live_plot: bool = False, refresh: float = 0.5) -> int:
@@ -284,11 +312,7 @@ def stream(client_factory: Callable[[Callable[[Sample], None], Callable[[str], N
     events_out = sys.stderr if mode == 'json' else out
     client = client_factory(on_sample, print_events(events_out))
     start = time.monotonic()
-    figure = None
-    if live_plot:
-        import matplotlib.pyplot as plt
-        plt.ion()
-        figure = plt.figure('piperack telemetry')
+    figure = open_live_figure('piperack telemetry') if live_plot else None
     try:
         while not done.is_set():
             if timeout and time.monotonic() - start >= timeout:
@@ -297,19 +321,11 @@ def stream(client_factory: Callable[[Callable[[Sample], None], Callable[[str], N
                 out.write('\x1b[2J\x1b[H' if out.isatty() else '\n')
                 out.write(render_table(client.snapshot(), time.time()) + '\n')
                 out.flush()
-            if figure is not None and plot is not None:
-                import matplotlib.pyplot as plt
-                plot.draw(figure)
-                plt.pause(refresh)
-            else:
-                done.wait(refresh)
+            draw_or_wait(plot, figure, refresh, done.wait)
     finally:
         client.close()
     if mode == 'table':
         out.write(render_table(client.snapshot(), time.time()) + '\n')
     if plot_file and plot is not None:
-        from matplotlib.figure import Figure  # no pyplot: renders headless with Agg
-        still = Figure(figsize=(9, 7))
-        plot.draw(still)
-        still.savefig(plot_file, dpi=80)
+        save_plot(plot, plot_file, (9, 7))
     return 0 if not count or received[0] >= count else 1
