@@ -9,9 +9,13 @@ zenoh_bridge_node:
       allow: ['.*']                       # regexes, full-name match; forwarded if allowed and not denied
       deny: ['/parameter_events', '/rosout']
       max_frequencies: []                 # '<regex>=<Hz>' downsampling, first match (regex searched)
+      priorities: ['/diagnostics=interactive_high']  # '<regex>=<zenoh priority>', first match (regex
+                                          # searched); unmatched topics: data. One lane (queue + thread)
+                                          # per priority: alarms never wait behind data on a slow link
+      drop_policy: oldest                 # lane queue full: drop its oldest sample | the newest one
       zenoh_to_ros: []                    # '/topic=pkg/msg/Type': the only topics written into ROS
       subscription_depth: 100             # KEEP_LAST depth of the bridge's readers [samples]
-      queue_size: 1000                    # ROS -> Zenoh queue; full = drop and count [samples]
+      queue_size: 1000                    # ROS -> Zenoh queue of each lane; full = drop by drop_policy and count [samples]
       discovery_period: 0.5               # ROS graph scan period [s]
       diagnostics_period: 1.0             # /diagnostics period [s]
       reconnect_period: 0.25              # first Zenoh reconnection period [s] (backs off to 4x)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from piperack.bridge.config import BridgeConfig, check_endpoint
+from piperack.bridge.config import BridgeConfig, check_endpoint, parse_priorities, route_priority
 from piperack.core.config import ConfigError, build
 
 
@@ -23,6 +23,9 @@ def test_endpoints():
     ({'allow': ['/ok', '([']}, 'bridge.allow[1]'),
     ({'deny': ['*']}, 'bridge.deny[0]'),
     ({'max_frequencies': ['/x=fast']}, 'bridge.max_frequencies'),
+    ({'priorities': ['/diagnostics=interactive_high', '/alarm=urgent']}, 'bridge.priorities[1]'),
+    ({'priorities': ['/a(=data']}, 'bridge.priorities[0]'),
+    ({'drop_policy': 'latest'}, 'bridge.drop_policy'),
     ({'zenoh_to_ros': ['/cmd']}, 'bridge.zenoh_to_ros[0]'),
     ({'mode': 'client'}, 'bridge.connect'),
     ({'mode': 'router'}, 'bridge.mode'),
@@ -52,3 +55,22 @@ def test_shipped_parameter_file_holds_the_defaults():
     path = str(resources.config_path('zenoh_bridge.yaml'))
     assert params_files(['node', '--ros-args', '-p', 'x:=1', '--params-file', path]) == [path]
     assert load_config([path]) == BridgeConfig()
+
+
+def test_priorities_first_match_searched_and_lanes():
+    rules = parse_priorities(('/probe=real_time', '/diagnostics=interactive_high', 'status=data_high'))
+    assert route_priority(rules, '/diagnostics') == 'interactive_high'
+    assert route_priority(rules, '/probe/diagnostics') == 'real_time'  # first match wins, searched
+    assert route_priority(rules, '/mpc/status') == 'data_high'
+    assert route_priority(rules, '/joint_states') == 'data'
+    config = build(BridgeConfig, {'priorities': ['/x=background', '/y=real_time']}, 'f.yaml: bridge')
+    assert config.lanes == ('real_time', 'data', 'background')  # highest first, data always
+    assert BridgeConfig().lanes == ('interactive_high', 'data')
+
+
+def test_unknown_priority_error_names_the_entry_and_the_choices():
+    with pytest.raises(ConfigError) as error:
+        build(BridgeConfig, {'priorities': ['/diagnostics=interactive_high', '/alarm=urgent']}, 'f.yaml: bridge')
+    assert str(error.value) == ("f.yaml: bridge: priorities[1]: '/alarm=urgent': unknown zenoh priority 'urgent', "
+                                'expected one of real_time, interactive_high, interactive_low, data_high, data, '
+                                'data_low, background')

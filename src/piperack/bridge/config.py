@@ -6,6 +6,7 @@ import re
 from dataclasses import dataclass
 from typing import Literal
 
+from piperack.bridge.drop_queue import DropPolicy
 from piperack.bridge.routes import (
     RateLimit,
     TopicFilter,
@@ -15,6 +16,9 @@ from piperack.bridge.routes import (
     parse_zenoh_to_ros,
 )
 
+# zenoh's priorities, highest first (zenoh.Priority members, lower-case); routes default to 'data'
+PRIORITIES = ('real_time', 'interactive_high', 'interactive_low', 'data_high', 'data', 'data_low', 'background')
+DEFAULT_PRIORITY = 'data'
 ENDPOINT_PROTOCOLS = ('tcp', 'udp', 'tls', 'quic', 'ws', 'unixsock-stream')
 _HOST_PORT = re.compile(r'^(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<host>[A-Za-z0-9.\-]+)):(?P<port>\d{1,5})$')
 
@@ -37,6 +41,39 @@ def check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
+# ---------------------------------------------------------------------------------------- priorities
+@dataclass(frozen=True)
+class PriorityRule:
+    pattern: re.Pattern[str]
+    priority: str
+
+
+def parse_priorities(entries: tuple[str, ...]) -> tuple[PriorityRule, ...]:
+    """Parse ``"<regex>=<priority>"`` entries (split at the last ``=``, priority one of
+    :data:`PRIORITIES`); raises ValueError naming the entry."""
+    rules = []
+    for i, entry in enumerate(entries):
+        pattern, sep, name = entry.rpartition('=')
+        if not sep or not pattern:
+            raise ValueError(f'[{i}]: {entry!r} is not of the form "<regex>=<priority>"')
+        if name not in PRIORITIES:
+            raise ValueError(f'[{i}]: {entry!r}: unknown zenoh priority {name!r}, expected one of '
+                             f'{", ".join(PRIORITIES)}')
+        try:
+            rules.append(PriorityRule(compile_pattern(pattern, f'entry {entry!r}'), name))
+        except ValueError as exc:
+            raise ValueError(f'[{i}]: {exc}') from None
+    return tuple(rules)
+
+
+def route_priority(rules: tuple[PriorityRule, ...], name: str) -> str:
+    """The priority of topic ``name``: the first rule whose regex is found in it, else 'data'."""
+    for rule in rules:
+        if rule.pattern.search(name):
+            return rule.priority
+    return DEFAULT_PRIORITY
+
+
 # ------------------------------------------------------------------------------------------- config
 @dataclass(frozen=True)
 class BridgeConfig:
@@ -51,6 +88,8 @@ class BridgeConfig:
     allow: tuple[str, ...] = ('.*',)
     deny: tuple[str, ...] = ('/parameter_events', '/rosout')
     max_frequencies: tuple[str, ...] = ()
+    priorities: tuple[str, ...] = ('/diagnostics=interactive_high',)
+    drop_policy: DropPolicy = 'oldest'
     zenoh_to_ros: tuple[str, ...] = ()
     subscription_depth: int = 100
     queue_size: int = 1000
@@ -80,6 +119,10 @@ class BridgeConfig:
         except ValueError as exc:
             raise ValueError(f'max_frequencies: {exc}') from None
         try:
+            parse_priorities(self.priorities)
+        except ValueError as exc:
+            raise ValueError(f'priorities{exc}') from None
+        try:
             check_namespace(self.namespace)
         except ValueError as exc:
             raise ValueError(f'namespace: {exc}') from None
@@ -102,6 +145,17 @@ class BridgeConfig:
     @property
     def rate_limits(self) -> tuple[RateLimit, ...]:
         return parse_rate_limits(self.max_frequencies)
+
+    @property
+    def priority_rules(self) -> tuple[PriorityRule, ...]:
+        return parse_priorities(self.priorities)
+
+    @property
+    def lanes(self) -> tuple[str, ...]:
+        """The priorities the bridge gives a lane (queue + thread) each, highest first: 'data' and every
+        priority a rule names."""
+        named = {DEFAULT_PRIORITY, *(rule.priority for rule in self.priority_rules)}
+        return tuple(p for p in PRIORITIES if p in named)
 
     @property
     def writes_topics(self) -> tuple[tuple[str, str], ...]:

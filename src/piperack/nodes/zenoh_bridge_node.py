@@ -7,11 +7,14 @@ invalid regular expression or a missing type ends the process with exit code 2 a
 parameter.
 
 Threads: the ROS executor runs only callbacks that never wait on Zenoh — a raw subscription callback
-counts, downsamples and appends the CDR bytes to a bounded :class:`~piperack.bridge.drop_queue.DropQueue`
-(dropping, and counting, when full); the samples are taken every ``RECEPTION_BATCH_S`` in the order they
-arrived (piperack.nodes.executor, batched reception: no wake-up of the bridge per sample, at most that
-much more latency to the remote side).  One worker thread owns every Zenoh call (declarations, puts,
-tokens, connectivity).  Zenoh reconnects by itself to the ``connect`` endpoints after a router restart;
+counts, downsamples, stamps and appends the CDR bytes to the bounded
+:class:`~piperack.bridge.drop_queue.DropQueue` of its route's lane (dropping by ``drop_policy``, and
+counting, when full); the samples are taken every ``RECEPTION_BATCH_S`` in the order they arrived
+(piperack.nodes.executor, batched reception: no wake-up of the bridge per sample, at most that much more
+latency to the remote side).  Each zenoh priority in use has a lane: a queue and a thread making every
+Zenoh call of its routes (declarations, tokens, puts with ``CongestionControl.BLOCK``), so a put waiting
+on a congested link never holds back a route of another priority (``/diagnostics`` by default).  One
+more thread polls connectivity.  Zenoh reconnects by itself to the ``connect`` endpoints after a router restart;
 publishers and tokens survive it.  Zenoh -> ROS happens only for the topics that ``zenoh_to_ros`` names.
 """
 from __future__ import annotations
@@ -28,8 +31,8 @@ import zenoh
 import zenoh.ext
 
 from piperack import interface
-from piperack.bridge.config import BridgeConfig
-from piperack.bridge.drop_queue import DropQueue
+from piperack.bridge.config import DEFAULT_PRIORITY, PRIORITIES, BridgeConfig, route_priority
+from piperack.bridge.drop_queue import DropPolicy, DropQueue
 from piperack.bridge.routes import RateLimiter, RouteStats, max_frequency, topic_to_key
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.tokens import QosKey, RouteKind, plugin_token, route_token
@@ -39,6 +42,8 @@ NODE_NAME = 'zenoh_bridge_node'
 SECTION = 'bridge'
 ZERO_HASH = 'RIHS01_' + '0' * 64
 RECEPTION_BATCH_S = 0.02
+CONNECTIVITY_PERIOD_S = 0.5
+PRIORITY = {name: getattr(zenoh.Priority, name.upper()) for name in PRIORITIES}
 
 
 # ----------------------------------------------------------------------------------- configuration
@@ -102,57 +107,62 @@ class Route:
     key: str
     qos: QosKey
     limiter: RateLimiter
+    priority: str = DEFAULT_PRIORITY  # its lane (PRIORITIES)
     stats: RouteStats = field(default_factory=RouteStats)
     announced: bool = True
     ros_handle: Any = None  # the rclpy subscription or publisher
 
 
-class ZenohWorker(threading.Thread):
-    """Owns the Zenoh session's publishers and tokens; serves the queue until stopped."""
+Item = tuple[Route, bytes, zenoh.Timestamp]  # a sample to put: its route, CDR bytes, reception time
 
-    def __init__(self, session: zenoh.Session, queue: DropQueue[tuple[Route, bytes]]) -> None:
-        super().__init__(name='zenoh-worker', daemon=True)
+
+class Lane(threading.Thread):
+    """One zenoh priority's bounded queue and the thread that makes its routes' Zenoh calls
+    (declarations, tokens, puts), so that a put waiting on a congested link holds back only the routes
+    of its own priority: the alarms' lane never waits behind data."""
+
+    def __init__(self, session: zenoh.Session, priority: str, capacity: int, policy: DropPolicy,
+                 errors: deque[str]) -> None:
+        super().__init__(name=f'zenoh-{priority}', daemon=True)
         self.session = session
-        self.queue = queue
+        self.priority = priority
+        self.queue: DropQueue[Item] = DropQueue(capacity, policy)
+        self.errors = errors
         self.stop_event = threading.Event()
         self.zid = str(session.zid())
+        self.in_flight = 0  # samples taken from the queue whose put has not returned yet
         self._publishers: dict[str, zenoh.Publisher | zenoh.ext.AdvancedPublisher] = {}
         self._tokens: dict[str, zenoh.LivelinessToken] = {}
-        self.routers: tuple[str, ...] = ()
-        self.peers: tuple[str, ...] = ()
-        self.errors: deque[str] = deque(maxlen=10)
-        self._own_token = session.liveliness().declare_token(plugin_token(self.zid))
-
-    def token_key(self, route: Route) -> str:
-        return route_token(route.kind, self.zid, route.key, route.ros_type, route.qos)
 
     def run(self) -> None:
-        last_info = 0.0
         while not self.stop_event.is_set():
             control, data = self.queue.get(timeout=0.1)
             try:
                 if control is not None:
                     self._handle(*control)  # type: ignore[misc]
                 elif data is not None:
-                    route, payload = data
-                    self._publishers[route.topic].put(payload)
+                    route, payload, stamp = data
+                    self.in_flight = 1
+                    self._publishers[route.topic].put(payload, timestamp=stamp)
                     route.stats.forwarded += 1
             except (zenoh.ZError, KeyError) as exc:
                 # one failing route (e.g. its declaration was refused) must not stop the others
                 failed = control[1] if control is not None else data[0]  # type: ignore[index]
                 self.errors.append(f'{failed.topic}: {exc}')
                 print(f'{NODE_NAME}: zenoh error: {self.errors[-1]}', file=sys.stderr, flush=True)
-            now = time.monotonic()
-            if now - last_info > 0.5:
-                last_info = now
-                info = self.session.info
-                self.routers = tuple(str(z) for z in info.routers_zid())
-                self.peers = tuple(str(z) for z in info.peers_zid())
+            finally:
+                self.in_flight = 0
 
     def _handle(self, action: str, route: Route) -> None:
         if action == 'declare' and route.kind == 'MP':
+            # BLOCK: zenoh never drops a sample silently on a congested link; the bridge's own queue
+            # drops by policy and counts.  A put cannot wait for ever: with no route it returns at once,
+            # and a link whose queue stays full for zenoh's block/wait_before_close (5 s) is closed.
             options = {'encoding': zenoh.Encoding.APPLICATION_CDR,
-                       'congestion_control': zenoh.CongestionControl.DROP}
+                       'congestion_control': zenoh.CongestionControl.BLOCK,
+                       'priority': PRIORITY[self.priority],
+                       # above data: sent at once, not batched with what follows (latency of alarms)
+                       'express': PRIORITIES.index(self.priority) < PRIORITIES.index(DEFAULT_PRIORITY)}
             if route.qos.durability == 'transient_local':
                 # late joiners query this cache, as zenoh-bridge-ros2dds serves TRANSIENT_LOCAL writers
                 self._publishers[route.topic] = zenoh.ext.declare_advanced_publisher(
@@ -161,7 +171,8 @@ class ZenohWorker(threading.Thread):
             else:
                 self._publishers[route.topic] = self.session.declare_publisher(route.key, **options)
         if action in ('declare', 'announce'):
-            self._tokens[route.topic] = self.session.liveliness().declare_token(self.token_key(route))
+            token = route_token(route.kind, self.zid, route.key, route.ros_type, route.qos)
+            self._tokens[route.topic] = self.session.liveliness().declare_token(token)
         elif action == 'retire' and route.topic in self._tokens:
             self._tokens.pop(route.topic).undeclare()
 
@@ -170,6 +181,40 @@ class ZenohWorker(threading.Thread):
         self.join(timeout=2.0)
         for token in self._tokens.values():
             token.undeclare()
+
+
+class ZenohWorker(threading.Thread):
+    """The bridge's lanes (one per priority in use, see :attr:`BridgeConfig.lanes`), its own liveliness
+    token, and the session's connectivity, polled every ``CONNECTIVITY_PERIOD_S`` by this thread."""
+
+    def __init__(self, session: zenoh.Session, config: BridgeConfig) -> None:
+        super().__init__(name='zenoh-connectivity', daemon=True)
+        self.session = session
+        self.stop_event = threading.Event()
+        self.zid = str(session.zid())
+        self.errors: deque[str] = deque(maxlen=10)
+        self.lanes = {p: Lane(session, p, config.queue_size, config.drop_policy, self.errors)
+                      for p in config.lanes}
+        self.routers: tuple[str, ...] = ()
+        self.peers: tuple[str, ...] = ()
+        self._own_token = session.liveliness().declare_token(plugin_token(self.zid))
+
+    def start(self) -> None:
+        for lane in self.lanes.values():
+            lane.start()
+        super().start()
+
+    def run(self) -> None:
+        while not self.stop_event.wait(CONNECTIVITY_PERIOD_S):
+            info = self.session.info
+            self.routers = tuple(str(z) for z in info.routers_zid())
+            self.peers = tuple(str(z) for z in info.peers_zid())
+
+    def close(self) -> None:
+        self.stop_event.set()
+        for lane in self.lanes.values():
+            lane.close()
+        self.join(timeout=2.0)
         self._own_token.undeclare()
 
 
@@ -205,8 +250,8 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             self.config = config
             self.filter = config.topic_filter
             self.rate_limits = config.rate_limits
-            self.queue: DropQueue[tuple[Route, bytes]] = DropQueue(config.queue_size)
-            self.worker = ZenohWorker(session, self.queue)
+            self.priority_rules = config.priority_rules
+            self.worker = ZenohWorker(session, config)
             self.routes: dict[str, Route] = {}
             self.unusable: dict[str, str] = {}  # topic -> why it is not forwarded (reported, not fatal)
             self.writes = dict(config.writes_topics)
@@ -236,7 +281,7 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
 
             self._zenoh_subscribers.append(session.declare_subscriber(route.key, on_sample))
             self.routes[topic] = route
-            self.queue.put_control(('declare', route))
+            self.worker.lanes[route.priority].queue.put_control(('declare', route))
 
         def discover(self) -> None:
             for topic, types in self.get_topic_names_and_types():
@@ -247,7 +292,8 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
                 if route is not None:
                     if bool(infos) != route.announced:
                         route.announced = bool(infos)
-                        self.queue.put_control(('announce' if infos else 'retire', route))
+                        self.worker.lanes[route.priority].queue.put_control(
+                            ('announce' if infos else 'retire', route))
                     continue
                 if not infos or topic in self.unusable:
                     continue
@@ -271,20 +317,25 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
                 qos = QosKey(qos.reliability, qos.durability, qos.history, qos.depth,
                              type_hash=rihs01_from_typestore(ros_type))
             route = Route('MP', topic, ros_type, topic_to_key(config.namespace, topic), qos,
-                          RateLimiter(max_frequency(self.rate_limits, topic)))
-            queue = self.queue
+                          RateLimiter(max_frequency(self.rate_limits, topic)),
+                          priority=route_priority(self.priority_rules, topic))
+            queue = self.worker.lanes[route.priority].queue
 
             def on_message(data: bytes, route: Route = route) -> None:
                 route.stats.received += 1
                 if not route.limiter.admit(time.monotonic()):
                     route.stats.downsampled += 1
-                elif not queue.put((route, data)):
-                    route.stats.dropped += 1
+                    return
+                # stamped on reception (zenoh's clock, not waiting on zenoh): the remote side's latency
+                # then includes the time the sample waited in its lane
+                dropped = queue.put((route, data, session.new_timestamp()))
+                if dropped is not None:
+                    dropped[0].stats.dropped += 1  # maybe another route's sample (policy 'oldest')
 
             route.ros_handle = self.create_subscription(cls, topic, on_message, rclpy_qos(qos), raw=True)
             self.routes[topic] = route
             queue.put_control(('declare', route))
-            self.get_logger().info(f'route {topic} [{ros_type}] -> {route.key}')
+            self.get_logger().info(f'route {topic} [{ros_type}] -> {route.key} ({route.priority})')
 
         def publish_diagnostics(self) -> None:
             worker = self.worker
@@ -295,13 +346,17 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             if config.connect and not connected:
                 level, message = DiagnosticStatus.WARN, 'not connected to any router or peer (retrying)'
             elif drops:
-                level, message = DiagnosticStatus.WARN, f'{drops} samples dropped (queue full)'
+                level, message = DiagnosticStatus.WARN, (f'{drops} samples dropped (queue full, drop '
+                                                         f'{config.drop_policy})')
             if worker.errors:
                 level, message = DiagnosticStatus.ERROR, f'zenoh error: {worker.errors[-1]}'
             values = {'zid': worker.zid, 'mode': config.mode, 'listen': ' '.join(config.listen),
                       'connect': ' '.join(config.connect), 'routers': ' '.join(worker.routers),
-                      'peers': ' '.join(worker.peers), 'queue_length': str(len(self.queue)),
-                      'queue_capacity': str(config.queue_size), 'dropped': str(drops)}
+                      'peers': ' '.join(worker.peers),
+                      'queue_length': str(sum(len(lane.queue) for lane in worker.lanes.values())),
+                      'queue_capacity': str(config.queue_size), 'drop_policy': config.drop_policy,
+                      'dropped': str(drops)}
+            values.update({f'queue {p}': str(len(lane.queue) + lane.in_flight) for p, lane in worker.lanes.items()})
             values.update({f'not_forwarded {t}': why for t, why in self.unusable.items()})
             statuses = [DiagnosticStatus(level=level, name=NODE_NAME, message=message, hardware_id=worker.zid,
                                          values=[KeyValue(key=k, value=v) for k, v in values.items()])]
@@ -311,7 +366,8 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
                     level=DiagnosticStatus.WARN if route.stats.dropped else DiagnosticStatus.OK,
                     name=f'{NODE_NAME}: {route.topic}', hardware_id=worker.zid,
                     message=f'{"ROS -> Zenoh" if route.kind == "MP" else "Zenoh -> ROS"} {route.key}',
-                    values=[KeyValue(key='type', value=route.ros_type), KeyValue(key='key', value=route.key)]
+                    values=[KeyValue(key='type', value=route.ros_type), KeyValue(key='key', value=route.key),
+                            KeyValue(key='priority', value=route.priority)]
                     + [KeyValue(key=k, value=str(v)) for k, v in stats.items()]))
             msg = DiagnosticArray(status=statuses)
             msg.header.stamp = self.get_clock().now().to_msg()
