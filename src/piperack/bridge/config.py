@@ -14,6 +14,7 @@ from piperack.bridge.routes import (
     compile_pattern,
     parse_rate_limits,
     parse_zenoh_to_ros,
+    split_pattern_entry,
 )
 
 # zenoh's priorities, highest first (zenoh.Priority members, lower-case); routes default to 'data'
@@ -53,9 +54,10 @@ def parse_priorities(entries: tuple[str, ...]) -> tuple[PriorityRule, ...]:
     :data:`PRIORITIES`); raises ValueError naming the entry."""
     rules = []
     for i, entry in enumerate(entries):
-        pattern, sep, name = entry.rpartition('=')
-        if not sep or not pattern:
-            raise ValueError(f'[{i}]: {entry!r} is not of the form "<regex>=<priority>"')
+        try:
+            pattern, name = split_pattern_entry(entry, 'priority')
+        except ValueError as exc:
+            raise ValueError(f'[{i}]: {exc}') from None
         if name not in PRIORITIES:
             raise ValueError(f'[{i}]: {entry!r}: unknown zenoh priority {name!r}, expected one of '
                              f'{", ".join(PRIORITIES)}')

@@ -85,6 +85,15 @@ class TopicFilter:
                 and not any(p.fullmatch(name) for p in self.deny))
 
 
+def split_pattern_entry(entry: str, value: str) -> tuple[str, str]:
+    """``"<regex>=<value>"`` -> (regex, value text), split at the last ``=`` (a regex may hold ``=``);
+    raises ValueError naming the entry."""
+    pattern, sep, text = entry.rpartition('=')
+    if not sep or not pattern:
+        raise ValueError(f'{entry!r} is not of the form "<regex>=<{value}>"')
+    return pattern, text
+
+
 @dataclass(frozen=True)
 class RateLimit:
     pattern: re.Pattern[str]
@@ -95,9 +104,7 @@ def parse_rate_limits(entries: tuple[str, ...]) -> tuple[RateLimit, ...]:
     """Parse ``"<regex>=<Hz>"`` entries (split at the last ``=``); raises ValueError naming the entry."""
     limits = []
     for entry in entries:
-        pattern, sep, hz_text = entry.rpartition('=')
-        if not sep or not pattern:
-            raise ValueError(f'{entry!r} is not of the form "<regex>=<Hz>"')
+        pattern, hz_text = split_pattern_entry(entry, 'Hz')
         try:
             hz = float(hz_text)
         except ValueError:
