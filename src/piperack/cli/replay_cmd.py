@@ -1,4 +1,5 @@
-"""`piperack replay BAG_DIR [--rate R] [--topics REGEX ...]`: republish a bag onto ROS topics with /clock."""
+"""`piperack replay BAG_DIR [--rate R] [--topics REGEX ...] [--namespace NS]`: republish a bag onto ROS
+topics with its clock."""
 from __future__ import annotations
 
 import argparse
@@ -11,7 +12,12 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog='piperack replay', description=__doc__)
     ap.add_argument('bag', type=Path, help='rosbag2 directory (MCAP storage)')
     ap.add_argument('--rate', type=float, default=1.0, help='speed relative to the recording (0: no pacing)')
-    ap.add_argument('--topics', nargs='*', default=[], help='regexes of topics to replay (default: all)')
+    ap.add_argument('--topics', nargs='*', default=[],
+                    help='regexes of the recorded topics to replay (default: all)')
+    ap.add_argument('--namespace', metavar='NS',
+                    help='publish every topic under ROS namespace NS instead of the recorded one ("/": the '
+                    'root), e.g. /rover2: /rover1/plant/truth of a bag recorded under /rover1 is replayed '
+                    'as /rover2/plant/truth')
     ap.add_argument('--wait', type=float, default=1.0,
                     help='seconds to wait after creating the publishers, for subscribers to discover them')
     ap.add_argument('--subscribers', type=int, default=0, metavar='N',
@@ -22,6 +28,13 @@ def main(argv: list[str]) -> int:
     ap.add_argument('--linger', type=float, default=1.0,
                     help='seconds to keep the publishers alive at the end (latched topics, last samples)')
     args = ap.parse_args(argv)
+    from piperack import interface
+    if args.namespace is not None:
+        try:
+            interface.check_namespace(args.namespace)
+        except ValueError as exc:  # before starting ROS: a typo fails at once
+            print(f'piperack replay: --namespace: {exc}', file=sys.stderr)
+            return 2
     import rclpy
 
     from piperack.bag.replay import replay
@@ -30,13 +43,17 @@ def main(argv: list[str]) -> int:
     try:
         # Publishers are created inside replay(); discovery runs in the middleware's own threads.
         sent = replay(node, args.bag, rate=args.rate, topics=args.topics, wait_s=args.wait,
-                      subscribers=args.subscribers, subscriber_timeout_s=args.subscriber_timeout)
+                      subscribers=args.subscribers, subscriber_timeout_s=args.subscriber_timeout,
+                      namespace=args.namespace)
         time.sleep(args.linger)
     except KeyboardInterrupt:
         return 130
     except TimeoutError as exc:
         print(f'piperack replay: {exc}', file=sys.stderr)
         return 1
+    except ValueError as exc:  # two recorded topics re-rooted onto one name
+        print(f'piperack replay: {exc}', file=sys.stderr)
+        return 2
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
