@@ -2,10 +2,11 @@
 monitoring user reads its own robot's keys and route tokens and nothing of the other robot's.
 
 Zenoh's refusals are silent (the router simply does not route), so each refusal is shown beside a
-delivery: both monitors subscribe to both robots while both robots publish; each gets its own robot's
-samples and tokens only, so the samples and tokens refused to one monitor are flowing to the other at
-the same time.  The robots are plain zenoh sessions with the bridges' credentials, publishing keys and
-route tokens as a bridge with ``namespace: /rover<k>`` writes them.
+delivery: both monitors subscribe to both robots (``rover1/**``, ``rover2/**``, and ``**/plant/truth`` as
+the fleet view does) while both robots publish; each gets its own robot's samples and tokens only, so
+the samples and tokens refused to one monitor are flowing to the other at the same time.  The robots are
+plain zenoh sessions with the bridges' credentials, publishing keys and route tokens as a bridge with
+``namespace: /rover<k>`` writes them.
 """
 from __future__ import annotations
 
@@ -46,20 +47,26 @@ class Monitor:
 
     def __init__(self, endpoint: str, robot: str) -> None:
         self.session = client_session(endpoint, config_file=MONITOR_CONFIG[robot])
-        self.samples: Counter[str] = Counter()
+        self.samples: Counter[str] = Counter()     # by the robots' subscriptions
+        self.truths: Counter[str] = Counter()      # by the fleet view's subscription
         self.tokens: set[str] = set()
+        self.retired: set[str] = set()             # tokens undeclared
         self.lock = threading.Lock()
-        self.subscribers = [self.session.declare_subscriber(f'{r}/**', self._on_sample) for r in MONITOR_CONFIG]
+        self.subscribers = [self.session.declare_subscriber(f'{r}/**', self._counter(self.samples))
+                            for r in MONITOR_CONFIG]
+        self.subscribers.append(self.session.declare_subscriber(f'**{TOPIC}', self._counter(self.truths)))
         self.subscribers.append(self.session.liveliness().declare_subscriber(
             all_tokens_selector(), self._on_token, history=True))
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        with self.lock:
-            self.samples[str(sample.key_expr)] += 1
+    def _counter(self, counts: Counter[str]):
+        def on_sample(sample: zenoh.Sample) -> None:
+            with self.lock:
+                counts[str(sample.key_expr)] += 1
+        return on_sample
 
     def _on_token(self, sample: zenoh.Sample) -> None:
         with self.lock:
-            self.tokens.add(str(sample.key_expr))
+            (self.tokens if sample.kind == zenoh.SampleKind.PUT else self.retired).add(str(sample.key_expr))
 
 
 def test_each_monitor_reads_its_own_robot_only(router):
@@ -78,15 +85,17 @@ def test_each_monitor_reads_its_own_robot_only(router):
         def delivered() -> bool:
             for publisher in publishers.values():
                 publisher.put(b'\x00\x01\x00\x00')
-            return all(m.samples[keys[r]] >= SAMPLES and routes[r] in m.tokens for r, m in monitors.items())
+            return all(min(m.samples[keys[r]], m.truths[keys[r]]) >= SAMPLES and routes[r] in m.tokens
+                       for r, m in monitors.items())
         wait_for(delivered, 30, "each monitor's own robot's samples and route token", period=0.01)
         for r, m in monitors.items():
             with m.lock:
-                assert set(m.samples) == {keys[r]}, (r, m.samples)
+                assert set(m.samples) == set(m.truths) == {keys[r]}, (r, m.samples, m.truths)
                 assert m.tokens == {routes[r]}, (r, m.tokens)
-        assert all(m.samples[keys[r]] >= SAMPLES for r, m in monitors.items())
-        for token in tokens:
+        for token in tokens:    # a robot leaving: its monitor sees its route retired, the other nothing
             token.undeclare()
+        wait_for(lambda: all(routes[r] in m.retired for r, m in monitors.items()), 10, 'the routes retired')
+        assert all(m.retired == {routes[r]} for r, m in monitors.items())
     finally:
         for m in monitors.values():
             m.session.close()

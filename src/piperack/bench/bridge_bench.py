@@ -293,7 +293,8 @@ def run_fleet(robots: int, workdir: Path, first_domain: int = FLEET_FIRST_DOMAIN
                 'mode': 'client', 'listen': [], 'connect': [endpoint], 'namespace': f'/{r}'}}}}))
             bridges[r] = _start(stack, [sys.executable, '-m', 'piperack.nodes.zenoh_bridge_node', '--ros-args',
                                         '--params-file', str(params)], envs[r], workdir / f'bridge_{r}.err')
-        _wait(lambda: all(receiver.dropped(r) is not None for r in names), 60, 'every bridge on the router')
+        if not _wait(lambda: all(receiver.dropped(r) is not None for r in names), 60):
+            raise TimeoutError(f'not every bridge reached the router in 60 s; logs in {workdir}')
         # Each replay starts once its bridge reads every topic (one matched subscriber each).
         replays = {r: _start(stack, [sys.executable, '-m', 'piperack.cli.main', 'replay', str(bag), '--rate', '1',
                                      '--subscribers', '1', '--wait', '0.5', '--linger', '0.2'],
@@ -304,16 +305,18 @@ def run_fleet(robots: int, workdir: Path, first_domain: int = FLEET_FIRST_DOMAIN
                 received = receiver.of(r)
                 if r not in start and received:
                     start[r] = (proc_cpu_s(bridges[r].pid), received.get(STEP_TOPIC, 0))
-            if any(p.poll() not in (None, 0) for p in replays.values()) or any(
-                    p.poll() is not None for p in bridges.values()):
-                raise RuntimeError(f'a replay or bridge failed; logs in {workdir}')
+            if any(p.poll() is not None for p in bridges.values()):
+                raise RuntimeError(f'a bridge exited; logs in {workdir}')
             time.sleep(0.05)
+        failed = [r for r, p in replays.items() if p.returncode != 0]
+        if failed:
+            raise RuntimeError(f'the replay of {", ".join(failed)} failed; logs in {workdir}')
         if len(start) < robots:
             raise RuntimeError(f'no sample of {", ".join(r for r in names if r not in start)} received; logs in '
                                f'{workdir}')
         published = {r: _replay_report(p.communicate(timeout=10)[0]) for r, p in replays.items()}
-        _wait(lambda: all(sum(receiver.of(r).values()) >= sum(published[r].values()) for r in names), 5,
-              '', must=False)  # the last samples in flight; what is still missing then is lost
+        # The last samples in flight: what is still missing after 5 s is lost.
+        _wait(lambda: all(sum(receiver.of(r).values()) >= sum(published[r].values()) for r in names), 5)
         rows = []
         for r in names:
             cpu0, steps0 = start[r]
@@ -334,15 +337,14 @@ def run_fleet(robots: int, workdir: Path, first_domain: int = FLEET_FIRST_DOMAIN
             'bridge_cpu_ms_per_step': {'mean': float(np.mean(per_step)), 'max': float(np.max(per_step))}}
 
 
-def _wait(predicate: Any, timeout: float, what: str, must: bool = True) -> None:
-    """Poll ``predicate`` until true; after ``timeout`` [s] a TimeoutError naming ``what`` (if ``must``)."""
+def _wait(predicate: Any, timeout: float) -> bool:
+    """Poll ``predicate`` every 50 ms until it is true (True) or ``timeout`` [s] has passed (False)."""
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
-            if must:
-                raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-            return
+            return False
         time.sleep(0.05)
+    return True
 
 
 def run(quick: bool, robots: int | None = None) -> dict[str, Any]:
