@@ -255,13 +255,14 @@ class FleetReceiver:
             return {'/' + k.partition('/')[2]: n for k, n in self.counts.items() if k.partition('/')[0] == robot}
 
     def dropped(self, robot: str) -> int | None:
-        """Samples the robot's bridge dropped (sum over its routes, its latest diagnostics; None before any)."""
+        """Samples the robot's bridge dropped, all routes (its latest diagnostics; None before any)."""
         with self.lock:
             payload = self.bridge_diagnostics.get(robot)
         if payload is None:
             return None
         msg = self.typestore.deserialize_cdr(payload, 'diagnostic_msgs/msg/DiagnosticArray')
-        return sum(int(kv.value) for status in msg.status for kv in status.values if kv.key == 'dropped')
+        return sum(int(kv.value) for status in msg.status if status.name == BRIDGE_NODE  # the bridge's own status
+                   for kv in status.values if kv.key == 'dropped')
 
 
 def _replay_report(out: str) -> dict[str, int]:
