@@ -103,6 +103,11 @@ def test_diagnostics_aggregate_the_latest_level_of_every_status():
     assert record.level == 0
     state.diagnostics('r', [('plant_node', 2, 'fell')], now=3.0)
     assert (record.level, record.worst_status) == (2, 'plant_node: fell')
+    assert record.diagnostics_latency_s is None
+    state.diagnostics('r', [], now=4.0, latency_s=0.3)
+    state.diagnostics('r', [], now=5.0, latency_s=0.1)
+    row = state.rows(5.0)[0]
+    assert (row['diagnostics_latency_s'], row['diagnostics_latency_max_s']) == (0.1, 0.3)
 
 
 def test_stale_after_must_be_positive():
@@ -114,11 +119,11 @@ def test_table_shows_state_age_and_gone_robots():
     state = fleet.FleetState(0.5)
     state.route_announced('rover2/plant/truth', 'z', now=0.0)
     state.truth('rover2', {'t': 1.5, 'theta': 0.00123, 'probe_force_z_N': 6.01}, now=0.0)
-    state.diagnostics('rover2', [('plant_node', 1, 'late')], now=0.0)
+    state.diagnostics('rover2', [('plant_node', 1, 'late')], now=0.0, latency_s=0.0421)
     state.route_retired('rover2/plant/truth', now=2.0)
     table = fleet.render_fleet_table(state.rows(2.0))
     line = table.splitlines()[2]
-    assert line.split()[:9] == ['/rover2', 'stale', '2.0s', '(gone)', '1.50', '0.00123', '6.010', 'WARN', '1']
+    assert line.split()[:10] == ['/rover2', 'stale', '2.0s', '(gone)', '1.50', '0.00123', '6.010', 'WARN', '0.042', '1']
     assert line.endswith('plant_node: late')
 
 
@@ -177,6 +182,7 @@ def test_monitor_sees_robots_appear_report_and_vanish(router):
                 session.put(f'{name}/plant/truth', truth_cdr(0.01 * k, -0.1 + 0.001 * k))
         wait_for(lambda: len(truths) == 100 and monitor.records()['rover1'].level == 1, 10,
                  'every sample of both robots')
+        assert 0.0 <= monitor.records()['rover1'].diagnostics_latency_s < 5.0  # stamped by the sender
         for name in ('rover1', 'rover2'):
             assert [t for robot, t in truths if robot == name] == [0.01 * k for k in range(50)]
         assert [e['event'] for e in events if e['robot'] == '/rover1'].count('undecodable') == 1

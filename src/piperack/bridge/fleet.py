@@ -89,6 +89,8 @@ class RobotRecord:
     last_truth: float | None = None
     statuses: dict[str, StatusEntry] = field(default_factory=dict)
     last_diagnostics: float | None = None
+    diagnostics_latency_s: float | None = None      # of the latest /diagnostics: bridge -> view [s]
+    diagnostics_latency_max_s: float | None = None  # the worst so far [s]
     decode_errors: int = 0
     reported_stale: bool = False
     vanished: bool = False             # every route token retired (reported once)
@@ -120,7 +122,13 @@ class RobotRecord:
         return {'robot': display_name(self.name), 'state': self.state(now, stale_after_s),
                 'age_s': round(self.age(now), 3), 't': self.t, 'theta': self.theta, 'force_N': self.force_N,
                 'diagnostics_level': self.level, 'diagnostics': self.worst_status,
+                'diagnostics_latency_s': _rounded(self.diagnostics_latency_s),
+                'diagnostics_latency_max_s': _rounded(self.diagnostics_latency_max_s),
                 'samples': self.truth_count, 'announced': bool(self.routes)}
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 4)
 
 
 Event = dict[str, Any]
@@ -189,13 +197,18 @@ class FleetState:
             events.append({'event': 'running', 'robot': display_name(robot), 't': record.t})
         return events
 
-    def diagnostics(self, robot: str, statuses: list[tuple[str, int, str]], now: float) -> list[Event]:
-        """``statuses``: (name, level, message) of one DiagnosticArray."""
+    def diagnostics(self, robot: str, statuses: list[tuple[str, int, str]], now: float,
+                    latency_s: float | None = None) -> list[Event]:
+        """``statuses``: (name, level, message) of one DiagnosticArray; ``latency_s``: its time from the
+        robot's bridge to the view [s] (the sample's zenoh timestamp), when it carries one."""
         events: list[Event] = []
         record = self._robot(robot, now, events)
         for name, level, message in statuses:
             record.statuses[name] = StatusEntry(level, message)
         record.last_diagnostics = now
+        if latency_s is not None:
+            record.diagnostics_latency_s = latency_s
+            record.diagnostics_latency_max_s = max(latency_s, record.diagnostics_latency_max_s or latency_s)
         return events
 
     def tick(self, now: float) -> list[Event]:
@@ -306,8 +319,11 @@ class FleetMonitor:
         if decoded is None:
             return
         robot, msg = decoded
+        now = time.time()
+        # the bridges stamp every sample on reception from ROS (timestamping on): the alarm's age here
+        latency = None if sample.timestamp is None else now - sample.timestamp.get_time().timestamp()
         with self.lock:
-            self._emit(self.state.diagnostics(robot, diagnostic_statuses(msg), time.time()))
+            self._emit(self.state.diagnostics(robot, diagnostic_statuses(msg), now, latency))
 
     def tick(self) -> list[dict[str, Any]]:
         """Report robots gone stale, then the current rows."""
@@ -333,9 +349,9 @@ def _number(value: float | None, fmt: str) -> str:
 
 def render_fleet_table(rows: list[dict[str, Any]]) -> str:
     """One line per robot: name, state (with the age of a stale robot), sim time, theta, force,
-    diagnostics level and worst status, ground-truth samples received."""
+    diagnostics level, the latest diagnostics' latency, ground-truth samples received, worst status."""
     header = (f'{"robot":<12} {"state":<14} {"t [s]":>8} {"theta [rad]":>12} {"force [N]":>10} '
-              f'{"diag":<6} {"samples":>8}  worst status')
+              f'{"diag":<6} {"lat [s]":>7} {"samples":>8}  worst status')
     lines = [header, '-' * len(header)]
     for row in rows:
         state = row['state'] + (f' {row["age_s"]:.1f}s' if row['state'] == 'stale' else '')
@@ -344,7 +360,7 @@ def render_fleet_table(rows: list[dict[str, Any]]) -> str:
         level = '-' if row['diagnostics_level'] is None else LEVEL_NAMES.get(row['diagnostics_level'], '?')
         lines.append(f'{row["robot"]:<12} {state:<14} {_number(row["t"], ".2f"):>8} '
                      f'{_number(row["theta"], ".5f"):>12} {_number(row["force_N"], ".3f"):>10} {level:<6} '
-                     f'{row["samples"]:>8}  {row["diagnostics"]}')
+                     f'{_number(row["diagnostics_latency_s"], ".3f"):>7} {row["samples"]:>8}  {row["diagnostics"]}')
     return '\n'.join(lines)
 
 
