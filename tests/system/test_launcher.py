@@ -1,5 +1,9 @@
 """The launcher `piperack run`: clear errors before anything starts, a dying node stops the run
-naming it, --set reaches the nodes, realtime mode runs with its deadline accounting."""
+naming it, --set reaches the nodes, realtime mode runs with its deadline accounting.
+
+The configuration errors are raised before any process starts, so all but one of them are checked in
+this process through the command's own entry point (piperack.cli.run_cmd.main); one runs as a real
+`piperack run` process for its exit status and stderr."""
 from __future__ import annotations
 
 import json
@@ -13,7 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from system_helpers import ROOT, Run, command, piperack_run, scenario
+from piperack.cli import run_cmd
+
+from system_helpers import ROOT, Run, command, domain, piperack_run, scenario
 
 pytestmark = [pytest.mark.ros]
 CASE1 = 'case1_stabilization.yaml'
@@ -26,34 +32,41 @@ def test_unknown_set_key_is_a_clear_error(tmp_path):
     assert not (tmp_path / 'run').exists()  # nothing started
 
 
+def _refused_in_process(capsys, scenario_path: Path, run_dir: Path, *args: str) -> str:
+    """stderr of `piperack run` (its own entry point, in this process) refusing a bad scenario or override:
+    exit status 2 and no run directory, raised before any process starts; the real process's exit status
+    and stderr are test_unknown_set_key_is_a_clear_error's."""
+    code = run_cmd.main([str(scenario_path), '--run-dir', str(run_dir), '--domain-id', str(domain(20)), '--quiet',
+                         *args])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert not run_dir.exists()  # nothing started
+    return err
+
+
 @pytest.mark.parametrize('assignment, message', [
     ('mpc.horizon=ten', "mpc.horizon: expected an integer, got str 'ten'"),
     ('plant.noise.theta=-1.0', 'noise.theta: must be >= 0'),
     ('mpc.use_arm_force', 'expected KEY=VALUE'),
 ])
-def test_bad_set_value_is_a_clear_error(tmp_path, assignment, message):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', assignment)
-    assert run.returncode == 2
-    assert message in run.stderr
+def test_bad_set_value_is_a_clear_error(tmp_path, capsys, assignment, message):
+    assert message in _refused_in_process(capsys, scenario(CASE1), tmp_path / 'run', '--set', assignment)
 
 
-def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path):
-    missing = piperack_run(tmp_path / 'nope.yaml', tmp_path / 'r1', 20)
-    assert missing.returncode == 2 and 'configuration file not found' in missing.stderr
+def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path, capsys):
+    missing = _refused_in_process(capsys, tmp_path / 'nope.yaml', tmp_path / 'r1')
+    assert 'configuration file not found' in missing
     bad_yaml = tmp_path / 'bad.yaml'
     bad_yaml.write_text('/**:\n  ros__parameters:\n    run: {duration: [\n')
-    run = piperack_run(bad_yaml, tmp_path / 'r2', 20)
-    assert run.returncode == 2 and 'not valid YAML' in run.stderr
+    assert 'not valid YAML' in _refused_in_process(capsys, bad_yaml, tmp_path / 'r2')
     no_plant = tmp_path / 'no_plant.yaml'
     no_plant.write_text('/**:\n  ros__parameters:\n    run: {duration: 1.0}\n'
                         'mpc_node:\n  ros__parameters: {use_sim_time: true}\n'
                         'arm_controller_node:\n  ros__parameters: {use_sim_time: true}\n')
-    run = piperack_run(no_plant, tmp_path / 'r3', 20)
-    assert run.returncode == 2 and 'node block "plant_node" is missing' in run.stderr
+    assert 'node block "plant_node" is missing' in _refused_in_process(capsys, no_plant, tmp_path / 'r3')
     typo = tmp_path / 'typo.yaml'
     typo.write_text(scenario(CASE1).read_text().replace('    plant:\n', '    plnat:\n'))
-    run = piperack_run(typo, tmp_path / 'r4', 20)
-    assert run.returncode == 2 and 'plant_node.plnat: unknown key' in run.stderr
+    assert 'plant_node.plnat: unknown key' in _refused_in_process(capsys, typo, tmp_path / 'r4')
 
 
 def test_set_reaches_the_nodes_and_duration_ends_the_run(tmp_path):
@@ -119,10 +132,9 @@ def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
         assert analysed[key] == s[key], key
 
 
-def test_duplicated_values_must_agree(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
-    assert run.returncode == 2
-    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr
+def test_duplicated_values_must_agree(tmp_path, capsys):
+    err = _refused_in_process(capsys, scenario(CASE1), tmp_path / 'run', '--set', 'plant.initial_theta=-0.1')
+    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in err
 
 
 @dataclass
