@@ -26,28 +26,9 @@ def cpu_hog():
     hog.wait()
 
 
-def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_hog):
-    result = run(CASE1, tmp_path / 'run', 1, '--duration', '1', '--mode', 'realtime')
-    s = result.summary
-    counted = isinstance(s.get('deadline_misses'), int) and 0 <= s['deadline_misses'] <= s['steps']
-    reported = 'deadline misses' in result.stdout
-    # A run that missed more than 0.5 % of its periods says so loudly (and only then).
-    behind = counted and s['deadline_misses'] > 0.005 * s['steps']
-    loud = ('REAL TIME NOT KEPT' in result.stdout and 'REAL TIME NOT KEPT' in s.get('realtime_verdict', '')
-            if behind else 'realtime_verdict' not in s)
-    ok = (result.returncode == 0 and counted and reported and loud and s['steps'] == 101
-          and cpu_hog.poll() is None)
-    reliability(GROUP, 'realtime mode (Case 1, 1 s) with a CPU hog saturating a core',
-                'deadline misses counted and reported, a run behind real time said so loudly, no crash',
-                f'exit {result.returncode}; {s.get("deadline_misses")} deadline misses in {s.get("steps")} steps '
-                f'(summary.json and the printed table: {reported}; the verdict line when behind: {loud}); '
-                f'real-time factor '
-                f'{s.get("real_time_factor", float("nan")):.2f}; fell: {s.get("fell")}',
-                'n/a (late commands: last command for 1 period, then the safe default)', 'none', ok)
-    assert ok, result.stdout + result.stderr
-
-
-def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, cpu_hog, clean_case1):
+def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, clean_case1, cpu_hog):
+    """First in the module: the reference (a session fixture, set up before the module's hog) is run
+    undisturbed where the session has not run it yet (`make test`'s exclusive session)."""
     result = run(CASE1, tmp_path / 'run', 2, '--duration', '2')
     loaded, clean = result.series, clean_case1.series
     n = len(loaded['truth']['t'])   # the whole 2 s, against the same steps of the (longer) reference
@@ -67,3 +48,24 @@ def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, cpu_hog, 
                 f'differing: {differing or "none"}; lockstep timeouts {result.summary.get("lockstep_timeouts")}',
                 'n/a', 'none', ok)
     assert ok, differing
+
+
+def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_hog):
+    result = run(CASE1, tmp_path / 'run', 1, '--duration', '1', '--mode', 'realtime')
+    s = result.summary
+    counted = isinstance(s.get('deadline_misses'), int) and 0 <= s['deadline_misses'] <= s['steps']
+    reported = 'deadline misses' in result.stdout
+    # A run that missed more than 0.5 % of its periods says so loudly (and only then).
+    behind = counted and s['deadline_misses'] > 0.005 * s['steps']
+    loud = ('REAL TIME NOT KEPT' in result.stdout and 'REAL TIME NOT KEPT' in s.get('realtime_verdict', '')
+            if behind else 'realtime_verdict' not in s)
+    ok = (result.returncode == 0 and counted and reported and loud and s['steps'] == 101
+          and cpu_hog.poll() is None)
+    reliability(GROUP, 'realtime mode (Case 1, 1 s) with a CPU hog saturating a core',
+                'deadline misses counted and reported, a run behind real time said so loudly, no crash',
+                f'exit {result.returncode}; {s.get("deadline_misses")} deadline misses in {s.get("steps")} steps '
+                f'(summary.json and the printed table: {reported}; the verdict line when behind: {loud}); '
+                f'real-time factor '
+                f'{s.get("real_time_factor", float("nan")):.2f}; fell: {s.get("fell")}',
+                'n/a (late commands: last command for 1 period, then the safe default)', 'none', ok)
+    assert ok, result.stdout + result.stderr
