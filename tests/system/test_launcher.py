@@ -99,8 +99,10 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
     proc = subprocess.Popen(command(scenario(CASE1), run_dir, slot, '--duration', '60'), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        for line in proc.stdout:  # plain progress lines (not a TTY): wait for sim time to advance
-            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+        # The first plain progress line (not a TTY): the launcher follows sim time, the run has started.
+        # (The next one comes at 10 % of the duration, 6 s of sim time: not worth waiting for.)
+        for line in proc.stdout:
+            if line.startswith('sim time'):
                 break
         nodes = json.loads((run_dir / 'nodes.json').read_text())
         os.kill(nodes[victim]['pid'], signal.SIGKILL)
@@ -111,7 +113,7 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
             proc.kill()
     assert time.monotonic() - t0 < 60
     assert proc.returncode == 1
-    assert f'node "{victim}" died (killed by SIGKILL)' in err
+    assert f'node "{victim}" died (killed by SIGKILL) at sim time' in err  # found while the run went on
     assert 'last lines of' in err
     for other in nodes:  # every other node was stopped
         with pytest.raises(ProcessLookupError):
