@@ -69,16 +69,24 @@ def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path, capsys):
     assert 'plant_node.plnat: unknown key' in _refused_in_process(capsys, typo, tmp_path / 'r4')
 
 
-def test_set_reaches_the_nodes_and_duration_ends_the_run(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 21, '--duration', '0.5',
+@pytest.fixture(scope='module')
+def overridden(tmp_path_factory) -> Run:
+    """One short Case-1 run with --set overrides, --duration and --bag-dir, read by two claims: the values
+    reach the nodes and the duration ends the run; the bag's analysis matches the summary."""
+    tmp = tmp_path_factory.mktemp('overridden')
+    run = piperack_run(scenario(CASE1), tmp / 'run', 21, '--duration', '0.5', '--bag-dir', str(tmp / 'bags'),
                        '--set', 'plant.initial_theta=-0.05', '--set', 'scenario.initial_theta=-0.05')
     assert run.returncode == 0, run.stdout + run.stderr
-    s = run.summary
+    return run
+
+
+def test_set_reaches_the_nodes_and_duration_ends_the_run(overridden):
+    s = overridden.summary
     assert s['theta_initial_rad'] == pytest.approx(-0.05, abs=1e-4)
     assert s['steps'] == 51
     assert s['overrides'] == {'plant.initial_theta': -0.05, 'scenario.initial_theta': -0.05,
                               'run.duration': 0.5}
-    effective = (run.run_dir / 'scenario.yaml').read_text()
+    effective = (overridden.run_dir / 'scenario.yaml').read_text()
     assert 'initial_theta: -0.05' in effective
 
 
@@ -120,15 +128,13 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
             os.kill(nodes[other]['pid'], 0)
 
 
-def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 27, '--duration', '0.5', '--bag-dir', str(tmp_path / 'bags'))
-    assert run.returncode == 0, run.stdout + run.stderr
-    (bag,) = (tmp_path / 'bags').iterdir()
+def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(overridden, tmp_path):
+    (bag,) = (overridden.run_dir.parent / 'bags').iterdir()
     out = tmp_path / 'analysis'
     subprocess.run([sys.executable, '-m', 'piperack.cli.main', 'analyze', str(bag), '--out', str(out)],
                    check=True, capture_output=True, cwd=ROOT, timeout=300)
     analysed = json.loads((out / 'metrics.json').read_text())
-    s = run.summary
+    s = overridden.summary
     for key in ('theta_initial_rad', 'theta_ss_error_rad', 'constraint_violations', 'steps',
                 'ee_final_position_error_m', 'min_obstacle_distance_m', 'mpc_solve_ms'):
         assert analysed[key] == s[key], key
