@@ -1,5 +1,9 @@
 """The launcher `piperack run`: clear errors before anything starts, a dying node stops the run
-naming it, --set reaches the nodes, realtime mode runs with its deadline accounting."""
+naming it, --set reaches the nodes, realtime mode runs with its deadline accounting.
+
+The configuration errors are raised before any process starts, so all but one of them are checked in
+this process through the command's own entry point (piperack.cli.run_cmd.main); one runs as a real
+`piperack run` process for its exit status and stderr."""
 from __future__ import annotations
 
 import json
@@ -13,7 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from system_helpers import ROOT, Run, command, piperack_run, scenario
+from piperack.cli import run_cmd
+
+from system_helpers import ROOT, Run, command, domain, piperack_run, scenario
 
 pytestmark = [pytest.mark.ros]
 CASE1 = 'case1_stabilization.yaml'
@@ -26,46 +32,61 @@ def test_unknown_set_key_is_a_clear_error(tmp_path):
     assert not (tmp_path / 'run').exists()  # nothing started
 
 
+def _refused_in_process(capsys, scenario_path: Path, run_dir: Path, *args: str) -> str:
+    """stderr of `piperack run` (its own entry point, in this process) refusing a bad scenario or override:
+    exit status 2 and no run directory, raised before any process starts; the real process's exit status
+    and stderr are test_unknown_set_key_is_a_clear_error's."""
+    code = run_cmd.main([str(scenario_path), '--run-dir', str(run_dir), '--domain-id', str(domain(20)), '--quiet',
+                         *args])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert not run_dir.exists()  # nothing started
+    return err
+
+
 @pytest.mark.parametrize('assignment, message', [
     ('mpc.horizon=ten', "mpc.horizon: expected an integer, got str 'ten'"),
     ('plant.noise.theta=-1.0', 'noise.theta: must be >= 0'),
     ('mpc.use_arm_force', 'expected KEY=VALUE'),
 ])
-def test_bad_set_value_is_a_clear_error(tmp_path, assignment, message):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', assignment)
-    assert run.returncode == 2
-    assert message in run.stderr
+def test_bad_set_value_is_a_clear_error(tmp_path, capsys, assignment, message):
+    assert message in _refused_in_process(capsys, scenario(CASE1), tmp_path / 'run', '--set', assignment)
 
 
-def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path):
-    missing = piperack_run(tmp_path / 'nope.yaml', tmp_path / 'r1', 20)
-    assert missing.returncode == 2 and 'configuration file not found' in missing.stderr
+def test_missing_and_malformed_scenarios_are_clear_errors(tmp_path, capsys):
+    missing = _refused_in_process(capsys, tmp_path / 'nope.yaml', tmp_path / 'r1')
+    assert 'configuration file not found' in missing
     bad_yaml = tmp_path / 'bad.yaml'
     bad_yaml.write_text('/**:\n  ros__parameters:\n    run: {duration: [\n')
-    run = piperack_run(bad_yaml, tmp_path / 'r2', 20)
-    assert run.returncode == 2 and 'not valid YAML' in run.stderr
+    assert 'not valid YAML' in _refused_in_process(capsys, bad_yaml, tmp_path / 'r2')
     no_plant = tmp_path / 'no_plant.yaml'
     no_plant.write_text('/**:\n  ros__parameters:\n    run: {duration: 1.0}\n'
                         'mpc_node:\n  ros__parameters: {use_sim_time: true}\n'
                         'arm_controller_node:\n  ros__parameters: {use_sim_time: true}\n')
-    run = piperack_run(no_plant, tmp_path / 'r3', 20)
-    assert run.returncode == 2 and 'node block "plant_node" is missing' in run.stderr
+    assert 'node block "plant_node" is missing' in _refused_in_process(capsys, no_plant, tmp_path / 'r3')
     typo = tmp_path / 'typo.yaml'
     typo.write_text(scenario(CASE1).read_text().replace('    plant:\n', '    plnat:\n'))
-    run = piperack_run(typo, tmp_path / 'r4', 20)
-    assert run.returncode == 2 and 'plant_node.plnat: unknown key' in run.stderr
+    assert 'plant_node.plnat: unknown key' in _refused_in_process(capsys, typo, tmp_path / 'r4')
 
 
-def test_set_reaches_the_nodes_and_duration_ends_the_run(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 21, '--duration', '0.5',
+@pytest.fixture(scope='module')
+def overridden(tmp_path_factory) -> Run:
+    """One short Case-1 run with --set overrides, --duration and --bag-dir, read by two claims: the values
+    reach the nodes and the duration ends the run; the bag's analysis matches the summary."""
+    tmp = tmp_path_factory.mktemp('overridden')
+    run = piperack_run(scenario(CASE1), tmp / 'run', 21, '--duration', '0.5', '--bag-dir', str(tmp / 'bags'),
                        '--set', 'plant.initial_theta=-0.05', '--set', 'scenario.initial_theta=-0.05')
     assert run.returncode == 0, run.stdout + run.stderr
-    s = run.summary
+    return run
+
+
+def test_set_reaches_the_nodes_and_duration_ends_the_run(overridden):
+    s = overridden.summary
     assert s['theta_initial_rad'] == pytest.approx(-0.05, abs=1e-4)
     assert s['steps'] == 51
     assert s['overrides'] == {'plant.initial_theta': -0.05, 'scenario.initial_theta': -0.05,
                               'run.duration': 0.5}
-    effective = (run.run_dir / 'scenario.yaml').read_text()
+    effective = (overridden.run_dir / 'scenario.yaml').read_text()
     assert 'initial_theta: -0.05' in effective
 
 
@@ -86,8 +107,10 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
     proc = subprocess.Popen(command(scenario(CASE1), run_dir, slot, '--duration', '60'), cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        for line in proc.stdout:  # plain progress lines (not a TTY): wait for sim time to advance
-            if line.startswith('sim time') and not line.startswith('sim time 0.00'):
+        # The first plain progress line (not a TTY): the launcher follows sim time, the run has started.
+        # (The next one comes at 10 % of the duration, 6 s of sim time: not worth waiting for.)
+        for line in proc.stdout:
+            if line.startswith('sim time'):
                 break
         nodes = json.loads((run_dir / 'nodes.json').read_text())
         os.kill(nodes[victim]['pid'], signal.SIGKILL)
@@ -98,31 +121,28 @@ def test_killing_a_node_stops_the_run_naming_it(tmp_path, victim, slot):
             proc.kill()
     assert time.monotonic() - t0 < 60
     assert proc.returncode == 1
-    assert f'node "{victim}" died (killed by SIGKILL)' in err
+    assert f'node "{victim}" died (killed by SIGKILL) at sim time' in err  # found while the run went on
     assert 'last lines of' in err
     for other in nodes:  # every other node was stopped
         with pytest.raises(ProcessLookupError):
             os.kill(nodes[other]['pid'], 0)
 
 
-def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 27, '--duration', '0.5', '--bag-dir', str(tmp_path / 'bags'))
-    assert run.returncode == 0, run.stdout + run.stderr
-    (bag,) = (tmp_path / 'bags').iterdir()
+def test_bag_dir_records_a_bag_whose_analysis_matches_the_summary(overridden, tmp_path):
+    (bag,) = (overridden.run_dir.parent / 'bags').iterdir()
     out = tmp_path / 'analysis'
     subprocess.run([sys.executable, '-m', 'piperack.cli.main', 'analyze', str(bag), '--out', str(out)],
                    check=True, capture_output=True, cwd=ROOT, timeout=300)
     analysed = json.loads((out / 'metrics.json').read_text())
-    s = run.summary
+    s = overridden.summary
     for key in ('theta_initial_rad', 'theta_ss_error_rad', 'constraint_violations', 'steps',
                 'ee_final_position_error_m', 'min_obstacle_distance_m', 'mpc_solve_ms'):
         assert analysed[key] == s[key], key
 
 
-def test_duplicated_values_must_agree(tmp_path):
-    run = piperack_run(scenario(CASE1), tmp_path / 'run', 20, '--set', 'plant.initial_theta=-0.1')
-    assert run.returncode == 2
-    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in run.stderr
+def test_duplicated_values_must_agree(tmp_path, capsys):
+    err = _refused_in_process(capsys, scenario(CASE1), tmp_path / 'run', '--set', 'plant.initial_theta=-0.1')
+    assert 'plant.initial_theta = -0.1 but scenario.initial_theta = -0.1745' in err
 
 
 @dataclass
