@@ -242,6 +242,7 @@ def rclpy_qos(qos: QosKey) -> Any:
 def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
     """Build the rclpy node (rclpy must be initialised)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
 
     class ZenohBridgeNode(Node):
@@ -260,8 +261,9 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             for topic, ros_type in config.writes_topics:
                 self._add_zenoh_to_ros(topic, ros_type)
             self.worker.start()
-            self.create_timer(config.discovery_period, self.discover)
-            self.create_timer(config.diagnostics_period, self.publish_diagnostics)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)  # graph scans must not wait for sim time
+            self.create_timer(config.discovery_period, self.discover, clock=steady)
+            self.create_timer(config.diagnostics_period, self.publish_diagnostics, clock=steady)
             self.get_logger().info(
                 f'zid {self.worker.zid}, mode {config.mode}, listen {list(config.listen)}, '
                 f'connect {list(config.connect)}, namespace {config.namespace}')
