@@ -32,7 +32,7 @@ def test_fleet_row_accounts_for_every_published_sample(tmp_path):
     """Two replays of the sample bag, each with its bridge, one router, one subscriber on ``*/**``: the
     report's shape and its accounting (the numbers themselves are printed, not judged)."""
     from rosbags.highlevel import AnyReader
-    fleet = bridge_bench.run_fleet(2, tmp_path, first_domain=131)
+    fleet = bridge_bench.run_fleet(2, tmp_path, first_domain=59)
     print({r['robot']: (r['bridge_cpu_ms_per_step'], r['received_total'], r['published_total'])
            for r in fleet['per_robot']})
     with AnyReader([SAMPLE]) as reader:

@@ -26,7 +26,7 @@ from rosbags.typesys import Stores, get_typestore
 from piperack import labels
 from piperack.bridge import fleet
 
-from system_helpers import ROOT, Run, scenario, session_number, summary_differences
+from system_helpers import ROOT, Run, scenario, summary_differences
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bridge'))
 from bridge_helpers import (  # noqa: E402
@@ -44,9 +44,9 @@ STALE_AFTER_S = 0.5
 STALE_DEADLINE_S = 1.0     # the requirement: a killed robot shows as stale within 1 s
 
 
-def fleet_domain(k: int) -> int:
-    """ROS domain k of this module, in 110..119 (rotated per pytest session like the system slots)."""
-    return 110 + (k + session_number()) % 10
+# This module's ROS domains, one per robot (the tests run one after the other).  Below 102: above, Fast
+# DDS's ports fall in Linux's ephemeral port range, where any socket (a free_port() here) may hold them.
+DOMAINS = {'rover1': 64, 'rover2': 65, 'rover3': 66}
 
 
 def ros_env(domain: int) -> dict[str, str]:
@@ -125,11 +125,11 @@ def test_three_robots_through_two_routers(tmp_path, request):
         session = client_session(mesh.b)
         view = fleet.FleetMonitor(session, STALE_AFTER_S, seen.on_event, seen.on_truth)
         try:
-            replays = [mesh.replay_robot(name, fleet_domain(k)) for k, name in ((1, 'rover2'), (2, 'rover3'))]
+            replays = [mesh.replay_robot(name, DOMAINS[name]) for name in ('rover2', 'rover3')]
             run_dir = tmp_path / 'rover1'
             live = processes.start('rover1', [
                 PYTHON, '-m', 'piperack.cli.main', 'run', str(scenario('case1_stabilization.yaml')), '--run-dir',
-                str(run_dir), '--domain-id', str(fleet_domain(0)), '--namespace', 'rover1', '--bridge',
+                str(run_dir), '--domain-id', str(DOMAINS['rover1']), '--namespace', 'rover1', '--bridge',
                 str(mesh.bridge_params('rover1')), '--quiet'], None)
             assert live.wait(timeout=200) == 0, processes.output(live)
             for bridge, replay in replays:
@@ -167,6 +167,7 @@ def diagnostics_counters(raw: bytes, topic: str) -> dict[str, int] | None:
     return None
 
 
+@pytest.mark.exclusive  # its claims are wall-clock bounds (stale within 1 s): measured alone on the machine
 def test_killed_robot_goes_stale_and_a_router_restart_heals(tmp_path):
     processes = Processes(tmp_path)
     try:
@@ -177,7 +178,7 @@ def test_killed_robot_goes_stale_and_a_router_restart_heals(tmp_path):
         session = client_session(mesh.b)
         counters: list[bytes] = []
         subscriber = session.declare_subscriber('rover2/diagnostics', lambda s: counters.append(s.payload.to_bytes()))
-        robots = {name: mesh.replay_robot(name, fleet_domain(3 + k)) for k, name in enumerate(('rover2', 'rover3'))}
+        robots = {name: mesh.replay_robot(name, DOMAINS[name]) for name in ('rover2', 'rover3')}
 
         def lines() -> list[dict]:
             return [json.loads(line) for line in processes.output(view_proc)[0].splitlines() if line.startswith('{')]

@@ -23,13 +23,14 @@ import pytest
 import yaml
 from thin_link import ADDRESSES, RATE, ThinLink, unavailable_reason
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(240)]
+# exclusive: its claims are latency bounds on the wall clock (within 1 s), measured alone on the machine
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.exclusive, pytest.mark.timeout(240)]
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 BAG = ROOT / 'bags' / 'samples' / 'case2_excerpt'
 BRIDGE_CONFIG = ROOT / 'config' / 'fleet' / 'thin_link_bridge.yaml'
 ROBOTS = ('rover1', 'rover2', 'rover3')
-DOMAINS = {robot: 120 + i for i, robot in enumerate(ROBOTS)}  # 120..129 are this test's
+DOMAINS = {robot: 67 + i for i, robot in enumerate(ROBOTS)}  # 67..69 are this test's (below 102: ephemeral ports)
 DELAY_S, LOSS, SEED = 0.08, 0.01, 7
 ALARM_BOUND_S = 1.0  # the requirement: a robot's /diagnostics reaches the monitor within 1 s
 STATUS = 'zenoh_bridge_node'
@@ -71,7 +72,7 @@ def percentile(values: list[float], q: float) -> float:
 def test_fleet_over_a_thin_link(link, tmp_path):
     procs: list[subprocess.Popen] = []
 
-    def start(host: str, name: str, args: list[str], domain: int = 129) -> tuple[subprocess.Popen, Path]:
+    def start(host: str, name: str, args: list[str], domain: int = 69) -> tuple[subprocess.Popen, Path]:
         out = tmp_path / f'{name}.out'
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                    PYTHONUNBUFFERED='1')

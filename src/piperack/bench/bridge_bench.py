@@ -54,8 +54,10 @@ TYPE = 'sensor_msgs/msg/JointState'
 WRITER_DEPTH = 100
 READER_DEPTH = 1000
 # Fleet row: robots of the full and the --quick run, their first ROS domain, the robot control step topic.
+# Domains stay below 102: above, Fast DDS's ports (7400 + 250 * domain + ...) fall in Linux's ephemeral
+# range (32768-60999), where any socket of the machine may already hold them.
 FLEET_ROBOTS, FLEET_ROBOTS_QUICK = 3, 2
-FLEET_FIRST_DOMAIN = 130
+FLEET_FIRST_DOMAIN = 85
 STEP_TOPIC = '/plant/truth'
 BRIDGE_NODE = 'zenoh_bridge_node'
 
@@ -124,7 +126,7 @@ class Receiver:
 
 
 def _ros_env() -> dict[str, str]:
-    domain = os.environ.get('ROS_DOMAIN_ID') or str(30 + os.getpid() % 31)
+    domain = os.environ.get('ROS_DOMAIN_ID') or str(40 + os.getpid() % 21)  # the bridge tests' domains
     return dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
 
 
