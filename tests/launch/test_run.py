@@ -70,3 +70,36 @@ def test_a_run_that_raises_leaves_the_process_as_it_was(caller, tmp_path, monkey
     assert dict(os.environ) == environ
     assert signal.getsignal(signal.SIGINT) is handler
     assert not rclpy.ok()
+
+
+def test_the_nodes_are_stopped_even_when_the_final_accounting_fails(caller, tmp_path, monkeypatch):
+    """An exception while the run is being closed (here reading the nodes' CPU) must not orphan the node
+    processes: they are stopped all the same, and the exception still reaches the caller."""
+    stopped = []
+
+    class Supervisor:
+        processes: list = []
+
+        def __init__(self, *args):
+            pass
+
+        def start(self, *args):
+            pass
+
+        def stop_all(self):
+            stopped.append(True)
+
+    def broken_cpu(*args):
+        raise RuntimeError('no /proc')
+
+    def not_connected(*args):
+        raise RunFailed('the graph did not connect')
+
+    monkeypatch.setattr(launch_run, 'Supervisor', Supervisor)
+    monkeypatch.setattr(launch_run, 'write_nodes', lambda *args: None)
+    monkeypatch.setattr(launch_run, 'wait_connected', not_connected)
+    monkeypatch.setattr(launch_run, 'cpu_seconds', broken_cpu)
+    with pytest.raises(RuntimeError, match='no /proc'):
+        launch_run.run(_options(tmp_path))
+    assert stopped == [True]
+    assert not rclpy.ok()

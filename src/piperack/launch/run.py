@@ -109,15 +109,17 @@ def run(options: RunOptions) -> RunResult:
         except KeyboardInterrupt:
             message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
         finally:
-            if interrupted['flag'] and code == EXIT_OK:
-                message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
-            time.sleep(0.2)  # let the last samples in flight arrive
-            wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
-            rows = monitor.snapshot_rows()
-            cpu_end = cpu_seconds(supervisor, cpu_start)
-            print_events(monitor, say)
-            supervisor.stop_all()
-            monitor.stop()
+            try:
+                if interrupted['flag'] and code == EXIT_OK:
+                    message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
+                time.sleep(0.2)  # let the last samples in flight arrive
+                wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
+                rows = monitor.snapshot_rows()
+                cpu_end = cpu_seconds(supervisor, cpu_start)
+                print_events(monitor, say)
+            finally:  # whatever failed above, no node process outlives its launcher
+                supervisor.stop_all()
+                monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     stepping = cpu_marks.get('stepping', {})
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
