@@ -46,6 +46,7 @@ from piperack.bench.timing import bench_parser, emit
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.synthetic import fields
 from piperack.resources import share_dir
+from piperack.runtime.procfs import process_cpu_s
 
 RATE_HZ = 1000.0
 TOPIC = '/joint_states'
@@ -222,12 +223,6 @@ def direct_publisher(endpoint: str, duration: float) -> int:
     return 0
 
 
-def proc_cpu_s(pid: int) -> float:
-    """CPU time [s] process ``pid`` has used so far, all threads: utime + stime of /proc/<pid>/stat."""
-    after_name = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(after_name[11]) + int(after_name[12])) / os.sysconf('SC_CLK_TCK')  # fields 14, 15
-
-
 class FleetReceiver:
     """Counts samples per key; a /diagnostics sample carrying the bridge's own statuses is kept apart
     (the latest per robot: its route counters) instead of counted."""
@@ -307,7 +302,7 @@ def run_fleet(robots: int, workdir: Path, first_domain: int = FLEET_FIRST_DOMAIN
             for r in names:
                 received = receiver.of(r)
                 if r not in start and received:
-                    start[r] = (proc_cpu_s(bridges[r].pid), received.get(STEP_TOPIC, 0))
+                    start[r] = (process_cpu_s(bridges[r].pid), received.get(STEP_TOPIC, 0))
             if any(p.poll() is not None for p in bridges.values()):
                 raise RuntimeError(f'a bridge exited; logs in {workdir}')
             time.sleep(0.05)
@@ -325,7 +320,7 @@ def run_fleet(robots: int, workdir: Path, first_domain: int = FLEET_FIRST_DOMAIN
             cpu0, steps0 = start[r]
             received = receiver.of(r)
             steps = received.get(STEP_TOPIC, 0) - steps0
-            cpu = proc_cpu_s(bridges[r].pid) - cpu0
+            cpu = process_cpu_s(bridges[r].pid) - cpu0
             rows.append({'robot': r, 'ros_domain': int(envs[r]['ROS_DOMAIN_ID']),
                          'published': published[r], 'received': received,
                          'published_total': sum(published[r].values()), 'received_total': sum(received.values()),

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from piperack import resources
 from piperack.bench.timing import bench_main, machine
+from piperack.runtime.procfs import process_cpu_s
 
 SHORT_S, LONG_S = 4.0, 16.0
 QUICK_SHORT_S, QUICK_LONG_S = 2.0, 6.0
@@ -36,8 +37,7 @@ def _process_cpu(pid: int) -> tuple[str | None, float]:
     try:
         with open(f'/proc/{pid}/cmdline', 'rb') as f:
             argv = f.read().split(b'\0')
-        with open(f'/proc/{pid}/stat') as f:
-            fields = f.read().rsplit(')', 1)[1].split()
+        cpu = process_cpu_s(pid)
     except OSError:
         return None, 0.0
     name = None
@@ -46,7 +46,7 @@ def _process_cpu(pid: int) -> tuple[str | None, float]:
             name = argv[i + 1].decode().rsplit('.', 1)[1]
         elif arg == b'-m' and argv[i + 1] == b'piperack.cli.main' and b'run' in argv:
             name = LAUNCHER
-    return name, (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    return name, cpu
 
 
 def _descendants(root: int) -> set[int]:

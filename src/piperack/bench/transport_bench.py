@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
+from piperack.runtime.procfs import stat_cpu_s
 
 KINDS = ('single_threaded', 'events', 'lean')
 RATE_HZ = 500.0
@@ -39,16 +40,14 @@ def _env(domain: int) -> dict[str, str]:
 def thread_cpu() -> dict[str, float]:
     """CPU seconds of this process' threads by thread name (Linux /proc), summed over equal names."""
     out: dict[str, float] = {}
-    tick = os.sysconf('SC_CLK_TCK')
     for tid in os.listdir('/proc/self/task'):
         try:
             with open(f'/proc/self/task/{tid}/comm') as f:
                 name = f.read().strip()
-            with open(f'/proc/self/task/{tid}/stat') as f:
-                fields = f.read().rsplit(')', 1)[1].split()
+            cpu = stat_cpu_s(f'/proc/self/task/{tid}/stat')
         except OSError:
             continue
-        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+        out[name] = out.get(name, 0.0) + cpu
     return out
 
 

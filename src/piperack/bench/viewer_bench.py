@@ -36,6 +36,7 @@ from pathlib import Path
 
 from piperack import resources
 from piperack.bench.timing import machine
+from piperack.runtime.procfs import process_cpu_s
 
 DOMAIN = 84
 RECORDER_CHILD = r'''
@@ -126,12 +127,6 @@ class _Client(threading.Thread):
         conn.close()
 
 
-def _cpu_s(pid: int) -> float:
-    with open(f'/proc/{pid}/stat') as f:
-        fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
 def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> dict:
     """foxglove_node of ``tree`` with one client, fed by the synthetic publisher at 1x (module docstring)."""
     env = _env(tree, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
@@ -161,7 +156,7 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         procs.append(pub)
         while pub.poll() is None:
-            samples.append((time.time_ns(), _cpu_s(node.pid)))
+            samples.append((time.time_ns(), process_cpu_s(node.pid)))
             time.sleep(0.05)
         if pub.returncode != 0:
             raise RuntimeError(f'{tree}: the synthetic publisher failed')

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from piperack import interface
+from piperack.runtime.procfs import process_cpu_s
 
 NODES_FILE = 'nodes.json'
 # Stopped once every other node has exited: the recorder records what the others publish.
@@ -67,11 +68,9 @@ class NodeProcess:
         """CPU time [s] the process has used so far, user + system, all threads (Linux /proc); None
         once it has exited or where /proc is absent."""
         try:
-            with open(f'/proc/{self.popen.pid}/stat') as f:
-                fields = f.read().rsplit(')', 1)[1].split()
+            return process_cpu_s(self.popen.pid)
         except OSError:
             return None
-        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
     def tail(self, lines: int = 12) -> list[str]:
         self.log.flush()
