@@ -66,6 +66,19 @@ class Processes:
             self.stop(proc)
 
 
+def start_router(processes: Processes, listen: str, name: str = 'router', connect: str = '', config: str = '',
+                 env: dict[str, str] | None = None) -> subprocess.Popen[str]:
+    """`piperack zenoh-router` listening on ``listen`` (connected to ``connect``, zenoh's JSON5 ``config``
+    relative to the repository), once it says it listens; AssertionError with its stderr if it exits."""
+    args = [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', listen]
+    args += ['--connect', connect] if connect else []
+    args += ['--config', config] if config else []
+    proc = processes.start(name, args, env)
+    wait_for(lambda: 'listening' in processes.output(proc)[0] or proc.poll() is not None, 20, f'{name} ready')
+    assert proc.poll() is None, processes.output(proc)[1]
+    return proc
+
+
 def bridge_args(params_file: Path) -> list[str]:
     return [PYTHON, '-m', 'piperack.nodes.zenoh_bridge_node', '--ros-args', '--params-file', str(params_file)]
 

@@ -8,7 +8,7 @@ import pytest
 
 from piperack.bridge.session import open_session, session_config
 
-from bridge_helpers import PYTHON, REPO, free_port, wait_for
+from bridge_helpers import REPO, free_port, start_router, wait_for
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -20,10 +20,7 @@ CLIENT_CONFIG = 'config/zenoh/client_usrpwd.json5'
 def router(processes, monkeypatch):
     monkeypatch.chdir(REPO)  # the example's dictionary_file is relative to the repository
     endpoint = f'tcp/127.0.0.1:{free_port()}'
-    proc = processes.start('router', [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', endpoint,
-                                      '--config', ROUTER_CONFIG], None)
-    wait_for(lambda: 'listening' in processes.output(proc)[0] or proc.poll() is not None, 20, 'router')
-    assert proc.poll() is None, processes.output(proc)[1]
+    start_router(processes, endpoint, config=ROUTER_CONFIG)
     return endpoint
 
 

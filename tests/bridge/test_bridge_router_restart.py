@@ -12,7 +12,16 @@ import time
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from bridge_helpers import PYTHON, bridge_args, client_session, free_port, ros_env, wait_for, write_bridge_params
+from bridge_helpers import (
+    PYTHON,
+    bridge_args,
+    client_session,
+    free_port,
+    ros_env,
+    start_router,
+    wait_for,
+    write_bridge_params,
+)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(90)]
 
@@ -21,17 +30,16 @@ DURATION_S = 7.0
 RESUME_DEADLINE_S = 2.0  # the requirement: telemetry flows again within 2 s of the router's return
 
 
-def start_router(processes, endpoint, env, name):
-    router = processes.start(name, [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', endpoint], env)
-    wait_for(lambda: 'listening' in processes.output(router)[0], 20, f'{name} ready')
-    return router, time.time()
+def router_ready(processes, endpoint, env, name):
+    """The router and the wall time it was ready at."""
+    return start_router(processes, endpoint, name, env=env), time.time()
 
 
 def test_router_restart(processes, tmp_path):
     typestore = get_typestore(Stores.ROS2_JAZZY)
     env = ros_env()
     endpoint = f'tcp/127.0.0.1:{free_port()}'
-    router, _ = start_router(processes, endpoint, env, 'router1')
+    router, _ = router_ready(processes, endpoint, env, 'router1')
     params = write_bridge_params(tmp_path / 'bridge.yaml', mode='client', connect=[endpoint], listen=[],
                                  allow=['/joint_states', '/diagnostics'])
     bridge = processes.start('bridge', bridge_args(params), env)
@@ -60,7 +68,7 @@ def test_router_restart(processes, tmp_path):
     with lock:
         last_before = received[-1][0]
     time.sleep(0.5)
-    router2, ready = start_router(processes, endpoint, env, 'router2')
+    router2, ready = router_ready(processes, endpoint, env, 'router2')
     wait_for(lambda: received[-1][1] > ready, 10, 'telemetry after the router restart')
     with lock:
         first_after = next((seq, t) for seq, t in received if t > ready)

@@ -23,7 +23,7 @@ from piperack.bridge.routes import topic_to_key
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.tokens import QosKey, all_tokens_selector, plugin_token, route_token
 
-from bridge_helpers import PYTHON, REPO, client_session, free_port, wait_for
+from bridge_helpers import REPO, client_session, free_port, start_router, wait_for
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -39,10 +39,7 @@ SAMPLE_BAG = REPO / 'bags' / 'samples' / 'case2_excerpt'
 def router(processes, monkeypatch):
     monkeypatch.chdir(REPO)  # the dictionary_file is relative to the working directory
     endpoint = f'tcp/127.0.0.1:{free_port()}'
-    proc = processes.start('router', [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', endpoint,
-                                      '--config', ROUTER_CONFIG], None)
-    wait_for(lambda: 'listening' in processes.output(proc)[0] or proc.poll() is not None, 20, 'router')
-    assert proc.poll() is None, processes.output(proc)[1]
+    start_router(processes, endpoint, config=ROUTER_CONFIG)
     return endpoint
 
 

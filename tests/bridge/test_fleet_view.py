@@ -13,7 +13,7 @@ from rosbags.typesys import Stores, get_typestore
 from piperack.bridge import fleet
 from piperack.bridge.tokens import QosKey, route_token
 
-from bridge_helpers import PYTHON, client_session, free_port, wait_for
+from bridge_helpers import client_session, free_port, start_router, wait_for
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -139,9 +139,7 @@ def test_truth_fields_need_their_labels():
 @pytest.fixture
 def router(processes):
     endpoint = f'tcp/127.0.0.1:{free_port()}'
-    proc = processes.start('router', [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', endpoint], None)
-    wait_for(lambda: 'listening' in processes.output(proc)[0] or proc.poll() is not None, 20, 'router')
-    assert proc.poll() is None, processes.output(proc)[1]
+    start_router(processes, endpoint)
     return endpoint
 
 

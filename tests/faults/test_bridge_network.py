@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
 import time
 
 import numpy as np
@@ -17,7 +16,7 @@ import pytest
 
 from piperack.bridge.session import open_session, session_config
 
-from bridge_helpers import Processes, client_session, free_port, wait_for
+from bridge_helpers import Processes, client_session, free_port, start_router
 from fault_helpers import LiveRun
 from system_helpers import ROOT, scenario
 
@@ -31,13 +30,6 @@ CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
 # Sim time: long enough for the whole wall-time sequence below (sprays, refused sessions, router
 # down 0.5 s and back) to happen during the run also when the run is fast.
 DURATION_S = 5.0
-
-
-def _router(processes: Processes, endpoint: str, name: str):
-    router = processes.start(name, [sys.executable, '-m', 'piperack.cli.main', 'zenoh-router', '--listen',
-                                    endpoint, '--config', ROUTER_CONFIG], dict(os.environ))
-    wait_for(lambda: 'listening' in processes.output(router)[0], 20, f'{name} ready')
-    return router
 
 
 def _spray(endpoint: str, seconds: float) -> int:
@@ -74,7 +66,7 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     processes = Processes(tmp_path)
     endpoint = f'tcp/127.0.0.1:{free_port()}'
     try:
-        router = _router(processes, endpoint, 'router1')
+        router = start_router(processes, endpoint, 'router1', config=ROUTER_CONFIG, env=dict(os.environ))
         live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', str(DURATION_S),
                              '--bridge',
                              '--set', 'zenoh_bridge_node.bridge.mode=client',
@@ -88,7 +80,7 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         router.wait()
         down_at = live.wait_sim_time(0.8)
         time.sleep(0.5)
-        _router(processes, endpoint, 'router2')
+        start_router(processes, endpoint, 'router2', config=ROUTER_CONFIG, env=dict(os.environ))
         puts += _spray(endpoint, 1.0)
         during = live.proc.poll() is None  # the whole fault happened while the run was going
         run = live.finish()

@@ -34,6 +34,7 @@ from bridge_helpers import (  # noqa: E402
     Processes,
     client_session,
     free_port,
+    start_router,
     wait_for,
     write_bridge_params,
 )
@@ -69,15 +70,8 @@ class Mesh:
         self.processes, self.tmp = processes, tmp
         self.a = f'tcp/127.0.0.1:{free_port()}'
         self.b = f'tcp/127.0.0.1:{free_port()}'
-        self.router_a = self.router('router_a', self.a)
-        self.router_b = self.router('router_b', self.b, self.a)
-
-    def router(self, name: str, listen: str, connect: str = ''):
-        args = [PYTHON, '-m', 'piperack.cli.main', 'zenoh-router', '--listen', listen]
-        proc = self.processes.start(name, args + (['--connect', connect] if connect else []), None)
-        wait_for(lambda: 'listening' in self.processes.output(proc)[0] or proc.poll() is not None, 20, name)
-        assert proc.poll() is None, self.processes.output(proc)[1]
-        return proc
+        self.router_a = start_router(processes, self.a, 'router_a')
+        self.router_b = start_router(processes, self.b, 'router_b', connect=self.a)
 
     def bridge_params(self, name: str, namespace: str = '/'):
         return write_bridge_params(self.tmp / f'{name}_bridge.yaml', mode='client', connect=[self.a], listen=[],
@@ -200,7 +194,7 @@ def test_killed_robot_goes_stale_and_a_router_restart_heals(tmp_path):
             before = rows('/rover2', 'running')[-1]
             processes.stop(mesh.router_a, kill=True)
             time.sleep(0.5)
-            mesh.router_a = mesh.router('router_a2', mesh.a)
+            mesh.router_a = start_router(processes, mesh.a, 'router_a2')
             back = time.time()
             wait_for(lambda: rows('/rover2', 'running', back), 20, 'rover2 running again after the restart')
             recovered = rows('/rover2', 'running', back)[0]
