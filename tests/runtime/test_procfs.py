@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import pytest
 
@@ -25,20 +26,30 @@ def test_process_cpu_is_the_kernels_account_of_user_and_system_time():
 
 
 def test_a_thread_is_read_from_its_own_stat_file():
+    # The thread burns by its own CPU clock: a burn by the process's clock would end early while
+    # this thread's reads share the process, and the thread's file could stay below any bound.
+    burnt = threading.Event()
     done = threading.Event()
-    tid: list[int] = []
+    own: dict[str, float] = {}
 
     def work() -> None:
-        tid.append(threading.get_native_id())
-        _burn(0.2)
+        own['tid'] = threading.get_native_id()
+        start = time.thread_time()
+        while time.thread_time() - start < 0.2:
+            pass
+        own['cpu_s'] = time.thread_time()
+        burnt.set()
         done.wait()
 
     thread = threading.Thread(target=work, name='burner')
     thread.start()
     try:
-        while not tid or stat_cpu_s(f'/proc/self/task/{tid[0]}/stat') < 0.15:
-            pass
-        assert stat_cpu_s(f'/proc/self/task/{tid[0]}/stat') <= process_cpu_s(os.getpid())
+        burnt.wait()
+        measured = stat_cpu_s(f"/proc/self/task/{own['tid']}/stat")
+        tick = 1.0 / os.sysconf('SC_CLK_TCK')
+        # utime and stime are each whole ticks, truncated: their sum may lose up to two.
+        assert own['cpu_s'] - 2 * tick <= measured <= own['cpu_s'] + tick
+        assert measured <= process_cpu_s(os.getpid())
     finally:
         done.set()
         thread.join()
