@@ -114,9 +114,9 @@ def test_batched_reception_takes_every_sample_in_arrival_order(context):
     node.destroy_node()
 
 
-def test_batch_period_must_be_positive():
+def test_batch_period_must_be_positive(context):
     with pytest.raises(ValueError, match='batch_period_s'):
-        LeanExecutor(batch_period_s=0.0)
+        LeanExecutor(context=context, batch_period_s=0.0)
 
 
 def test_lazy_samples_run_before_the_sample_that_wakes_the_executor(context):

@@ -56,9 +56,9 @@ class LeanExecutor(SingleThreadedExecutor):
 
     def __init__(self, *, context=None, slow_period_s: float = SLOW_PERIOD_S,
                  batch_period_s: float | None = None, lazy_types: tuple[type, ...] = ()) -> None:
+        super().__init__(context=context)   # first: rclpy's __del__ expects its fields even after a refusal
         if batch_period_s is not None and not batch_period_s > 0.0:
             raise ValueError(f'batch_period_s must be > 0 s or None, got {batch_period_s!r}')
-        super().__init__(context=context)
         self._slow_period_s = slow_period_s
         self._batch_period_s = batch_period_s
         self._lazy_types = lazy_types
