@@ -3,6 +3,10 @@ wheel hold / arm hold within 5 control periods, on /diagnostics), the launcher e
 dead node, every other node is stopped, and the data up to the kill is kept (series.npz, the bag)."""
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import numpy as np
 import pytest
 
@@ -125,3 +129,30 @@ def test_bridge_loss(tmp_path, reliability):
                 f'watchdog holds + lockstep timeouts: {degraded}',
                 '0 periods (no degradation)', 'none (series.npz to the stop)', ok)
     assert ok, run.stdout + run.stderr
+
+
+def test_launcher_loss_stops_every_node_and_closes_the_bag(tmp_path, reliability):
+    """kill -9 of the launcher itself: no one is left to stop the nodes, so each asked the kernel to be
+    sent SIGTERM when its launcher exits (piperack.runtime.parent), and the recorder closes its bag."""
+    from piperack.bag.analyze import read_bag
+    live = LiveRun.start(CASE1, tmp_path / 'run', 5, '--duration', '10', '--bag-dir', str(tmp_path / 'bags'))
+    live.wait_sim_time(1.0)
+    pids = live.pids()
+    live.proc.kill()
+    live.proc.communicate(timeout=60)
+    deadline = time.monotonic() + 60.0   # a hang guard, not a measurement
+    while (left := [n for n, pid in pids.items() if alive(pid)]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for name in left:   # failed: leave no orphan to disturb the tests that follow
+        os.kill(pids[name], signal.SIGKILL)
+    (bag,) = (tmp_path / 'bags').iterdir()
+    data = read_bag(bag)
+    n = len(data.series['/plant/truth']['t'])
+    closed = data.custom.get('messages_lost') == '0'   # written by the recorder's close only
+    ok = not left and closed and n >= 100
+    reliability(GROUP, 'kill -9 the launcher mid-run (--bag-dir, Case 1)',
+                'every node stops by itself (SIGTERM at its launcher\'s exit); the recorder closes its bag',
+                f'nodes left running: {left or "none"}; bag closed with 0 messages lost: {closed}, '
+                f'{n} /plant/truth samples',
+                'n/a (the run ends)', 'none: the bag holds every step up to the stop', ok)
+    assert ok, f'left {left}, bag closed {closed} ({data.custom}), {n} truth samples'

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from piperack import interface
+from piperack.runtime.parent import LAUNCHER_PID_ENV
 from piperack.runtime.procfs import process_cpu_s
 
 NODES_FILE = 'nodes.json'
@@ -98,7 +99,8 @@ class Supervisor:
             # Every contract topic is relative; rclpy's TimeSource subscribes to the absolute /clock.
             cmd += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
         popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 env=self.env, cwd=self.run_dir, start_new_session=True)
+                                 env={**self.env, LAUNCHER_PID_ENV: str(os.getpid())}, cwd=self.run_dir,
+                                 start_new_session=True)
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc

@@ -26,6 +26,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
+from piperack.runtime.parent import end_with_launcher
 
 T = TypeVar('T')
 
@@ -194,6 +195,7 @@ def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None)
     """``main()`` of a node: rclpy init, :func:`spin_node`, shutdown."""
     rclpy.init(args=args)
     try:
+        end_with_launcher()   # after init: rclpy's SIGTERM handler makes the signal a clean stop
         return spin_node(factory)
     finally:
         rclpy.try_shutdown()

@@ -33,7 +33,6 @@ import time
 from collections import deque
 
 import foxglove
-import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piperack import interface
@@ -41,7 +40,7 @@ from piperack.bag.recorder import message_class
 from piperack.bag.viewer import viewer_stream
 from piperack.core.config import ConfigError
 from piperack.nodes import common
-from piperack.nodes.common import PiperackNode, spin_node
+from piperack.nodes.common import PiperackNode, main_for
 from piperack.nodes.executor import LeanExecutor
 from piperack.viz import messages as mx
 from piperack.viz import scene
@@ -201,11 +200,7 @@ class FoxgloveNode(PiperackNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        return spin_node(FoxgloveNode)
-    finally:
-        rclpy.try_shutdown()
+    return main_for(FoxgloveNode, args)
 
 
 if __name__ == '__main__':

@@ -39,6 +39,7 @@ from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, spin_node
 from piperack.nodes.executor import LeanExecutor
+from piperack.runtime.parent import end_with_launcher
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
@@ -178,6 +179,7 @@ def main(args: list[str] | None = None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: _STOP.set())
     try:
+        end_with_launcher()
         return spin_node(RecorderNode)
     finally:
         rclpy.try_shutdown()

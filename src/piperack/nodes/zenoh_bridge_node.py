@@ -398,10 +398,12 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from piperack.nodes.executor import LeanExecutor
+    from piperack.runtime.parent import end_with_launcher
 
     rclpy.init(args=argv)
     node = None
     try:
+        end_with_launcher()
         node = make_node(config, session)
         executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)

@@ -1,0 +1,71 @@
+"""A node ends with its launcher: a grandchild asks for the parent-death signal, its parent is SIGKILLed."""
+from __future__ import annotations
+
+import ctypes
+import subprocess
+import sys
+import textwrap
+
+from piperack.runtime.parent import LAUNCHER_PID_ENV, end_with_launcher
+
+# The "node": asks for the signal, reports it is armed, then waits; SIGTERM is its clean stop.
+NODE = textwrap.dedent('''
+    import os, signal, sys, time
+    from piperack.runtime.parent import end_with_launcher
+    def stop(signum, frame):
+        print('stopped by', signal.Signals(signum).name, flush=True)
+        sys.exit(0)
+    signal.signal(signal.SIGTERM, stop)
+    print('armed' if end_with_launcher() else 'not armed', os.getpid(), flush=True)
+    time.sleep(120)
+    print('not stopped', flush=True)
+''')
+# The "launcher": starts the node with its own pid in the environment (or `launcher_pid`), reports its exit.
+LAUNCHER = textwrap.dedent('''
+    import os, subprocess, sys, time
+    env = dict(os.environ)
+    env[{key!r}] = {pid} or str(os.getpid())
+    node = subprocess.Popen([sys.executable, '-c', {node!r}], env=env)
+    print('node exited with', node.wait(), flush=True)
+    time.sleep(120)
+''')
+
+
+def _launch(launcher_pid: str = "''") -> tuple[subprocess.Popen, list[str]]:
+    code = LAUNCHER.format(key=LAUNCHER_PID_ENV, pid=launcher_pid, node=NODE)
+    launcher = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True)
+    return launcher, launcher.stdout.readline().split()
+
+
+def _rest_of_output(launcher: subprocess.Popen) -> str:
+    """What the node printed until it exited (it holds the pipe's write end: EOF is its exit)."""
+    try:
+        return launcher.stdout.read()
+    finally:
+        launcher.stdout.close()
+
+
+def test_a_node_is_stopped_when_its_launcher_is_killed():
+    launcher, (state, _pid) = _launch()
+    assert state == 'armed'
+    launcher.kill()
+    launcher.wait()
+    assert _rest_of_output(launcher) == 'stopped by SIGTERM\n'
+
+
+def test_a_node_whose_launcher_is_already_gone_stops_at_once():
+    launcher, first = _launch(launcher_pid=repr(str(2 ** 22 + 1)))   # not its parent: above pid_max
+    try:
+        assert first == ['stopped', 'by', 'SIGTERM']
+        assert launcher.stdout.readline() == 'node exited with 0\n'   # while its launcher still ran
+    finally:
+        launcher.kill()
+        launcher.wait()
+        launcher.stdout.close()
+
+
+def test_a_process_not_started_by_a_launcher_is_not_armed():
+    assert end_with_launcher({}) is False
+    signum = ctypes.c_int(-1)
+    assert ctypes.CDLL(None).prctl(2, ctypes.byref(signum), 0, 0, 0) == 0   # PR_GET_PDEATHSIG
+    assert signum.value == 0
