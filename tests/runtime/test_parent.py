@@ -1,12 +1,17 @@
-"""A node ends with its launcher: a grandchild asks for the parent-death signal, its parent is SIGKILLed."""
+"""A node waits for its launcher's start and ends with its launcher (piperack.runtime.parent): a grandchild
+asks for the parent-death signal and its parent is SIGKILLed; children wait on the launcher's start gate."""
 from __future__ import annotations
 
 import ctypes
+import os
 import subprocess
 import sys
 import textwrap
 
-from piperack.runtime.parent import LAUNCHER_PID_ENV, end_with_launcher
+import pytest
+
+from piperack.launch.supervisor import StartGate
+from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV, end_with_launcher, wait_for_start
 
 # The "node": asks for the signal, reports it is armed, then waits; SIGTERM is its clean stop.
 NODE = textwrap.dedent('''
@@ -69,3 +74,41 @@ def test_a_process_not_started_by_a_launcher_is_not_armed():
     signum = ctypes.c_int(-1)
     assert ctypes.CDLL(None).prctl(2, ctypes.byref(signum), 0, 0, 0) == 0   # PR_GET_PDEATHSIG
     assert signum.value == 0
+
+
+# The start pipe: a node blocks before joining the domain until the launcher's gate opens or closes.
+WAITER = textwrap.dedent('''
+    from piperack.runtime.parent import wait_for_start
+    print('waiting', flush=True)
+    print('started' if wait_for_start() else 'refused', flush=True)
+''')
+
+
+def _waiters(gate: StartGate, n: int) -> list[subprocess.Popen]:
+    out = []
+    for _ in range(n):
+        env = dict(os.environ, **{START_FD_ENV: str(gate.read_fd)})
+        gate.waiting += 1
+        out.append(subprocess.Popen([sys.executable, '-c', WAITER], env=env, pass_fds=(gate.read_fd,),
+                                    stdout=subprocess.PIPE, text=True))
+        assert out[-1].stdout.readline() == 'waiting\n'
+    return out
+
+
+@pytest.mark.parametrize('opened', [True, False])
+def test_nodes_wait_at_the_gate_until_it_opens_or_closes(opened):
+    gate = StartGate()
+    waiters = _waiters(gate, 3)
+    try:
+        assert all(w.poll() is None for w in waiters)   # blocked: nothing written, the pipe still open
+        gate.open() if opened else gate.close()
+        assert [w.communicate(timeout=60)[0] for w in waiters] == [('started\n' if opened else 'refused\n')] * 3
+    finally:
+        gate.close()
+        for w in waiters:
+            w.kill()
+            w.wait()
+
+
+def test_without_a_gate_a_node_starts_at_once():
+    assert wait_for_start({}) is True

@@ -41,7 +41,7 @@ from piperack.launch.supervise import (
     print_events,
     wait_connected,
 )
-from piperack.launch.supervisor import Supervisor, isolated_env, write_nodes
+from piperack.launch.supervisor import StartGate, Supervisor, isolated_env, write_nodes
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -89,12 +89,15 @@ def run(options: RunOptions) -> RunResult:
         wall0 = time.monotonic()
         cpu_start = time.process_time()
         cpu_marks: dict[str, dict[str, float]] = {}   # 'stepping': CPU when sim time started (see follow)
+        gate = StartGate()
         try:
             if deployment is None:  # a deployment's domain holds the other hosts' nodes by design
                 claims.enter_context(domain_claim(domain))
-                check_domain_free(monitor, domain)
             for node in local_nodes:
-                supervisor.start(node, interface.NODE_MODULES[node], params_file)
+                supervisor.start(node, interface.NODE_MODULES[node], params_file, gate)
+            if deployment is None:
+                check_domain_free(monitor, domain)   # while the nodes import, before they join the domain
+            gate.open()
             write_nodes(supervisor, run_dir)
             where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
             under = f', namespace {namespace}' if namespace else ''
@@ -118,6 +121,7 @@ def run(options: RunOptions) -> RunResult:
                 cpu_end = cpu_seconds(supervisor, cpu_start)
                 print_events(monitor, say)
             finally:  # whatever failed above, no node process outlives its launcher
+                gate.close()
                 supervisor.stop_all()
                 monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)

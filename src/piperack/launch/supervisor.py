@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from piperack import interface
-from piperack.runtime.parent import LAUNCHER_PID_ENV
+from piperack.deploy.spec import local_dds_environment, profile_environment
+from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
 
 NODES_FILE = 'nodes.json'
@@ -26,11 +27,15 @@ STOPPED_LAST = frozenset({interface.RECORDER})
 
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment of a run: its own ROS domain, discovery on this host only, logs under run_dir,
-    unbuffered output so a dying node's last lines reach its log, and single-threaded BLAS: the nodes'
-    matrices are small, and OpenBLAS' worker threads spin while they wait (a third of the MPC node's
-    CPU per control period before this, on a machine whose two cores the whole graph shares)."""
+    """Environment of a run: its own ROS domain, discovery on this host only (and the Fast DDS profile
+    of piperack.deploy.spec.local_dds_environment in run_dir, unless ``base`` names a profile of its
+    own), logs under run_dir, unbuffered output so a dying node's last lines reach its log, and
+    single-threaded BLAS: the nodes' matrices are small, and OpenBLAS' worker threads spin while they
+    wait (a third of the MPC node's CPU per control period before this, on a machine whose two cores
+    the whole graph shares)."""
     env = dict(os.environ if base is None else base)
+    if not any(env.get(key) for key in profile_environment(Path())):
+        env.update(local_dds_environment(run_dir))
     env.update({
         'ROS_DOMAIN_ID': str(domain_id),
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
@@ -82,6 +87,27 @@ class NodeProcess:
             return []
 
 
+class StartGate:
+    """The launcher's end of the start pipe (piperack.runtime.parent): nodes started through it wait
+    before joining the ROS domain until :meth:`open`; :meth:`close` unopened refuses them."""
+
+    def __init__(self) -> None:
+        self.read_fd, self._write_fd = os.pipe()
+        self.waiting = 0
+
+    def open(self) -> None:
+        """Let every node started through the gate join the domain."""
+        os.write(self._write_fd, b'1' * self.waiting)
+        self.close()
+
+    def close(self) -> None:
+        """Refuse the nodes that still wait (if not opened); idempotent."""
+        for fd in (self.read_fd, self._write_fd):
+            if fd >= 0:
+                os.close(fd)
+        self.read_fd = self._write_fd = -1
+
+
 class Supervisor:
     def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '') -> None:
         self.run_dir = run_dir
@@ -90,7 +116,9 @@ class Supervisor:
         self.processes: list[NodeProcess] = []
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
-    def start(self, name: str, module: str, params_file: Path) -> NodeProcess:
+    def start(self, name: str, module: str, params_file: Path, gate: StartGate | None = None) -> NodeProcess:
+        """Start node ``name`` (``python -m module``) on the scenario file; through ``gate`` it waits
+        for :meth:`StartGate.open` before joining the ROS domain."""
         log_path = self.run_dir / 'logs' / f'{name}.log'
         log = log_path.open('wb')
         cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
@@ -98,9 +126,13 @@ class Supervisor:
         if self.namespace:
             # Every contract topic is relative; rclpy's TimeSource subscribes to the absolute /clock.
             cmd += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
-        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                 env={**self.env, LAUNCHER_PID_ENV: str(os.getpid())}, cwd=self.run_dir,
-                                 start_new_session=True)
+        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
+        if gate is not None:
+            env[START_FD_ENV] = str(gate.read_fd)
+            gate.waiting += 1
+        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                                 cwd=self.run_dir, start_new_session=True,
+                                 pass_fds=(gate.read_fd,) if gate is not None else ())
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc

@@ -26,7 +26,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
-from piperack.runtime.parent import end_with_launcher
+from piperack.runtime.parent import end_with_launcher, wait_for_start
 
 T = TypeVar('T')
 
@@ -191,8 +191,17 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         node.destroy_node()
 
 
+def refused_by_launcher() -> int:
+    """Exit status 0 of a node whose launcher refused the run before it joined the domain."""
+    print('the launcher did not start the run (see its output): leaving before joining the ROS domain',
+          file=sys.stderr)
+    return 0
+
+
 def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None) -> int:
-    """``main()`` of a node: rclpy init, :func:`spin_node`, shutdown."""
+    """``main()`` of a node: its launcher's start, rclpy init, :func:`spin_node`, shutdown."""
+    if not wait_for_start():
+        return refused_by_launcher()
     rclpy.init(args=args)
     try:
         end_with_launcher()   # after init: rclpy's SIGTERM handler makes the signal a clean stop

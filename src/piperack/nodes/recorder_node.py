@@ -37,9 +37,9 @@ from piperack import interface
 from piperack.bag.recorder import BagRecorder, SequenceGaps, message_class, qos_profile
 from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
-from piperack.nodes.common import PiperackNode, spin_node
+from piperack.nodes.common import PiperackNode, refused_by_launcher, spin_node
 from piperack.nodes.executor import LeanExecutor
-from piperack.runtime.parent import end_with_launcher
+from piperack.runtime.parent import end_with_launcher, wait_for_start
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
@@ -175,6 +175,8 @@ _STOP = threading.Event()
 def main(args: list[str] | None = None) -> int:
     """rclpy init without its signal handlers (they raise into whatever code runs), our own flag
     for SIGINT and SIGTERM, the shared spin/failure handling, shutdown."""
+    if not wait_for_start():
+        return refused_by_launcher()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: _STOP.set())

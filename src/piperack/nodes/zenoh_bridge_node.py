@@ -397,9 +397,13 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    from piperack.nodes.common import refused_by_launcher
     from piperack.nodes.executor import LeanExecutor
-    from piperack.runtime.parent import end_with_launcher
+    from piperack.runtime.parent import end_with_launcher, wait_for_start
 
+    if not wait_for_start():
+        session.close()
+        return refused_by_launcher()
     rclpy.init(args=argv)
     node = None
     try:

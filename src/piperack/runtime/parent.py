@@ -1,4 +1,10 @@
-"""A node process started by the launcher ends with it (Linux's parent-death signal, prctl(2)).
+"""A node process started by the launcher waits for its start and ends with it (Linux).
+
+Start: the launcher checks that its ROS domain is free (DISCOVERY_S of listening) while its nodes
+import their libraries; each node then waits, before joining the domain (rclpy.init), for one byte
+on a pipe the launcher holds (START_FD_ENV names the read end): the launcher writes one per node once
+the domain is found free, or closes the pipe unwritten to refuse the run, and a node reading the end
+of the pipe leaves without ever having joined the domain.
 
 The launcher is the nodes' supervisor: it stops them at the end of a run, on a failure and on Ctrl-C.
 Killed itself (SIGKILL, the OOM killer), it can stop nothing, and its nodes would run on unsupervised:
@@ -14,6 +20,7 @@ import signal
 from typing import Mapping
 
 LAUNCHER_PID_ENV = 'PIPERACK_LAUNCHER_PID'
+START_FD_ENV = 'PIPERACK_START_FD'
 _PR_SET_PDEATHSIG = 1   # linux/prctl.h
 
 
@@ -31,3 +38,15 @@ def end_with_launcher(env: Mapping[str, str] = os.environ) -> bool:
     if os.getppid() != int(launcher):   # the launcher died between our fork and the request
         os.kill(os.getpid(), signal.SIGTERM)
     return True
+
+
+def wait_for_start(env: Mapping[str, str] = os.environ) -> bool:
+    """When ``env`` names the launcher's start pipe (START_FD_ENV), block until the launcher starts the
+    run (True) or refuses it or is gone (False: the pipe ended unwritten); True at once otherwise."""
+    fd = env.get(START_FD_ENV)
+    if not fd:
+        return True
+    try:
+        return os.read(int(fd), 1) == b'1'
+    finally:
+        os.close(int(fd))
