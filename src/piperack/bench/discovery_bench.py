@@ -5,7 +5,9 @@ with one publisher; the watcher reports the time from the joiner's "created" lin
 graph shows the joiner's node and publisher (rclpy's graph queries, which the launcher's
 ``wait_connected`` uses).  Profiles: Fast DDS's defaults (a participant announces itself every 3 s after
 five initial announcements) and piperack's (piperack.deploy.spec.fastdds_profile: every
-LEASE_ANNOUNCEMENT_S), set for both processes, in rounds that alternate the two.
+LEASE_ANNOUNCEMENT_S), set for both processes, in rounds that alternate the two.  The price of the
+shorter period: the CPU that IDLE_PARTICIPANTS participants (a run's graph: its nodes and the
+launcher), each with one node and nothing else, use while they only announce themselves, per profile.
 """
 from __future__ import annotations
 
@@ -13,14 +15,26 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
 from piperack.deploy.spec import LEASE_ANNOUNCEMENT_S, local_dds_environment
+from piperack.runtime.procfs import process_cpu_s
 
 DOMAIN = 97
+IDLE_PARTICIPANTS = 6
+IDLE = '''
+import os
+import time
+import rclpy
+rclpy.init()
+node = rclpy.create_node(f'idle_{os.getpid()}')
+print('up', flush=True)
+time.sleep(120)
+'''
 JOINER = '''
 import time
 import rclpy
@@ -60,19 +74,41 @@ def seen_after_s(profile: dict[str, str]) -> float:
     return float(out.stdout.split()[-1])
 
 
+def idle_cpu_ms_per_s(profile: dict[str, str], seconds: float) -> float:
+    """CPU [ms per s of wall time] of IDLE_PARTICIPANTS idle participants, all threads, after discovery."""
+    procs = [subprocess.Popen([sys.executable, '-c', IDLE], env=_env(profile), stdout=subprocess.PIPE, text=True)
+             for _ in range(IDLE_PARTICIPANTS)]
+    try:
+        for p in procs:
+            p.stdout.readline()
+        time.sleep(3.0)   # past the initial announcements and the discovery among them
+        before, t0 = sum(process_cpu_s(p.pid) for p in procs), time.monotonic()
+        time.sleep(seconds)
+        return (sum(process_cpu_s(p.pid) for p in procs) - before) / (time.monotonic() - t0) * 1e3
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
 def run(quick: bool = False) -> dict:
     rounds = 4 if quick else 12
     with tempfile.TemporaryDirectory() as tmp:
         profiles = {'fastdds_default': {}, 'piperack': local_dds_environment(Path(tmp))}
         seen: dict[str, list[float]] = {name: [] for name in profiles}
+        idle: dict[str, list[float]] = {name: [] for name in profiles}
         for _ in range(rounds):
             for name, profile in profiles.items():
                 seen[name].append(seen_after_s(profile))
+        for _ in range(2):
+            for name, profile in profiles.items():
+                idle[name].append(idle_cpu_ms_per_s(profile, 5.0 if quick else 15.0))
     result = {'machine': machine(), 'rounds': rounds, 'lease_announcement_s': LEASE_ANNOUNCEMENT_S}
     for name, times in seen.items():
         t = np.asarray(times)
         result[name] = {'median_s': float(np.median(t)), 'p90_s': float(np.percentile(t, 90)),
-                        'max_s': float(t.max()), 'over_1s': int((t > 1.0).sum())}
+                        'max_s': float(t.max()), 'over_1s': int((t > 1.0).sum()),
+                        f'idle_cpu_ms_per_s_of_{IDLE_PARTICIPANTS}_participants': float(np.mean(idle[name]))}
     return result
 
 
