@@ -17,12 +17,17 @@ run: setup
 # (pytest-xdist), then the exclusive ones (realtime runs, runs under a CPU hog) alone on the machine.
 # Each session alone may select nothing (exit 5, e.g. PYTEST_ARGS=tests/core); both together may not.
 PYTEST_WORKERS ?= 2
-test: setup lint
-	@$(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder -m "not exclusive" $(PYTEST_ARGS); \
-	rc1=$$?; if [ $$rc1 -ne 0 ] && [ $$rc1 -ne 5 ]; then exit $$rc1; fi; \
-	$(PY) -m pytest -m exclusive $(PYTEST_ARGS); rc2=$$?; \
-	if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi; \
-	if [ $$rc1 -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi
+# The wall time of lint and both sessions (set-up excluded) is printed at the end, pass or fail.
+test: setup
+	@start=$$(date +%s); \
+	$(LINT) && \
+	( $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder -m "not exclusive" $(PYTEST_ARGS); \
+	  rc1=$$?; if [ $$rc1 -ne 0 ] && [ $$rc1 -ne 5 ]; then exit $$rc1; fi; \
+	  $(PY) -m pytest -m exclusive $(PYTEST_ARGS); rc2=$$?; \
+	  if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi; \
+	  if [ $$rc1 -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi ); \
+	rc=$$?; echo "make test: $$(( $$(date +%s) - start )) s of wall time (lint and tests, set-up excluded), exit $$rc"; \
+	exit $$rc
 
 # The inner loop: unit tests only (no ROS processes, nothing slow).
 test-fast: setup
@@ -31,10 +36,9 @@ test-fast: setup
 # ruff (pyflakes, pycodestyle, import order, the core's docstrings; pyproject.toml), mypy on the pure
 # layers, and the layer contract of import-linter (core <- sim/bag/bridge <- nodes <- launch <- cli;
 # bench above all).
+LINT = $(VENV)/bin/ruff check src tests && $(VENV)/bin/mypy && $(VENV)/bin/lint-imports
 lint: setup
-	@$(VENV)/bin/ruff check src tests
-	@$(VENV)/bin/mypy
-	@$(VENV)/bin/lint-imports
+	@$(LINT)
 
 bench: setup
 	@$(VENV)/bin/piperack bench --out bench/results/full.json --doc docs/PERFORMANCE.md
