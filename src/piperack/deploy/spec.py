@@ -8,7 +8,7 @@ not part of the DDS graph at all: they reach telemetry through Zenoh only.
 
 Every profile, a single host's too (:func:`local_dds_environment`), announces its participant every
 LEASE_ANNOUNCEMENT_S instead of Fast DDS's 3 s: a participant that joins after another's first
-announcements found it only at that one's next periodic announcement (docs/SYSTEM.md, "Discovery").
+announcements found it only at that one's next periodic announcement (docs/SYSTEM.md, "Start-up").
 """
 from __future__ import annotations
 
