@@ -21,7 +21,7 @@ reaches its scheduler under pytest 9, which stores node ids apart from ``Item._n
 Order: the groups holding the longest runs first (LONG_FIRST), so that the two workers end together.
 
 DDS discovery: every ROS participant of the suite (the tests' own, and every process they start) uses
-the Fast DDS profile a launcher gives its run (piperack.deploy.spec.local_dds_environment, set in
+the Fast DDS profile a launcher gives its run (piperack.runtime.dds.local_dds_environment, set in
 os.environ by pytest_configure below): with Fast DDS's defaults a participant that joins after another
 sees it only at that one's next announcement, up to 3 s later (docs/SYSTEM.md, "Start-up").
 
@@ -53,7 +53,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    from piperack.deploy.spec import local_dds_environment
+    from piperack.runtime.dds import local_dds_environment
     workdir = Path(tempfile.mkdtemp(prefix='piperack-tests-dds-'))
     config.add_cleanup(lambda: shutil.rmtree(workdir, ignore_errors=True))
     os.environ.update(local_dds_environment(workdir))

@@ -7,7 +7,7 @@ import pytest
 
 from piperack import resources
 from piperack.core.config import ConfigError
-from piperack.deploy.spec import LEASE_ANNOUNCEMENT_S, dds_environment, load_deployment, local_dds_environment
+from piperack.deploy.spec import dds_environment, load_deployment
 
 
 def test_netns_deployment_environment(tmp_path):
@@ -51,22 +51,3 @@ def test_deploy_cli_env_and_errors(tmp_path):
                          capture_output=True, text=True, timeout=60, check=True)
     assert run.stdout.split() == ['91', '192.0.2.2']
 
-
-def _lease_announcement_s(profile_path) -> float:
-    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
-    period = ET.parse(profile_path).getroot().find('.//f:discovery_config/f:leaseAnnouncement', ns)
-    return int(period.find('f:sec', ns).text) + int(period.find('f:nanosec', ns).text) * 1e-9
-
-
-def test_every_profile_announces_its_participant_every_half_second(tmp_path):
-    """Fast DDS's default period is 3 s; a late joiner found an earlier participant only at its next one."""
-    d = load_deployment(resources.config_path('deployment_netns.yaml'))
-    robot = dds_environment(d, 'plant_host', tmp_path / 'robot')
-    local = local_dds_environment(tmp_path / 'local')
-    for env in (robot, local):
-        assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == env['FASTDDS_DEFAULT_PROFILES_FILE']
-        assert _lease_announcement_s(env['FASTRTPS_DEFAULT_PROFILES_FILE']) == pytest.approx(LEASE_ANNOUNCEMENT_S)
-    assert LEASE_ANNOUNCEMENT_S == 0.5
-    root = ET.parse(local['FASTRTPS_DEFAULT_PROFILES_FILE']).getroot()
-    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
-    assert root.find('.//f:useBuiltinTransports', ns) is None   # one host: shared memory stays on

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from piperack.deploy.spec import fastdds_profile
 from piperack.launch.supervisor import isolated_env
+from piperack.runtime.dds import fastdds_profile
 
 
 def test_a_run_gets_piperacks_discovery_profile_unless_one_is_named(tmp_path):

@@ -19,6 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from piperack.bag import synthetic
 from piperack.bag.recorder import message_class
+from piperack.runtime.dds import use_discovery_profile
 
 LATCHED_TOPICS = ('/planner/path', '/planner/ee_trajectory')
 
@@ -40,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--report', required=True)
     args = ap.parse_args(argv)
     messages = synthetic.serialized(synthetic.synthetic_run(duration_s=args.duration, slow_every=args.every))
+    use_discovery_profile()
     rclpy.init()
     node = rclpy.create_node('synthetic_publisher')
     try:

@@ -4,7 +4,7 @@ A watcher process joins an isolated ROS domain first; one second later a late jo
 with one publisher; the watcher reports the time from the joiner's "created" line to the moment its
 graph shows the joiner's node and publisher (rclpy's graph queries, which the launcher's
 ``wait_connected`` uses).  Profiles: Fast DDS's defaults (a participant announces itself every 3 s after
-five initial announcements) and piperack's (piperack.deploy.spec.fastdds_profile: every
+five initial announcements) and piperack's (piperack.runtime.dds.fastdds_profile: every
 LEASE_ANNOUNCEMENT_S), set for both processes, in rounds that alternate the two.  The price of the
 shorter period: the CPU that IDLE_PARTICIPANTS participants (a run's graph: its nodes and the
 launcher), each with one node and nothing else, use while they only announce themselves, per profile.
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
-from piperack.deploy.spec import LEASE_ANNOUNCEMENT_S, local_dds_environment
+from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, local_dds_environment
 from piperack.runtime.procfs import process_cpu_s
 
 DOMAIN = 97

@@ -110,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.utilities import remove_ros_args
 
+    from piperack.runtime.dds import use_discovery_profile
+
     argv = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(prog='piperack.bridge.synthetic')
     parser.add_argument('--rate', action='append', required=True, metavar='TOPIC=HZ')
@@ -122,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(remove_ros_args(argv)[1:])
     rates = parse_rates(args.rate)
 
+    use_discovery_profile()
     rclpy.init(args=argv)
     node = rclpy.create_node('synthetic_publisher')
     import geometry_msgs.msg

@@ -38,6 +38,8 @@ def main(argv: list[str]) -> int:
     import rclpy
 
     from piperack.bag.replay import replay
+    from piperack.runtime.dds import use_discovery_profile
+    use_discovery_profile()
     rclpy.init()
     node = rclpy.create_node('piperack_replay')
     try:

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from piperack import interface
-from piperack.deploy.spec import local_dds_environment, profile_environment
+from piperack.runtime.dds import local_dds_environment, names_a_profile
 from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
 
@@ -28,13 +28,13 @@ STOPPED_LAST = frozenset({interface.RECORDER})
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of a run: its own ROS domain, discovery on this host only (and the Fast DDS profile
-    of piperack.deploy.spec.local_dds_environment in run_dir, unless ``base`` names a profile of its
+    of piperack.runtime.dds.local_dds_environment in run_dir, unless ``base`` names a profile of its
     own), logs under run_dir, unbuffered output so a dying node's last lines reach its log, and
     single-threaded BLAS: the nodes' matrices are small, and OpenBLAS' worker threads spin while they
     wait (a third of the MPC node's CPU per control period before this, on a machine whose two cores
     the whole graph shares)."""
     env = dict(os.environ if base is None else base)
-    if not any(env.get(key) for key in profile_environment(Path())):
+    if not names_a_profile(env):
         env.update(local_dds_environment(run_dir))
     env.update({
         'ROS_DOMAIN_ID': str(domain_id),

@@ -26,6 +26,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
+from piperack.runtime.dds import use_discovery_profile
 from piperack.runtime.parent import end_with_launcher, wait_for_start
 
 T = TypeVar('T')
@@ -202,6 +203,7 @@ def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None)
     """``main()`` of a node: its launcher's start, rclpy init, :func:`spin_node`, shutdown."""
     if not wait_for_start():
         return refused_by_launcher()
+    use_discovery_profile()
     rclpy.init(args=args)
     try:
         end_with_launcher()   # after init: rclpy's SIGTERM handler makes the signal a clean stop

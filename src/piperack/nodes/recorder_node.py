@@ -39,6 +39,7 @@ from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
 from piperack.nodes.common import PiperackNode, refused_by_launcher, spin_node
 from piperack.nodes.executor import LeanExecutor
+from piperack.runtime.dds import use_discovery_profile
 from piperack.runtime.parent import end_with_launcher, wait_for_start
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
@@ -177,6 +178,7 @@ def main(args: list[str] | None = None) -> int:
     for SIGINT and SIGTERM, the shared spin/failure handling, shutdown."""
     if not wait_for_start():
         return refused_by_launcher()
+    use_discovery_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: _STOP.set())

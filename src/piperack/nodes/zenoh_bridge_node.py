@@ -399,11 +399,13 @@ def main(argv: list[str] | None = None) -> int:
 
     from piperack.nodes.common import refused_by_launcher
     from piperack.nodes.executor import LeanExecutor
+    from piperack.runtime.dds import use_discovery_profile
     from piperack.runtime.parent import end_with_launcher, wait_for_start
 
     if not wait_for_start():
         session.close()
         return refused_by_launcher()
+    use_discovery_profile()
     rclpy.init(args=argv)
     node = None
     try:
