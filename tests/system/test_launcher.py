@@ -192,3 +192,35 @@ def test_ctrl_c_stops_every_node_and_leaves_a_summary(interrupted):
             os.kill(pid, 0)
     summary = json.loads((interrupted.run_dir / 'summary.json').read_text())
     assert summary['error'] == 'interrupted (Ctrl-C)' and 0 < summary['steps'] < 6001
+
+
+@pytest.mark.exclusive  # the launcher listens DISCOVERY_S (1 s of wall time) for the node: not under load
+def test_a_node_started_by_hand_in_the_domain_is_found_and_no_node_of_the_run_joins(tmp_path):
+    """A piperack node started by hand, with no profile named, names piperack's discovery profile itself
+    (in its TMPDIR), so the launcher finds it within its domain check; the run's nodes, waiting at the
+    start gate, leave without joining the domain."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
+    env.update(ROS_DOMAIN_ID=str(domain(27)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', TMPDIR=str(tmp_path),
+               PYTHONUNBUFFERED='1')
+    params = tmp_path / 'scenario.yaml'
+    params.write_text(scenario(CASE1).read_text())
+    hand = subprocess.Popen([sys.executable, '-m', 'piperack.nodes.mpc_node', '--ros-args', '-r', '__node:=mpc_node',
+                             '--params-file', str(params)], env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        for line in hand.stdout:
+            if 'waiting for state' in line:
+                break
+        assert hand.poll() is None, 'the hand-started node did not come up'
+        run = piperack_run(scenario(CASE1), tmp_path / 'run', 27, '--duration', '0.5')
+    finally:
+        hand.kill()
+        hand.wait()
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert 'is in use by another run (found mpc_node)' in run.stderr
+    assert (tmp_path / f'piperack-fastdds-{os.getuid()}.xml').is_file()
+    logs = sorted((run.run_dir / 'logs').glob('*.log'))
+    assert [p.stem for p in logs] == ['arm_controller_node', 'mpc_node', 'plant_node']
+    for log in logs:
+        assert 'the launcher did not start the run' in log.read_text(), log

@@ -43,6 +43,7 @@ from piperack.launch.supervise import (
 )
 from piperack.launch.supervisor import StartGate, Supervisor, isolated_env, write_nodes
 
+REFUSED_EXIT_S = 15.0   # for the nodes of a refused run to finish their imports and leave, before SIGINT
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_CONFIG = 2
@@ -122,6 +123,8 @@ def run(options: RunOptions) -> RunResult:
                 print_events(monitor, say)
             finally:  # whatever failed above, no node process outlives its launcher
                 gate.close()
+                if not gate.opened:   # refused: each node leaves by itself once imported (no traceback)
+                    supervisor.wait_exited(REFUSED_EXIT_S)
                 supervisor.stop_all()
                 monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)

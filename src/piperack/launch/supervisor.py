@@ -94,10 +94,12 @@ class StartGate:
     def __init__(self) -> None:
         self.read_fd, self._write_fd = os.pipe()
         self.waiting = 0
+        self.opened = False
 
     def open(self) -> None:
         """Let every node started through the gate join the domain."""
         os.write(self._write_fd, b'1' * self.waiting)
+        self.opened = True
         self.close()
 
     def close(self) -> None:
@@ -136,6 +138,15 @@ class Supervisor:
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc
+
+    def wait_exited(self, timeout_s: float) -> bool:
+        """Until every node has exited by itself (True) or ``timeout_s`` has passed (False)."""
+        deadline = time.monotonic() + timeout_s
+        while any(p.returncode is None for p in self.processes):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
 
     def dead(self) -> list[NodeProcess]:
         """Processes that have exited (in start order)."""
