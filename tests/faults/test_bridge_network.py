@@ -27,9 +27,11 @@ GARBAGE = (b'', b'\xff\x00garbage', bytes(range(256)) * 4, b'{"effort": [1e9, 1e
 PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
 ROUTER_CONFIG = 'config/zenoh/router_usrpwd.json5'   # its dictionary file is relative to the repository
 CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
-# Sim time: long enough for the whole wall-time sequence below (sprays, refused sessions, router
-# down 0.5 s and back) to happen during the run also when the run is fast.
-DURATION_S = 5.0
+# The run outlasts the wall-time sequence below (sprays, refused sessions, router down 0.5 s and back)
+# however fast it goes: the test stops it (Ctrl-C) once the sequence is over and sim time has passed
+# the whole undisturbed reference (COMPARED_S).  A 5 s run once ended first on an idle machine.
+DURATION_S = 40.0
+COMPARED_S = 4.0   # Case 1's duration: the reference run's length
 
 
 def _spray(endpoint: str, seconds: float) -> int:
@@ -82,7 +84,9 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         time.sleep(0.5)
         start_router(processes, endpoint, 'router2', config=ROUTER_CONFIG, env=dict(os.environ))
         puts += _spray(endpoint, 1.0)
+        live.wait_sim_time(COMPARED_S)
         during = live.proc.poll() is None  # the whole fault happened while the run was going
+        live.proc.send_signal(signal.SIGINT)
         run = live.finish()
     finally:
         processes.close()
@@ -92,19 +96,21 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     identical = all(np.array_equal(truth[k][:n], clean[k][:n]) for k in PHYSICAL) and \
         np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'][:n])
     stalls = s['lockstep_timeouts'] + s['watchdog_holds']
-    ok = during and run.returncode == 0 and identical and stalls == 0 and s['commands_rejected'] == 0
+    # Stopped by the test: exit 130 and the summary says so; a dead bridge would have ended it first (1).
+    stopped = run.returncode == 130 and s['error'] == 'interrupted (Ctrl-C)'
+    ok = during and stopped and identical and stalls == 0 and s['commands_rejected'] == 0
     reliability('bridge / network', 'Zenoh clients without credentials and with a wrong password, during the '
                 '--bridge run (router with user/password access control)',
                 'unauthorised access refused; the ROS side never stalls',
-                f'refused: no credentials {refused[0]}, wrong password {refused[1]}; the bridge (authorised) ran to '
-                f'the end: {run.returncode == 0}; series bit-identical to the undisturbed run: {identical}',
+                f'refused: no credentials {refused[0]}, wrong password {refused[1]}; the bridge (authorised) ran until '
+                f'the test stopped the run: {stopped}; series bit-identical to the undisturbed run: {identical}',
                 '0 periods (no degradation)', 'none on the ROS side', ok and all(refused))
     reliability('bridge / network', f'{puts} garbage puts on the ROS topics\' Zenoh keys, and the Zenoh router '
                 f'killed (sim ~{down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
                 'of the router)',
                 'the ROS side never stalls; nothing injected into the ROS graph',
-                f'all during the run: {during}; exit {run.returncode} (bridge alive to the end); '
+                f'all during the run: {during}; exit {run.returncode} (stopped by the test, bridge alive); '
                 f'series bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
-    assert ok and all(refused), (during, run.returncode, identical, stalls, s['commands_rejected'], refused)
+    assert ok and all(refused), (during, run.returncode, s['error'], identical, stalls, s['commands_rejected'], refused)
