@@ -4,7 +4,8 @@ restarted, all during one lockstep Case-1 run whose bridge is a client of that r
 requires user/password (config/zenoh/router_usrpwd.json5, docs/ZENOH.md); the bridge and the garbage
 client present the example's credentials, the unauthorised clients are refused.  The ROS side never
 stalls and nothing gets into the ROS graph (zenoh_to_ros is empty by default): the run's series equal
-an undisturbed run's bit for bit (over the steps of both)."""
+an undisturbed run's bit for bit, every step of it (the reference: the same chain of core calls in one
+process, piperack.launch.inprocess, bit-identical to a lockstep run: tests/system/test_determinism.py)."""
 from __future__ import annotations
 
 import os
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 
 from piperack.bridge.session import open_session, session_config
+from piperack.launch.inprocess import run_inprocess
 
 from bridge_helpers import Processes, client_session, free_port, start_router
 from fault_helpers import LiveRun
@@ -28,10 +30,10 @@ PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x
 ROUTER_CONFIG = 'config/zenoh/router_usrpwd.json5'   # its dictionary file is relative to the repository
 CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
 # The run outlasts the wall-time sequence below (sprays, refused sessions, router down 0.5 s and back)
-# however fast it goes: the test stops it (Ctrl-C) once the sequence is over and sim time has passed
-# the whole undisturbed reference (COMPARED_S).  A 5 s run once ended first on an idle machine.
+# however fast it goes: the test stops it (Ctrl-C) once the sequence is over.  A 5 s run once ended
+# first on an idle machine.
 DURATION_S = 40.0
-COMPARED_S = 4.0   # Case 1's duration: the reference run's length
+CASE1 = scenario('case1_stabilization.yaml')
 
 
 def _spray(endpoint: str, seconds: float) -> int:
@@ -64,12 +66,12 @@ def _refused(endpoint: str, tmp_path) -> list[bool]:
     return refused
 
 
-def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliability, clean_case1):
+def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliability):
     processes = Processes(tmp_path)
     endpoint = f'tcp/127.0.0.1:{free_port()}'
     try:
         router = start_router(processes, endpoint, 'router1', config=ROUTER_CONFIG, env=dict(os.environ))
-        live = LiveRun.start(scenario('case1_stabilization.yaml'), tmp_path / 'run', 3, '--duration', str(DURATION_S),
+        live = LiveRun.start(CASE1, tmp_path / 'run', 3, '--duration', str(DURATION_S),
                              '--bridge',
                              '--set', 'zenoh_bridge_node.bridge.mode=client',
                              '--set', f'zenoh_bridge_node.bridge.connect=[{endpoint}]',
@@ -84,17 +86,16 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
         time.sleep(0.5)
         start_router(processes, endpoint, 'router2', config=ROUTER_CONFIG, env=dict(os.environ))
         puts += _spray(endpoint, 1.0)
-        live.wait_sim_time(COMPARED_S)
         during = live.proc.poll() is None  # the whole fault happened while the run was going
         live.proc.send_signal(signal.SIGINT)
         run = live.finish()
     finally:
         processes.close()
     s = run.summary
-    truth, clean = run.series['truth'], clean_case1.series['truth']
-    n = min(len(truth['t']), len(clean['t']))  # the steps of both runs
-    identical = all(np.array_equal(truth[k][:n], clean[k][:n]) for k in PHYSICAL) and \
-        np.array_equal(run.series['mpc']['u_tau1'][:n], clean_case1.series['mpc']['u_tau1'][:n])
+    truth = run.series['truth']
+    n = len(truth['t'])
+    clean = run_inprocess(CASE1, duration=float(truth['t'][-1])).series['truth']   # the undisturbed run
+    identical = len(clean['t']) >= n and all(np.array_equal(truth[k], clean[k][:n]) for k in PHYSICAL)
     stalls = s['lockstep_timeouts'] + s['watchdog_holds']
     # Stopped by the test: exit 130 and the summary says so; a dead bridge would have ended it first (1).
     stopped = run.returncode == 130 and s['error'] == 'interrupted (Ctrl-C)'
@@ -103,14 +104,14 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
                 '--bridge run (router with user/password access control)',
                 'unauthorised access refused; the ROS side never stalls',
                 f'refused: no credentials {refused[0]}, wrong password {refused[1]}; the bridge (authorised) ran until '
-                f'the test stopped the run: {stopped}; series bit-identical to the undisturbed run: {identical}',
+                f'the test stopped the run: {stopped}; all {n} steps bit-identical to the undisturbed run: {identical}',
                 '0 periods (no degradation)', 'none on the ROS side', ok and all(refused))
     reliability('bridge / network', f'{puts} garbage puts on the ROS topics\' Zenoh keys, and the Zenoh router '
-                f'killed (sim ~{down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
+                f'killed (by sim {down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
                 'of the router)',
                 'the ROS side never stalls; nothing injected into the ROS graph',
                 f'all during the run: {during}; exit {run.returncode} (stopped by the test, bridge alive); '
-                f'series bit-identical to the undisturbed run: '
+                f'all {n} steps bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
     assert ok and all(refused), (during, run.returncode, s['error'], identical, stalls, s['commands_rejected'], refused)
