@@ -1,22 +1,18 @@
 """See the robot: the bag opens as a 3D robot and `piperack run --foxglove` serves it live.
 
 Two short Case-2 nominal runs (exact sensing), both recorded: one plain, one with the Foxglove live
-view and a WebSocket client written here against the published Foxglove protocol (ws-protocol v1:
-JSON ``serverInfo``/``advertise``, a ``subscribe``, binary MESSAGE_DATA frames; foxglove-sdk 0.30 offers
-it under the subprotocol name ``foxglove.sdk.v1``, the Foxglove app asks for both), not the SDK's client.
+view and a WebSocket client written against the published Foxglove protocol, not the SDK's client
+(piperack.viz.ws_client: ws-protocol v1, JSON ``serverInfo``/``advertise``, a ``subscribe``, binary
+MESSAGE_DATA frames).
 The bag is read with Foxglove's `mcap` and `mcap-ros2-support` readers, not piperack code.
 """
 from __future__ import annotations
 
-import asyncio
-import json
 import os
 import re
 import socket
-import struct
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -26,85 +22,36 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
-from tornado.websocket import websocket_connect
 
 from piperack import interface
 from piperack.viz import layout
 from piperack.viz.frames import RobotFrames
+from piperack.viz.ws_client import SUBPROTOCOLS, FoxgloveWsClient
 
 from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = '2.0'
-SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 WANTED = ('/tf', '/plant/truth', '/robot_description', '/rack/markers', '/mpc/status')
 # Wall-time and CPU figures differ between any two runs; everything else of the summary must not.
 TIMING = {'real_time_factor', 'mpc_solve_ms', 'controller_step_ms', 'command_wait_ms', 'plant_step_ms',
           'wall_time_s', 'run_dir', 'cpu_ms_per_step'}
 
 
-class FoxgloveClient(threading.Thread):
-    """Connects to ws://127.0.0.1:PORT once the port is known, subscribes to WANTED, keeps every frame."""
-
-    def __init__(self) -> None:
-        super().__init__(daemon=True)
-        self.port: int | None = None
-        self.stop = threading.Event()
-        self.channels: dict[int, dict] = {}
-        self.server_info: dict = {}
-        self.received: list[tuple[dict, int, bytes]] = []   # (channel, log time, payload)
-        self.error: BaseException | None = None
-        self.subprotocol: str | None = None
-
-    def run(self) -> None:
-        try:
-            asyncio.run(self._session())
-        except BaseException as exc:  # reported by the test
-            self.error = exc
-
-    async def _session(self) -> None:
-        while self.port is None and not self.stop.is_set():
-            await asyncio.sleep(0.05)
-        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=SUBPROTOCOLS)
-        self.subprotocol = conn.selected_subprotocol
-        subscriptions: dict[int, dict] = {}
-        while not self.stop.is_set():
-            try:
-                frame = await asyncio.wait_for(conn.read_message(), 0.2)
-            except asyncio.TimeoutError:
-                continue
-            if frame is None:
-                break
-            if isinstance(frame, str):
-                msg = json.loads(frame)
-                if msg['op'] == 'serverInfo':
-                    self.server_info = msg
-                elif msg['op'] == 'advertise':
-                    new = []
-                    for ch in msg['channels']:
-                        self.channels[ch['id']] = ch
-                        if ch['topic'] in WANTED:
-                            subscriptions[len(subscriptions) + 1] = ch
-                            new.append({'id': len(subscriptions), 'channelId': ch['id']})
-                    await conn.write_message(json.dumps({'op': 'subscribe', 'subscriptions': new}))
-            else:
-                op, sub, log_time = struct.unpack_from('<BIQ', frame)
-                if op == 1:  # MESSAGE_DATA: opcode, subscription id, log time [ns], payload
-                    self.received.append((subscriptions[sub], log_time, bytes(frame[13:])))
-        conn.close()
-
-    def decoded(self, topic: str) -> list:
-        """The messages of ``topic``, decoded by mcap_ros2 from the schema the server advertised."""
-        out, decoders = [], {}
-        for ch, _, payload in self.received:
-            if ch['topic'] != topic:
-                continue
-            if ch['id'] not in decoders:
-                assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg'
-                schema = Schema(id=ch['id'], name=ch['schemaName'], encoding='ros2msg', data=ch['schema'].encode())
-                decoders[ch['id']] = DecoderFactory().decoder_for('cdr', schema)
-            out.append(decoders[ch['id']](payload))
-        return out
+def decoded(client: FoxgloveWsClient, topic: str) -> list:
+    """The messages of ``topic`` the client received, decoded by mcap_ros2 from the schema the server
+    advertised."""
+    out, decoders = [], {}
+    for r in client.received:
+        ch = r.channel
+        if ch['topic'] != topic:
+            continue
+        if ch['id'] not in decoders:
+            assert ch['encoding'] == 'cdr' and ch['schemaEncoding'] == 'ros2msg'
+            schema = Schema(id=ch['id'], name=ch['schemaName'], encoding='ros2msg', data=ch['schema'].encode())
+            decoders[ch['id']] = DecoderFactory().decoder_for('cdr', schema)
+        out.append(decoders[ch['id']](r.payload))
+    return out
 
 
 def start(run_dir: Path, slot: int, *args: str) -> subprocess.Popen:
@@ -135,7 +82,7 @@ def runs(tmp_path_factory):
     """(plain run, run with --foxglove, the client that watched the second)."""
     tmp = tmp_path_factory.mktemp('viewer')
     plain = finish(start(tmp / 'plain', 6), tmp / 'plain')
-    client = FoxgloveClient()
+    client = FoxgloveWsClient(wanted=lambda channel: channel['topic'] in WANTED)
     client.start()
     proc = start(tmp / 'live', 7, '--foxglove', '0')
     try:
@@ -215,18 +162,18 @@ def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
     assert client.server_info['capabilities'] == []   # read-only: no publishing, services or parameters
     topics = {ch['topic'] for ch in client.channels.values()}
     assert set(WANTED) | {'/tf_static', '/arm/status', '/diagnostics'} <= topics
-    tfs = client.decoded('/tf')
+    tfs = decoded(client, '/tf')
     stamps = [t.transforms[0].header.stamp.sec + t.transforms[0].header.stamp.nanosec * 1e-9 for t in tfs]
     assert len(tfs) > 5 and np.all(np.diff(stamps) > 0)
     assert {t.child_frame_id for t in tfs[-1].transforms} == set(RobotFrames().links)
     # The rate in sim time of the run (wall time is the machine's): at least 20 updates per simulated second.
     assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) >= 20.0
-    thetas = [dict(zip(m.layout.dim[0].label.split(','), m.data)) for m in client.decoded('/plant/truth')]
+    thetas = [dict(zip(m.layout.dim[0].label.split(','), m.data)) for m in decoded(client, '/plant/truth')]
     t = np.array([row['t'] for row in thetas])
     assert len(t) > 5 and np.all(np.diff(t) > 0) and (len(t) - 1) / (t[-1] - t[0]) >= 20.0
     assert all(np.isfinite(row['theta']) for row in thetas)
-    assert len(client.decoded('/robot_description')) >= 1   # latched: sent to the client that subscribed
-    assert any(m.ns == 'pipes' for a in client.decoded('/rack/markers') for m in a.markers)
+    assert len(decoded(client, '/robot_description')) >= 1   # latched: sent to the client that subscribed
+    assert any(m.ns == 'pipes' for a in decoded(client, '/rack/markers') for m in a.markers)
 
 
 def test_the_live_view_leaves_the_run_unchanged(runs):

@@ -22,7 +22,6 @@ running that tree's sources, alternately, through the API both trees have:
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import os
 import re
@@ -30,13 +29,13 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 from piperack import resources
 from piperack.bench.timing import machine
 from piperack.runtime.procfs import process_cpu_s
+from piperack.viz.ws_client import FoxgloveWsClient
 
 DOMAIN = 84
 RECORDER_CHILD = r'''
@@ -84,56 +83,13 @@ def recorder_cost(tree: Path, duration: float, repeats: int) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-class _Client(threading.Thread):
-    """A Foxglove WebSocket client (ws-protocol v1) subscribing to every channel; counts what it gets."""
-
-    def __init__(self, port: int) -> None:
-        super().__init__(daemon=True)
-        self.port = port
-        self.stop = threading.Event()
-        self.subscribed = threading.Event()
-        self.frames: list[tuple[float, int]] = []   # (wall time, channel id)
-        self.error: BaseException | None = None
-
-    def run(self) -> None:
-        try:
-            asyncio.run(self._session())
-        except BaseException as exc:  # reported by the caller
-            self.error = exc
-
-    async def _session(self) -> None:
-        from tornado.websocket import websocket_connect
-        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}',
-                                       subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1'])
-        subscriptions: dict[int, int] = {}
-        while not self.stop.is_set():
-            try:
-                frame = await asyncio.wait_for(conn.read_message(), 0.2)
-            except asyncio.TimeoutError:
-                continue
-            if frame is None:
-                break
-            if isinstance(frame, str):
-                msg = json.loads(frame)
-                if msg['op'] == 'advertise':
-                    new = []
-                    for ch in msg['channels']:
-                        subscriptions[len(subscriptions) + 1] = ch['id']
-                        new.append({'id': len(subscriptions), 'channelId': ch['id']})
-                    await conn.write_message(json.dumps({'op': 'subscribe', 'subscriptions': new}))
-                    self.subscribed.set()
-            elif frame[0] == 1:
-                self.frames.append((time.time(), int.from_bytes(frame[1:5], 'little')))
-        conn.close()
-
-
 def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> dict:
     """foxglove_node of ``tree`` with one client, fed by the synthetic publisher at 1x (module docstring)."""
     env = _env(tree, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     log = workdir / f'foxglove-{tree.name}-{domain}.log'
     report = workdir / f'sent-{tree.name}-{domain}.json'
     procs: list[subprocess.Popen] = []
-    client: _Client | None = None
+    client: FoxgloveWsClient | None = None
     try:
         with log.open('w') as out:
             node = subprocess.Popen([sys.executable, '-m', 'piperack.nodes.foxglove_node', '--ros-args',
@@ -144,7 +100,7 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
             if time.monotonic() > deadline or node.poll() is not None:
                 raise RuntimeError(f'{tree}: no Foxglove server: {log.read_text()[-800:]}')
             time.sleep(0.05)
-        client = _Client(int(found.group(1)))
+        client = FoxgloveWsClient(int(found.group(1)))
         client.start()
         if not client.subscribed.wait(30):
             raise RuntimeError(f'{tree}: the client did not subscribe ({client.error!r})')
@@ -177,7 +133,7 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
     inside = [(w, c) for w, c in samples if start <= w <= end]
     (w0, c0), (w1, c1) = inside[0], inside[-1]
     steps = sum(1 for w in clocks if w0 <= w <= w1)
-    received = sum(1 for t, _ in client.frames if w0 * 1e-9 <= t <= w1 * 1e-9)
+    received = sum(1 for r in client.received if w0 * 1e-9 <= r.wall_s <= w1 * 1e-9)
     return {'foxglove_ms_per_step': 1e3 * (c1 - c0) / steps, 'steps': steps,
             'client_msgs_per_s': received / ((w1 - w0) * 1e-9)}
 

@@ -1,0 +1,85 @@
+"""A Foxglove WebSocket client (ws-protocol v1) written against the published protocol, not the SDK's:
+the live view's test and the viewer benchmark read foxglove_node's server with it.
+
+Protocol: JSON ``serverInfo`` and ``advertise`` from the server, a JSON ``subscribe`` from the client,
+binary MESSAGE_DATA frames (opcode 1, subscription id u32, log time u64 [ns], payload; little endian).
+foxglove-sdk 0.30 serves it under the subprotocol ``foxglove.sdk.v1``; the Foxglove app asks for both.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
+MESSAGE_DATA = 1
+
+
+@dataclass(frozen=True)
+class Received:
+    """One MESSAGE_DATA frame: its advertised channel, log time [ns], payload and wall time of arrival [s]."""
+
+    channel: dict
+    log_time_ns: int
+    payload: bytes
+    wall_s: float
+
+
+class FoxgloveWsClient(threading.Thread):
+    """Connects to ws://127.0.0.1:``port`` once ``port`` is set, subscribes to every advertised channel
+    that ``wanted`` accepts, keeps every frame; ``stop`` ends it, ``error`` holds what ended it early."""
+
+    def __init__(self, port: int | None = None, wanted: Callable[[dict], bool] = lambda channel: True) -> None:
+        super().__init__(daemon=True)
+        self.port = port
+        self.wanted = wanted
+        self.stop = threading.Event()
+        self.subscribed = threading.Event()   # set at the first subscribe sent
+        self.server_info: dict = {}
+        self.channels: dict[int, dict] = {}   # every advertised channel by id
+        self.subprotocol: str | None = None
+        self.received: list[Received] = []
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            asyncio.run(self._session())
+        except BaseException as exc:  # reported by the caller
+            self.error = exc
+
+    async def _session(self) -> None:
+        from tornado.websocket import websocket_connect
+        while self.port is None and not self.stop.is_set():
+            await asyncio.sleep(0.05)
+        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=SUBPROTOCOLS)
+        self.subprotocol = conn.selected_subprotocol
+        subscriptions: dict[int, dict] = {}
+        while not self.stop.is_set():
+            try:
+                frame = await asyncio.wait_for(conn.read_message(), 0.2)
+            except asyncio.TimeoutError:
+                continue
+            if frame is None:
+                break
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg['op'] == 'serverInfo':
+                    self.server_info = msg
+                elif msg['op'] == 'advertise':
+                    new = []
+                    for ch in msg['channels']:
+                        self.channels[ch['id']] = ch
+                        if self.wanted(ch):
+                            subscriptions[len(subscriptions) + 1] = ch
+                            new.append({'id': len(subscriptions), 'channelId': ch['id']})
+                    await conn.write_message(json.dumps({'op': 'subscribe', 'subscriptions': new}))
+                    self.subscribed.set()
+            else:
+                op, sub, log_time = struct.unpack_from('<BIQ', frame)
+                if op == MESSAGE_DATA:
+                    self.received.append(Received(subscriptions[sub], log_time, bytes(frame[13:]), time.time()))
+        conn.close()
