@@ -141,12 +141,7 @@ class Supervisor:
 
     def wait_exited(self, timeout_s: float) -> bool:
         """Until every node has exited by itself (True) or ``timeout_s`` has passed (False)."""
-        deadline = time.monotonic() + timeout_s
-        while any(p.returncode is None for p in self.processes):
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.05)
-        return True
+        return _wait_exited(self.processes, timeout_s)
 
     def dead(self) -> list[NodeProcess]:
         """Processes that have exited (in start order)."""
@@ -175,10 +170,18 @@ class Supervisor:
                         p.popen.send_signal(sig)
                     except ProcessLookupError:
                         pass
-            deadline = time.monotonic() + (grace_s if sig != signal.SIGKILL else 5.0)
-            while time.monotonic() < deadline and any(p.returncode is None for p in running):
-                time.sleep(0.05)
+            _wait_exited(running, grace_s if sig != signal.SIGKILL else 5.0)
             running = [p for p in running if p.returncode is None]
+
+
+def _wait_exited(processes: list[NodeProcess], timeout_s: float) -> bool:
+    """Until every one of ``processes`` has exited (True) or ``timeout_s`` has passed (False)."""
+    deadline = time.monotonic() + timeout_s
+    while any(p.returncode is None for p in processes):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
 
 
 def write_nodes(supervisor: Supervisor, run_dir: Path, restarts: list[dict[str, Any]] = ()) -> None:

@@ -192,21 +192,26 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         node.destroy_node()
 
 
-def refused_by_launcher() -> int:
-    """Exit status 0 of a node whose launcher refused the run before it joined the domain."""
-    print('the launcher did not start the run (see its output): leaving before joining the ROS domain',
-          file=sys.stderr)
-    return 0
+def join_domain(args: list[str] | None, **init_options: Any) -> bool:
+    """Every node's start (piperack.runtime): its launcher's start gate (False: the run was refused,
+    and the node leaves without joining the ROS domain), piperack's discovery profile unless one is
+    named, ``rclpy.init(args, **init_options)``, then SIGTERM when its launcher exits.  The caller's
+    SIGTERM handling (rclpy's, or its own installed before) makes that signal a clean stop."""
+    if not wait_for_start():
+        print('the launcher did not start the run (see its output): leaving before joining the ROS domain',
+              file=sys.stderr)
+        return False
+    use_discovery_profile()
+    rclpy.init(args=args, **init_options)
+    end_with_launcher()
+    return True
 
 
 def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None) -> int:
-    """``main()`` of a node: its launcher's start, rclpy init, :func:`spin_node`, shutdown."""
-    if not wait_for_start():
-        return refused_by_launcher()
-    use_discovery_profile()
-    rclpy.init(args=args)
+    """``main()`` of a node: :func:`join_domain`, :func:`spin_node`, shutdown."""
+    if not join_domain(args):
+        return 0
     try:
-        end_with_launcher()   # after init: rclpy's SIGTERM handler makes the signal a clean stop
         return spin_node(factory)
     finally:
         rclpy.try_shutdown()

@@ -37,10 +37,8 @@ from piperack import interface
 from piperack.bag.recorder import BagRecorder, SequenceGaps, message_class, qos_profile
 from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
-from piperack.nodes.common import PiperackNode, refused_by_launcher, spin_node
+from piperack.nodes.common import PiperackNode, join_domain, spin_node
 from piperack.nodes.executor import LeanExecutor
-from piperack.runtime.dds import use_discovery_profile
-from piperack.runtime.parent import end_with_launcher, wait_for_start
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
@@ -176,14 +174,11 @@ _STOP = threading.Event()
 def main(args: list[str] | None = None) -> int:
     """rclpy init without its signal handlers (they raise into whatever code runs), our own flag
     for SIGINT and SIGTERM, the shared spin/failure handling, shutdown."""
-    if not wait_for_start():
-        return refused_by_launcher()
-    use_discovery_profile()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM):   # before join_domain: it asks for SIGTERM at the launcher's exit
         signal.signal(sig, lambda *_: _STOP.set())
+    if not join_domain(args, signal_handler_options=SignalHandlerOptions.NO):
+        return 0
     try:
-        end_with_launcher()
         return spin_node(RecorderNode)
     finally:
         rclpy.try_shutdown()

@@ -397,19 +397,14 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from piperack.nodes.common import refused_by_launcher
+    from piperack.nodes.common import join_domain
     from piperack.nodes.executor import LeanExecutor
-    from piperack.runtime.dds import use_discovery_profile
-    from piperack.runtime.parent import end_with_launcher, wait_for_start
 
-    if not wait_for_start():
+    if not join_domain(argv):
         session.close()
-        return refused_by_launcher()
-    use_discovery_profile()
-    rclpy.init(args=argv)
+        return 0
     node = None
     try:
-        end_with_launcher()
         node = make_node(config, session)
         executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)
