@@ -112,3 +112,33 @@ def test_nodes_wait_at_the_gate_until_it_opens_or_closes(opened):
 
 def test_without_a_gate_a_node_starts_at_once():
     assert wait_for_start({}) is True
+
+
+# A teardown that hangs: in the node's own code, or in a finaliser after its main has returned.
+HANGING_TEARDOWN = textwrap.dedent('''
+    import atexit, sys, time
+    from piperack.runtime.parent import leave_within
+    def teardown():
+        time.sleep(120)
+    if sys.argv[1] == 'finaliser':
+        atexit.register(teardown)
+        leave_within(0.5)
+    else:
+        leave_within(0.5)
+        teardown()
+''')
+
+
+@pytest.mark.parametrize('where', ['teardown', 'finaliser'])
+def test_a_teardown_that_hangs_past_the_deadline_exits_with_its_stacks(where):
+    proc = subprocess.run([sys.executable, '-c', HANGING_TEARDOWN, where], capture_output=True, text=True,
+                          timeout=60)   # a hang guard: the deadline is 0.5 s
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.startswith('Timeout (0:00:00.500000)!\n'), proc.stderr
+    assert 'in teardown' in proc.stderr   # the frame that hung, for the log reader
+
+
+def test_a_teardown_within_the_deadline_keeps_its_exit_status():
+    code = 'from piperack.runtime.parent import leave_within\nleave_within(30.0)\nraise SystemExit(3)'
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert (proc.returncode, proc.stderr) == (3, '')

@@ -27,7 +27,7 @@ from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
 from piperack.runtime.dds import use_discovery_profile
-from piperack.runtime.parent import end_with_launcher, wait_for_start
+from piperack.runtime.parent import end_with_launcher, leave_within, wait_for_start
 
 T = TypeVar('T')
 
@@ -162,7 +162,8 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
     """Build the node and spin it; the one failure handler of every node.
 
     Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing), 2 on a configuration error,
-    1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics).
+    1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics), and 1
+    when the teardown after that outlasts its deadline (piperack.runtime.parent.leave_within).
     """
     try:
         node = factory()
@@ -188,6 +189,7 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
             pass
         return 1
     finally:
+        leave_within()   # a teardown that hangs must not leave the node running (piperack.runtime.parent)
         executor.shutdown()
         node.destroy_node()
 

@@ -399,6 +399,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from piperack.nodes.common import join_domain
     from piperack.nodes.executor import LeanExecutor
+    from piperack.runtime.parent import leave_within
 
     if not join_domain(argv):
         session.close()
@@ -412,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        leave_within()   # a teardown that hangs must not leave the bridge running (piperack.runtime.parent)
         if node is not None:
             node.close()
             node.destroy_node()

@@ -11,10 +11,16 @@ Killed itself (SIGKILL, the OOM killer), it can stop nothing, and its nodes woul
 the plant stepping, the recorder's bag never closed.  So each node started by the launcher asks the
 kernel for SIGTERM when its parent exits, which every node handles as a clean stop (the recorder closes
 its bag).  A node started by hand (``ros2 run``-style) is no one's child of this kind and is unaffected.
+
+Exit: once a node's work is over (its stop, or its failure), it has SHUTDOWN_DEADLINE_S to leave.  A
+teardown that hangs (the middleware's participant, a library's finaliser) would otherwise leave it
+running with no one to stop it after a lost launcher; past the deadline the stacks of its threads go
+to its log (faulthandler's ``Timeout (0:00:10)!`` and the tracebacks) and it exits with status 1.
 """
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import os
 import signal
 from typing import Mapping
@@ -22,6 +28,7 @@ from typing import Mapping
 LAUNCHER_PID_ENV = 'PIPERACK_LAUNCHER_PID'
 START_FD_ENV = 'PIPERACK_START_FD'
 _PR_SET_PDEATHSIG = 1   # linux/prctl.h
+SHUTDOWN_DEADLINE_S = 10.0
 
 
 def end_with_launcher(env: Mapping[str, str] = os.environ) -> bool:
@@ -50,3 +57,9 @@ def wait_for_start(env: Mapping[str, str] = os.environ) -> bool:
         return os.read(int(fd), 1) == b'1'
     finally:
         os.close(int(fd))
+
+
+def leave_within(seconds: float = SHUTDOWN_DEADLINE_S) -> None:
+    """From now on this process has ``seconds`` to exit: past that, the stacks of its threads are written
+    to stderr and it exits with status 1 (module text).  Armed at the start of a node's teardown."""
+    faulthandler.dump_traceback_later(seconds, exit=True)
