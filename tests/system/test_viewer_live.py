@@ -154,7 +154,13 @@ def test_the_layout_plots_fields_the_nodes_publish(runs):
         assert set(fields) <= set(published), (topic, set(fields) - set(published))
 
 
-def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
+def test_live_client_decodes_the_runs_transforms_and_theta(runs):
+    """What the client decodes is the run: every /tf places the probe tip where the run's truth (its
+    bag) has it at that stamp, every θ sample is the bag's.  No rate is asserted here: foxglove_node
+    ticks per second of wall time (rate_hz, docs/VIEWING.md), so its updates per second of *sim* time
+    depend on how fast this lockstep run steps on the machine (a bound of 20 per sim second failed
+    whenever the stepping ran faster than 1.5x real time); piperack.bench.viewer_bench measures the
+    rate per wall second."""
     _, live, client = runs
     assert live.returncode == 0, live.stdout
     assert client.error is None, repr(client.error)
@@ -162,15 +168,23 @@ def test_live_client_decodes_transforms_and_theta_at_20_hz(runs):
     assert client.server_info['capabilities'] == []   # read-only: no publishing, services or parameters
     topics = {ch['topic'] for ch in client.channels.values()}
     assert set(WANTED) | {'/tf_static', '/arm/status', '/diagnostics'} <= topics
+    truth = truth_rows(bag_messages(live, ['/plant/truth'])['/plant/truth'])
     tfs = decoded(client, '/tf')
     stamps = [t.transforms[0].header.stamp.sec + t.transforms[0].header.stamp.nanosec * 1e-9 for t in tfs]
     assert len(tfs) > 5 and np.all(np.diff(stamps) > 0)
     assert {t.child_frame_id for t in tfs[-1].transforms} == set(RobotFrames().links)
-    # The rate in sim time of the run (wall time is the machine's): at least 20 updates per simulated second.
-    assert (len(stamps) - 1) / (stamps[-1] - stamps[0]) >= 20.0
+    worst = 0.0
+    for tf, stamp in zip(tfs, stamps):
+        row = truth[round(stamp, 6)]
+        worst = max(worst, float(np.abs(tip_in_world(tf) - [row['ee_x'], row['ee_y'], row['ee_z']]).max()))
+    assert worst < 1e-4
     thetas = [dict(zip(m.layout.dim[0].label.split(','), m.data)) for m in decoded(client, '/plant/truth')]
     t = np.array([row['t'] for row in thetas])
-    assert len(t) > 5 and np.all(np.diff(t) > 0) and (len(t) - 1) / (t[-1] - t[0]) >= 20.0
+    assert len(t) > 5 and np.all(np.diff(t) > 0)
+    for row in thetas:   # the same sample as the bag's (NaN where the bag has NaN)
+        same = truth[round(row['t'], 6)]
+        assert row.keys() == same.keys()
+        assert np.array_equal(list(row.values()), list(same.values()), equal_nan=True), row['t']
     assert all(np.isfinite(row['theta']) for row in thetas)
     assert len(decoded(client, '/robot_description')) >= 1   # latched: sent to the client that subscribed
     assert any(m.ns == 'pipes' for a in decoded(client, '/rack/markers') for m in a.markers)

@@ -17,7 +17,8 @@ running that tree's sources, alternately, through the API both trees have:
   (localhost only), with one WebSocket client here subscribed to every channel it advertises; the
   node's process CPU (user + system, all threads, /proc) over the publishing (its first second and
   last half second left out), divided by the steps published in that window.  Also the messages per
-  second the client received.
+  second the client received (``client_msgs_per_s``), and of them the /tf updates (``tf_updates_per_s``:
+  at most ``rate_hz``, 30, per second of wall time by design).
 """
 from __future__ import annotations
 
@@ -133,9 +134,11 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
     inside = [(w, c) for w, c in samples if start <= w <= end]
     (w0, c0), (w1, c1) = inside[0], inside[-1]
     steps = sum(1 for w in clocks if w0 <= w <= w1)
-    received = sum(1 for r in client.received if w0 * 1e-9 <= r.wall_s <= w1 * 1e-9)
+    window = [r for r in client.received if w0 * 1e-9 <= r.wall_s <= w1 * 1e-9]
+    tf = [r for r in window if r.channel['topic'] == '/tf']
     return {'foxglove_ms_per_step': 1e3 * (c1 - c0) / steps, 'steps': steps,
-            'client_msgs_per_s': received / ((w1 - w0) * 1e-9)}
+            'client_msgs_per_s': len(window) / ((w1 - w0) * 1e-9),
+            'tf_updates_per_s': len(tf) / ((w1 - w0) * 1e-9)}
 
 
 def run(quick: bool = False, ros: bool = True, in_process: bool = True) -> dict:
