@@ -90,6 +90,18 @@ class Mesh:
         return bridge, replay
 
 
+def missing(seen: 'Recorder', bag: list[float]) -> str:
+    """Per replayed robot: how many truth samples the view got, and the bag's stamps it did not get."""
+    out = []
+    for robot in ('rover2', 'rover3'):
+        with seen.lock:
+            got = set(seen.stamps.get(robot, ()))
+        lost = [t for t in bag if t not in got]
+        out.append(f'{robot}: {len(got)} of {len(bag)}, missing {len(lost)}'
+                   + (f' (t = {lost[0]:.2f} .. {lost[-1]:.2f} s, {lost[:5]}...)' if lost else ''))
+    return '; '.join(out)
+
+
 class Recorder:
     """The fleet view's events and every ground-truth stamp per robot, from its callbacks."""
 
@@ -128,8 +140,11 @@ def test_three_robots_through_two_routers(tmp_path, request):
             assert live.wait(timeout=200) == 0, processes.output(live)
             for bridge, replay in replays:
                 assert replay.wait(timeout=60) == 0, processes.output(replay)
-            wait_for(lambda: len(seen.stamps.get('rover2', ())) >= 800 and len(seen.stamps.get('rover3', ())) >= 800,
-                     20, 'the replays\' last samples at the view')
+            try:
+                wait_for(lambda: all(len(seen.stamps.get(r, ())) >= 800 for r in ('rover2', 'rover3')), 20,
+                         'the replays\' last samples at the view')
+            except AssertionError as exc:   # which samples are missing says where they were lost
+                raise AssertionError(f'{exc}: {missing(seen, bag_truth_stamps(SAMPLE_BAG))}') from None
             time.sleep(0.5)   # anything late (or twice) would arrive now
             rows = {row['robot']: row for row in view.tick()}
         finally:
