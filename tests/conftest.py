@@ -41,9 +41,9 @@ TESTS = Path(__file__).resolve().parent
 GROUPED_DIRECTORIES = ('faults', 'bridge', 'sweep')
 GROUPED_MODULES = {'system/test_case1.py': 'faults'}
 # Path prefixes (relative to tests/) whose groups start first, longest first (measured durations).
-LONG_FIRST = ('faults/', 'system/test_case1.py', 'system/test_case2_end_to_end.py', 'system/test_arm_assist.py',
-              'system/test_launcher.py', 'system/test_multihost.py', 'system/test_telemetry_matches_bag.py',
-              'system/', 'bridge/', 'bag/', 'cli/test_assist_cmd.py', 'sweep/')
+LONG_FIRST = ('faults/', 'system/test_case1.py', 'bridge/', 'system/test_case2_end_to_end.py',
+              'system/test_arm_assist.py', 'system/test_launcher.py', 'system/test_multihost.py',
+              'system/test_telemetry_matches_bag.py', 'system/', 'bag/', 'cli/test_assist_cmd.py', 'sweep/')
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
