@@ -18,7 +18,9 @@ reaches its scheduler under pytest 9, which stores node ids apart from ``Item._n
   tests) is set up once.  The system tests' ROS domains are distinct per test across modules
   (system_helpers.domain), so two modules on two workers never share a domain.
 
-Order: the groups holding the longest runs first (LONG_FIRST), so that the two workers end together.
+Order: the groups holding the longest runs first (LONG_FIRST), so that the two workers end together;
+the bridge group second although it needs little CPU: its tests wait on wall-clock rates and
+restarts, so beside the fault runs it leaves them the CPU, where at the end it left the machine idle.
 
 DDS discovery: every ROS participant of the suite (the tests' own, and every process they start) uses
 the Fast DDS profile a launcher gives its run (piperack.runtime.dds.local_dds_environment, set in
@@ -41,9 +43,9 @@ TESTS = Path(__file__).resolve().parent
 GROUPED_DIRECTORIES = ('faults', 'bridge', 'sweep')
 GROUPED_MODULES = {'system/test_case1.py': 'faults'}
 # Path prefixes (relative to tests/) whose groups start first, longest first (measured durations).
-LONG_FIRST = ('faults/', 'system/test_case1.py', 'system/test_case2_end_to_end.py', 'system/test_arm_assist.py',
-              'system/test_launcher.py', 'system/test_multihost.py', 'system/test_telemetry_matches_bag.py',
-              'system/', 'bridge/', 'bag/', 'cli/test_assist_cmd.py', 'sweep/')
+LONG_FIRST = ('faults/', 'system/test_case1.py', 'bridge/', 'system/test_case2_end_to_end.py',
+              'system/test_arm_assist.py', 'system/test_launcher.py', 'system/test_multihost.py',
+              'system/test_telemetry_matches_bag.py', 'system/', 'bag/', 'cli/test_assist_cmd.py', 'sweep/')
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
