@@ -80,7 +80,7 @@ def run(options: RunOptions) -> RunResult:
     else:
         domain = options.domain_id if options.domain_id is not None else default_domain()
         env = isolated_env(domain, run_dir)
-    supervisor = Supervisor(run_dir, env, namespace)
+    supervisor = Supervisor(run_dir, env, namespace, [interface.NODE_MODULES[n] for n in local_nodes])
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK

@@ -1,5 +1,8 @@
 """Process supervision: every node its own OS process, its own log file, an isolated ROS domain.
 
+The node processes are forked by the run's fork server (piperack.launch.forkserver), which has imported
+their libraries once; each is started as ``python -m <node module>`` would be.
+
 Children run in their own session (a Ctrl-C in the terminal reaches the launcher only, which then
 stops the nodes in reverse start order: SIGINT, then SIGTERM, then SIGKILL after a grace period).
 """
@@ -8,20 +11,19 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Sequence
 
 from piperack import interface
+from piperack.launch.forkserver import ForkedProcess, ForkServer
 from piperack.runtime.dds import local_dds_environment, names_a_profile
-from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
 
 NODES_FILE = 'nodes.json'
+FORKSERVER_LOG = 'forkserver.log'
 # Stopped once every other node has exited: the recorder records what the others publish.
 STOPPED_LAST = frozenset({interface.RECORDER})
 
@@ -62,7 +64,7 @@ def describe_exit(code: int) -> str:
 @dataclass
 class NodeProcess:
     name: str
-    popen: subprocess.Popen
+    popen: ForkedProcess
     log_path: Path
     log: IO[bytes]
 
@@ -111,30 +113,31 @@ class StartGate:
 
 
 class Supervisor:
-    def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '') -> None:
+    def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '', modules: Sequence[str] = ()) -> None:
+        """``modules``: the node modules the fork server imports before its first fork (the run's)."""
         self.run_dir = run_dir
         self.env = env
         self.namespace = namespace   # '' or '/robot1' (piperack.interface.check_namespace)
+        self.modules = tuple(modules)
         self.processes: list[NodeProcess] = []
+        self._server: ForkServer | None = None
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
     def start(self, name: str, module: str, params_file: Path, gate: StartGate | None = None) -> NodeProcess:
         """Start node ``name`` (``python -m module``) on the scenario file; through ``gate`` it waits
         for :meth:`StartGate.open` before joining the ROS domain."""
+        if self._server is None:
+            self._server = ForkServer(self.modules, self.env, self.run_dir, self.run_dir / 'logs' / FORKSERVER_LOG)
         log_path = self.run_dir / 'logs' / f'{name}.log'
         log = log_path.open('wb')
-        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
-               '--params-file', str(params_file)]
+        argv = ['--ros-args', '-r', f'__node:={name}', '--params-file', str(params_file)]
         if self.namespace:
             # Every contract topic is relative; rclpy's TimeSource subscribes to the absolute /clock.
-            cmd += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
-        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
+            argv += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
+        popen = self._server.spawn(name, module, argv, self.env, self.run_dir, log.fileno(),
+                                   gate.read_fd if gate is not None else None)
         if gate is not None:
-            env[START_FD_ENV] = str(gate.read_fd)
             gate.waiting += 1
-        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                 cwd=self.run_dir, start_new_session=True,
-                                 pass_fds=(gate.read_fd,) if gate is not None else ())
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc
@@ -156,7 +159,10 @@ class Supervisor:
         self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
         for p in self.processes:
             p.log.close()
-        return {p.name: p.popen.wait() for p in self.processes}
+        codes = {p.name: p.popen.wait() for p in self.processes}
+        if self._server is not None:
+            self._server.close()
+        return codes
 
     @staticmethod
     def _stop(running: list[NodeProcess], grace_s: float) -> None:
