@@ -36,6 +36,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -248,17 +249,27 @@ def main(argv: list[str] | None = None) -> int:
 # ---------------------------------------------------------------------------------------------- client
 
 class ForkServerLost(RuntimeError):
-    pass
+    """The fork server exited (or never answered): no node can be started any more."""
 
 
 class ForkedProcess:
-    """A node process forked by the server, with the part of subprocess.Popen the supervisor uses."""
+    """A node process forked by the server, with the part of subprocess.Popen the supervisor uses.  The
+    request is sent at once and answered in order; ``pid`` waits for the answer, so a launcher can
+    start all its nodes and do its checks while the server is still importing."""
 
-    def __init__(self, server: ForkServer, pid: int, forked: bool) -> None:
+    def __init__(self, server: ForkServer) -> None:
         self._server = server
-        self.pid = pid
-        self.forked = forked   # False: the server executed python -m <module> (module text)
+        self._pid: int | None = None
+        self.forked = False   # set with the pid; False: the server executed python -m <module> instead
         self.returncode: int | None = None
+
+    @property
+    def pid(self) -> int:
+        """The process id; ForkServerLost when the server exited before it answered."""
+        if self._pid is None:
+            self._server.answer(self)
+        assert self._pid is not None
+        return self._pid
 
     def poll(self) -> int | None:
         if self.returncode is None:
@@ -267,13 +278,14 @@ class ForkedProcess:
 
     def wait(self, timeout: float | None = None) -> int:
         deadline = None if timeout is None else time.monotonic() + timeout
-        while self.poll() is None:
+        while (code := self.poll()) is None:
             if deadline is not None and time.monotonic() > deadline:
-                raise subprocess.TimeoutExpired(f'pid {self.pid}', timeout or 0.0)
+                raise subprocess.TimeoutExpired(f'pid {self._pid}', timeout or 0.0)
             time.sleep(0.02)
-        return self.returncode
+        return code
 
     def send_signal(self, sig: int) -> None:
+        """Signal the process while it runs (never one that has exited: its pid may be another's)."""
         if self.poll() is None:
             os.kill(self.pid, sig)
 
@@ -284,6 +296,7 @@ class ForkServer:
     def __init__(self, modules: Sequence[str], env: dict[str, str], cwd: Path, log_path: Path) -> None:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._lock = threading.Lock()
+        self._pending: deque[ForkedProcess] = deque()   # requests sent, not answered yet (in order)
         self._children: dict[int, ForkedProcess] = {}
         self._lost = False   # the server's end of the socket is closed: it exited, or close() was called
         with log_path.open('wb') as log:
@@ -297,24 +310,41 @@ class ForkServer:
 
     def spawn(self, name: str, module: str, argv: list[str], env: dict[str, str], cwd: Path, log_fd: int,
               start_fd: int | None = None) -> ForkedProcess:
-        """Fork node ``name``: ``python -m module *argv`` in effect (module text)."""
+        """Request node ``name``: ``python -m module *argv`` in effect (module text).  The descriptors are
+        duplicated into the request: the caller may close its own at once."""
         body = json.dumps({'name': name, 'module': module, 'argv': argv, 'env': env, 'cwd': str(cwd)}).encode()
         fds = [log_fd] if start_fd is None else [log_fd, start_fd]
         with self._lock:
+            if self._lost:
+                raise ForkServerLost(self._gone())
             try:
                 socket.send_fds(self._sock, [body], fds)
             except OSError as exc:
-                raise ForkServerLost(f'the fork server is gone ({exc}); see {self.log_path}') from None
-            reply = self._next(REPLY_TIMEOUT_S, until='spawned')
-            child = ForkedProcess(self, reply['spawned'], reply['forked'])
-            self._children[child.pid] = child
-            self._drain()
+                raise ForkServerLost(f'{self._gone()} ({exc})') from None
+            child = ForkedProcess(self)
+            self._pending.append(child)
             return child
 
-    def collect(self) -> None:
-        """Take the exits the server has reported so far."""
+    def answer(self, child: ForkedProcess) -> None:
+        """Wait (at most REPLY_TIMEOUT_S) for the server's answer to ``child``'s request."""
+        deadline = time.monotonic() + REPLY_TIMEOUT_S
         with self._lock:
-            self._drain()
+            while child._pid is None:
+                if self._lost:
+                    raise ForkServerLost(self._gone())
+                message = self._receive(max(0.0, deadline - time.monotonic()))
+                if message is None:
+                    raise ForkServerLost(f'the fork server did not answer within {REPLY_TIMEOUT_S:g} s; see '
+                                         f'{self.log_path}')
+                self._take(message)
+
+    def collect(self) -> None:
+        """Take what the server has reported so far (pids, exits)."""
+        with self._lock:
+            while not self._lost and (message := self._receive(0.0)) is not None:
+                self._take(message)
+            if self._lost:
+                self._orphaned()
 
     def close(self, timeout_s: float = 5.0) -> int:
         """End the server (its children should have exited already); its exit status."""
@@ -327,48 +357,39 @@ class ForkServer:
             self.process.kill()
             return self.process.wait()
 
-    def _drain(self) -> None:
-        while (message := self._next(0.0)) is not None:
-            self._take(message)
-
-    def _next(self, timeout_s: float, until: str | None = None) -> dict[str, Any] | None:
-        """The next message (None when none came within ``timeout_s``); with ``until``, exit reports
-        before the wanted reply are taken on the way."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            if self._lost:
-                return self._lost_reply(until)
-            ready, _, _ = select.select([self._sock], [], [], max(0.0, deadline - time.monotonic()))
-            if not ready:
-                if until is None:
-                    return None
-                raise ForkServerLost(f'the fork server did not answer within {timeout_s:g} s; see {self.log_path}')
-            try:
-                data = self._sock.recv(_MAX_MESSAGE)
-            except ConnectionError:
-                data = b''
-            if not data:
-                self._lost = True
-                continue
-            message = json.loads(data)
-            if until is None or until in message:
-                return message
-            self._take(message)
+    def _receive(self, timeout_s: float) -> dict[str, Any] | None:
+        """The next message, None when none came within ``timeout_s`` or the server is gone (then _lost)."""
+        ready, _, _ = select.select([self._sock], [], [], timeout_s)
+        if not ready:
+            return None
+        try:
+            data = self._sock.recv(_MAX_MESSAGE)
+        except ConnectionError:
+            data = b''
+        if not data:
+            self._lost = True
+            return None
+        message: dict[str, Any] = json.loads(data)
+        return message
 
     def _take(self, message: dict[str, Any]) -> None:
-        child = self._children.get(message.get('exited', -1))
-        if child is not None:
-            child.returncode = message['code']
+        if 'spawned' in message:
+            child = self._pending.popleft()
+            child._pid, child.forked = message['spawned'], message['forked']
+            self._children[child._pid] = child
+        elif (exited := self._children.get(message.get('exited', -1))) is not None:
+            exited.returncode = message['code']
 
-    def _lost_reply(self, until: str | None) -> None:
+    def _orphaned(self) -> None:
         """The server has exited: its children were sent SIGTERM as it did (parenthood, module text), and
-        their statuses went with it; each one is reported killed by SIGTERM once its process is gone."""
-        if until is not None:
-            raise ForkServerLost(f'the fork server exited ({self.process.poll()}); see {self.log_path}')
-        for child in self._children.values():
-            if child.returncode is None and not _alive(child.pid):
+        their statuses went with it; each is reported killed by SIGTERM once its process is gone (a request
+        it never answered: at once)."""
+        for child in [*self._pending, *self._children.values()]:
+            if child.returncode is None and (child._pid is None or not _alive(child._pid)):
                 child.returncode = -signal.SIGTERM
-        return None
+
+    def _gone(self) -> str:
+        return f'the fork server has exited (status {self.process.poll()}); see {self.log_path}'
 
 
 def _alive(pid: int) -> bool:

@@ -28,6 +28,7 @@ from piperack.core.config import ConfigError, build
 from piperack.deploy.spec import dds_environment
 from piperack.launch import report
 from piperack.launch import scenario as scn
+from piperack.launch.forkserver import ForkServerLost
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
 from piperack.launch.prepare import RunOptions, default_domain, default_run_dir, prepare, resolve_deployment
 from piperack.launch.restart import Restarter, check_restart
@@ -108,7 +109,7 @@ def run(options: RunOptions) -> RunResult:
                 monitor.start_run()
             follow(monitor, supervisor, params, options, interrupted, say, restarter,
                     lambda: cpu_marks.setdefault('stepping', cpu_seconds(supervisor, cpu_start)))
-        except RunFailed as exc:
+        except (RunFailed, ForkServerLost) as exc:
             message, code = str(exc), EXIT_FAILED
         except KeyboardInterrupt:
             message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
