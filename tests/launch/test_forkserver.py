@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from piperack.launch.forkserver import ForkServer, ForkServerLost
+from piperack.launch.forkserver import FORK_ENV, ForkServer, ForkServerLost
 from piperack.launch.supervisor import StartGate
 
 # A node stand-in: what it was started with, as JSON on stdout, and exit status 3.  IMPORTED_IN tells
@@ -147,6 +147,7 @@ def test_a_lost_server_stops_its_children_and_refuses_new_ones(tmp_path, modules
     server = _server(tmp_path, modules, 'probe_sleeper')
     child, _ = _spawn(server, tmp_path, modules, 'probe_sleeper')
     try:
+        assert child.pid > 0   # answered: the child exists before the server goes
         server.process.kill()
         assert _wait(child) == -signal.SIGTERM   # the end-with-parent signal; its status went with the server
         with pytest.raises(ForkServerLost, match='fork server'):
@@ -154,4 +155,29 @@ def test_a_lost_server_stops_its_children_and_refuses_new_ones(tmp_path, modules
     finally:
         if child.poll() is None:
             os.kill(child.pid, signal.SIGKILL)
+        server.close()
+
+
+def test_answers_come_in_request_order_whichever_pid_is_asked_first(tmp_path, modules):
+    server = _server(tmp_path, modules, 'probe')
+    try:
+        children = [_spawn(server, tmp_path, modules, 'probe') for _ in range(3)]
+        pids = [children[2][0].pid, children[0][0].pid, children[1][0].pid]
+        assert len(set(pids)) == 3
+        for child, log_path in children:
+            assert _wait(child) == 3
+            assert json.loads(log_path.read_text().splitlines()[-1])['imported_by_server'] is True
+    finally:
+        server.close()
+
+
+def test_fork_nodes_0_executes_every_node_and_imports_nothing(tmp_path, modules):
+    server = _server(tmp_path, {**modules, FORK_ENV: '0'}, 'probe')
+    try:
+        child, log_path = _spawn(server, tmp_path, modules, 'probe')
+        assert _wait(child) == 3
+        assert not child.forked
+        assert json.loads(log_path.read_text().splitlines()[-1])['imported_by_server'] is False
+        assert f'{FORK_ENV}=0' in (tmp_path / 'forkserver.log').read_text()
+    finally:
         server.close()

@@ -2,19 +2,21 @@
 
 Every node is its own OS process, as before; what changes is where it comes from.  Started with
 ``python -m <node module>``, each node spent most of its start importing numpy, scipy, OSQP,
-Pinocchio, PyBullet and rclpy again (3-5 CPU-s per run on top of the stepping; ``python -m
-piperack.bench.startup_bench`` measures both ways).  The launcher now starts one server per run
-(``python -m piperack.launch.forkserver MODULE...``, in its own session, with the run's environment),
-which imports the run's node modules once, freezes what it imported out of the garbage collector (so
-the children do not copy those pages by touching them), and then forks a child per request.  The
-child becomes the node: its own session, the node's log on stdout and stderr, /dev/null on stdin, the
-run directory, the run's environment with the start pipe it was sent, ``sys.argv`` of ``python -m
-<module> ...``, then ``sys.exit(<module>.main())`` with the interpreter's normal exit (atexit, the
-finalisers), as ``python -m`` would.
+Pinocchio, PyBullet and rclpy again (``python -m piperack.bench.startup_bench`` measures both ways,
+side by side).  The launcher now starts one server per run (``python -m piperack.launch.forkserver
+MODULE...``, in its own session, with the run's environment), which imports the run's node modules
+once, freezes what it imported out of the garbage collector (so the children do not copy those pages
+by touching them), and then forks a child per request.  The child becomes the node: its own session,
+the node's log on stdout and stderr, /dev/null on stdin, the run directory, the run's environment with
+the start pipe it was sent, ``sys.argv`` of ``python -m <module> ...``, its name as the process name
+(``ps -o comm``, ``pgrep``), then ``sys.exit(<module>.main())`` with the interpreter's normal exit
+(atexit, the finalisers), as ``python -m`` would.
 
 A fork is only safe from a process with one thread: should the imports have started one (a library
 without the run's single-thread BLAS settings, say), the server says so in its log and each child
-executes ``python -m <module>`` instead, which is the old way and costs the old imports.
+executes ``python -m <module>`` instead, which is the old way and costs the old imports.  So does
+every child when the launcher's environment has ``PIPERACK_FORK_NODES=0`` (the server then imports
+nothing): for comparing the two ways, and for a library that misbehaves after a fork.
 
 Parenthood: the server asks for SIGTERM when the launcher exits, its children for SIGTERM when the
 server does (piperack.runtime.parent, LAUNCHER_PID_ENV names the server to them), so a killed launcher
@@ -44,6 +46,7 @@ from typing import Any, Sequence
 from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV, end_with_launcher
 
 SERVER_FD_ENV = 'PIPERACK_FORKSERVER_FD'
+FORK_ENV = 'PIPERACK_FORK_NODES'   # '0': execute every node (python -m), as before the server (module text)
 _MAX_MESSAGE = 1 << 20   # bytes of one request (argv and environment)
 _PR_SET_NAME = 15        # linux/prctl.h: the thread's name, /proc/<pid>/comm (15 bytes)
 REPLY_TIMEOUT_S = 30.0   # for the server's first answer, which waits for its imports
@@ -230,9 +233,11 @@ def main(argv: list[str] | None = None) -> int:
     modules = list(sys.argv[1:] if argv is None else argv)
     sock = socket.socket(fileno=int(os.environ.pop(SERVER_FD_ENV)))
     end_with_launcher()
-    unsafe = preload(modules)
-    can_fork = not unsafe
+    can_fork = os.environ.get(FORK_ENV, '1') != '0'
     if not can_fork:
+        print(f'forkserver: {FORK_ENV}=0: every node executes python -m <module>', file=sys.stderr)
+    elif unsafe := preload(modules):
+        can_fork = False
         print(f'forkserver: the imports started threads ({", ".join(f"{t} {n}" for t, n in unsafe.items())}): a '
               f'fork would lose them, so every node executes python -m <module> instead (its imports again)',
               file=sys.stderr)
