@@ -153,16 +153,18 @@ class Supervisor:
     def stop_all(self, grace_s: float = 5.0) -> dict[str, int]:
         """Stop every node (reverse start order), the recorder after the others have exited: it takes
         what they sent last from its queues while they shut down (SIGINT ends its spinning at once);
-        returns name -> exit code."""
-        running = [p for p in reversed(self.processes) if p.returncode is None]
-        self._stop([p for p in running if p.name not in STOPPED_LAST], grace_s)
-        self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
-        for p in self.processes:
-            p.log.close()
-        codes = {p.name: p.popen.wait() for p in self.processes}
-        if self._server is not None:
-            self._server.close()
-        return codes
+        returns name -> exit code.  Then the fork server ends (whatever happened: a node it leaves
+        behind gets SIGTERM as the server exits, piperack.launch.forkserver)."""
+        try:
+            running = [p for p in reversed(self.processes) if p.returncode is None]
+            self._stop([p for p in running if p.name not in STOPPED_LAST], grace_s)
+            self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
+            for p in self.processes:
+                p.log.close()
+            return {p.name: p.popen.wait() for p in self.processes}
+        finally:
+            if self._server is not None:
+                self._server.close()
 
     @staticmethod
     def _stop(running: list[NodeProcess], grace_s: float) -> None:
