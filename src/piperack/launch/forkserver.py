@@ -49,7 +49,7 @@ SERVER_FD_ENV = 'PIPERACK_FORKSERVER_FD'
 FORK_ENV = 'PIPERACK_FORK_NODES'   # '0': execute every node (python -m), as before the server (module text)
 _MAX_MESSAGE = 1 << 20   # bytes of one request (argv and environment)
 _PR_SET_NAME = 15        # linux/prctl.h: the thread's name, /proc/<pid>/comm (15 bytes)
-REPLY_TIMEOUT_S = 30.0   # for the server's first answer, which waits for its imports
+REPLY_TIMEOUT_S = 60.0   # for an answer (the first waits for the imports): RunParams' default start-up bound
 
 
 @dataclass(frozen=True)
