@@ -3,9 +3,10 @@ through the router), clients without (or with wrong) credentials, and the Zenoh 
 restarted, all during one lockstep Case-1 run whose bridge is a client of that router.  The router
 requires user/password (config/zenoh/router_usrpwd.json5, docs/ZENOH.md); the bridge and the garbage
 client present the example's credentials, the unauthorised clients are refused.  The ROS side never
-stalls and nothing gets into the ROS graph (zenoh_to_ros is empty by default): the run's series equal
-an undisturbed run's bit for bit, every step of it (the reference: the same chain of core calls in one
-process, piperack.launch.inprocess, bit-identical to a lockstep run: tests/system/test_determinism.py)."""
+stalls and nothing gets into the ROS graph (zenoh_to_ros is empty by default): the run's series (the
+plant's truth and the MPC's commands) equal an undisturbed run's bit for bit, every step of it (the
+reference: the same chain of core calls in one process, piperack.launch.inprocess, bit-identical to
+a lockstep run: tests/system/test_determinism.py)."""
 from __future__ import annotations
 
 import os
@@ -27,6 +28,7 @@ GARBAGE_KEYS = ('rover/wheel_torques', 'arm/joint_torques', 'mpc/stabilizing_for
                 'launcher/start', 'diagnostics', 'joint_states')
 GARBAGE = (b'', b'\xff\x00garbage', bytes(range(256)) * 4, b'{"effort": [1e9, 1e9]}')
 PHYSICAL = ('t', 'theta', 'theta_dot', 'tau_w1_applied', 'tau_w2_applied', 'ee_x', 'ee_y', 'ee_z')
+COMMANDS = ('t', 'u_fp', 'u_tau1', 'u_tau2')   # the MPC's u, step for step
 ROUTER_CONFIG = 'config/zenoh/router_usrpwd.json5'   # its dictionary file is relative to the repository
 CLIENT_CONFIG = str(ROOT / 'config' / 'zenoh' / 'client_usrpwd.json5')
 # The run outlasts the wall-time sequence below (sprays, refused sessions, router down 0.5 s and back)
@@ -94,8 +96,13 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     s = run.summary
     truth = run.series['truth']
     n = len(truth['t'])
-    clean = run_inprocess(CASE1, duration=float(truth['t'][-1])).series['truth']   # the undisturbed run
-    identical = len(clean['t']) >= n and all(np.array_equal(truth[k], clean[k][:n]) for k in PHYSICAL)
+    undisturbed = run_inprocess(CASE1, duration=float(truth['t'][-1])).series
+    clean = undisturbed['truth']
+    mpc, clean_mpc = run.series['mpc'], undisturbed['mpc']
+    m = len(mpc['t'])   # the MPC's answers the launcher collected when the test stopped the run
+    identical = (len(clean['t']) >= n and all(np.array_equal(truth[k], clean[k][:n]) for k in PHYSICAL)
+                 and 0 < m <= len(clean_mpc['t'])
+                 and all(np.array_equal(mpc[k], clean_mpc[k][:m]) for k in COMMANDS))
     stalls = s['lockstep_timeouts'] + s['watchdog_holds']
     # Stopped by the test: exit 130 and the summary says so; a dead bridge would have ended it first (1).
     stopped = run.returncode == 130 and s['error'] == 'interrupted (Ctrl-C)'
@@ -104,14 +111,15 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
                 '--bridge run (router with user/password access control)',
                 'unauthorised access refused; the ROS side never stalls',
                 f'refused: no credentials {refused[0]}, wrong password {refused[1]}; the bridge (authorised) ran until '
-                f'the test stopped the run: {stopped}; all {n} steps bit-identical to the undisturbed run: {identical}',
+                f'the test stopped the run: {stopped}; all {n} steps and {m} MPC commands bit-identical to the '
+                f'undisturbed run: {identical}',
                 '0 periods (no degradation)', 'none on the ROS side', ok and all(refused))
     reliability('bridge / network', f'{puts} garbage puts on the ROS topics\' Zenoh keys, and the Zenoh router '
                 f'killed (by sim {down_at:.1f} s) and restarted 0.5 s later, during a --bridge run (bridge a client '
                 'of the router)',
                 'the ROS side never stalls; nothing injected into the ROS graph',
                 f'all during the run: {during}; exit {run.returncode} (stopped by the test, bridge alive); '
-                f'all {n} steps bit-identical to the undisturbed run: '
+                f'all {n} steps and {m} MPC commands bit-identical to the undisturbed run: '
                 f'{identical}; lockstep timeouts + watchdog holds: {stalls}; commands rejected by the plant: '
                 f'{s["commands_rejected"]}', '0 periods (no degradation)', 'none on the ROS side', ok)
     assert ok and all(refused), (during, run.returncode, s['error'], identical, stalls, s['commands_rejected'], refused)

@@ -165,9 +165,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             cmd = mpc.step(rs.x, rs.geometry)
             u1, tau1, tau2 = cmd.u
             t1 = clock()
-            rows['mpc'].append({'t': t, 'theta': rs.theta, 'solve_ms': 1e3 * cmd.solve_time_s,
-                                'iterations': float(cmd.iterations),
-                                'status': cmd.status_code})
+            rows['mpc'].append({'t': t, 'theta': rs.theta, 'u_fp': float(u1), 'u_tau1': float(tau1),
+                                'u_tau2': float(tau2), 'solve_ms': 1e3 * cmd.solve_time_s,
+                                'iterations': float(cmd.iterations), 'status': cmd.status_code})
 
             if trajectory is not None:
                 if posture is None:   # as arm_controller_node: built at the first step
