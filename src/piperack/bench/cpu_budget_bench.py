@@ -3,12 +3,13 @@
 Measured from outside, the same way for any source tree (this one and, with
 ``PIPERACK_REFERENCE_TREE=/path/to/an/older/checkout``, a reference beside it in the same run): the
 benchmark starts ``piperack run config/case2_inspection.yaml`` with that tree's sources and polls
-/proc for the CPU time (user + system, all threads) of each node process and of the launcher.  Two
-runs per tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the
-difference of their steps is the CPU per control step, without the start-up (model loads, the plan,
-discovery).  Also the wall time of each long run (the lockstep run's real-time factor).  Columns
-``<tree>_observers``: the same tree with the observers that stay on in a monitored run, the recorder
-(``--bag-dir``, with its viewer topics where the tree writes them) and the Zenoh bridge (``--bridge``).
+/proc for the CPU time (user + system, all threads) of each node process, of the launcher and of its
+fork server (piperack.launch.forkserver; the run's nodes.json names the forked nodes).  Two runs per
+tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the difference
+of their steps is the CPU per control step, without the start-up (model loads, the plan, discovery).
+Also the wall time of each long run (the lockstep run's real-time factor).  Columns ``<tree>_observers``:
+the same tree with the observers that stay on in a monitored run, the recorder (``--bag-dir``, with its
+viewer topics where the tree writes them) and the Zenoh bridge (``--bridge``).
 """
 from __future__ import annotations
 
