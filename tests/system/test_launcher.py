@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import yaml
 
 from piperack.cli import run_cmd
 from piperack.launch.supervisor import FORKSERVER_LOG
@@ -225,3 +226,20 @@ def test_a_node_started_by_hand_in_the_domain_is_found_and_no_node_of_the_run_jo
     assert [p.stem for p in logs] == ['arm_controller_node', 'mpc_node', 'plant_node']
     for log in logs:
         assert 'the launcher did not start the run' in log.read_text(), log
+
+
+def test_a_plant_whose_launcher_never_starts_it_says_where_the_start_is_stuck(tmp_path):
+    """A plant whose run names a launcher waits for its /launcher/start (latched); without it the plant
+    gives up after run.startup_timeout_s naming every missing edge and, for the start, which step failed:
+    here the launcher's writer was never discovered (as against matched with its sample not received)."""
+    params = yaml.safe_load(scenario(CASE1).read_text())
+    params['/**']['ros__parameters']['run'].update(nodes=['plant_node', 'piperack_launcher'], startup_timeout_s=2.0)
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(params))
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain(27)), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    out = subprocess.run([sys.executable, '-m', 'piperack.nodes.plant_node', '--ros-args', '-r', '__node:=plant_node',
+                          '--params-file', str(path)], env=env, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    log = out.stdout + out.stderr
+    assert out.returncode == 1, log
+    assert 'TimeoutError: graph not connected after 2 s' in log
+    assert 'piperack_launcher -> /launcher/start (its writer not discovered)' in log

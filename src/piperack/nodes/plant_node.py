@@ -107,7 +107,7 @@ class PlantNode(common.PiperackNode):
         self.create_subscription(JointState, interface.ARM_TORQUES, self._on_arm, common.RELIABLE)
         self.origin = {key: OriginRule(node) for key, (_, node) in COMMANDS.items()}
         self.started = interface.LAUNCHER not in self.run_params.nodes
-        self.create_subscription(Empty, interface.START, self._on_start, common.LATCHED)
+        self.sub_start = self.create_subscription(Empty, interface.START, self._on_start, common.LATCHED)
 
         # Valid commands by stamp: with the plant a period ahead, the answers to t_(k-1) and t_k can both
         # be in before step k takes the first.
@@ -280,6 +280,16 @@ class PlantNode(common.PiperackNode):
                                 reason=reason, steps=self.k, **self.counters)
         executor.spin()
 
+    def _start_writer(self) -> str:
+        """Where the launcher's start is stuck, as this plant sees it: its writer not discovered (DDS
+        discovery), discovered but not matched (QoS), or matched with its latched sample not received
+        (delivery; a launcher publishes it once it sees the graph connected)."""
+        found = len(self.get_publishers_info_by_topic(self.resolve_topic_name(interface.START)))
+        matched = self.sub_start.get_publisher_count()
+        if not found:
+            return 'its writer not discovered'
+        return f'its writer discovered and {"matched, its sample not received" if matched else "not matched"}'
+
     def _wait_for_graph(self, executor: LeanExecutor) -> None:
         """Until every contract edge from this plant to the run's nodes is discovered and matched."""
         running = set(self.run_params.nodes) or set(interface.REQUIRED_NODES)
@@ -299,7 +309,7 @@ class PlantNode(common.PiperackNode):
                 if pub in running and pub not in {w.node for w in self._writers(topic)}:
                     missing.append(f'{pub} -> {topic}')
             if not self.started:
-                missing.append(f'{interface.LAUNCHER} -> /launcher/start')
+                missing.append(f'{interface.LAUNCHER} -> /launcher/start ({self._start_writer()})')
             if not missing:
                 return
             if time.monotonic() > deadline:
