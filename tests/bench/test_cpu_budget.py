@@ -23,13 +23,3 @@ def test_report_section_gives_every_process_and_the_ratio_to_the_reference():
     assert '| total | 10 | 32 | 3.20 |' in text
     assert '`reference` = commit bbb2222' in text
     assert 'not run' in '\n'.join(report._cpu_budget({}))
-
-
-def test_a_node_is_named_by_the_runs_nodes_file_before_its_command_line(tmp_path):
-    """A forked node has its fork server's command line: the run's nodes.json names it."""
-    (tmp_path / 'nodes.json').write_text('{"mpc_node": {"pid": %d, "log": "x", "restarts": 0}}' % os.getpid())
-    nodes = cpu_budget_bench._node_pids(tmp_path)
-    assert nodes == {os.getpid(): 'mpc_node'}
-    name, cpu = cpu_budget_bench._process_cpu(os.getpid(), nodes)
-    assert name == 'mpc_node' and cpu > 0.0
-    assert cpu_budget_bench._node_pids(tmp_path / 'absent') == {}

@@ -19,7 +19,6 @@ import pytest
 import yaml
 
 from piperack.cli import run_cmd
-from piperack.launch.supervisor import FORKSERVER_LOG
 
 from system_helpers import ROOT, Run, command, domain, piperack_run, scenario
 
@@ -222,7 +221,7 @@ def test_a_node_started_by_hand_in_the_domain_is_found_and_no_node_of_the_run_jo
     assert run.returncode == 1, run.stdout + run.stderr
     assert 'is in use by another run (found mpc_node)' in run.stderr
     assert (tmp_path / f'piperack-fastdds-{os.getuid()}.xml').is_file()
-    logs = sorted(p for p in (run.run_dir / 'logs').glob('*.log') if p.name != FORKSERVER_LOG)
+    logs = sorted((run.run_dir / 'logs').glob('*.log'))
     assert [p.stem for p in logs] == ['arm_controller_node', 'mpc_node', 'plant_node']
     for log in logs:
         assert 'the launcher did not start the run' in log.read_text(), log

@@ -3,13 +3,12 @@
 Measured from outside, the same way for any source tree (this one and, with
 ``PIPERACK_REFERENCE_TREE=/path/to/an/older/checkout``, a reference beside it in the same run): the
 benchmark starts ``piperack run config/case2_inspection.yaml`` with that tree's sources and polls
-/proc for the CPU time (user + system, all threads) of each node process, of the launcher and of its
-fork server (piperack.launch.forkserver; the run's nodes.json names the forked nodes).  Two runs per
-tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the difference
-of their steps is the CPU per control step, without the start-up (model loads, the plan, discovery).
-Also the wall time of each long run (the lockstep run's real-time factor).  Columns ``<tree>_observers``:
-the same tree with the observers that stay on in a monitored run, the recorder (``--bag-dir``, with its
-viewer topics where the tree writes them) and the Zenoh bridge (``--bridge``).
+/proc for the CPU time (user + system, all threads) of each node process and of the launcher.  Two
+runs per tree, of ``SHORT_S`` and ``LONG_S`` of sim time: the difference of their CPU divided by the
+difference of their steps is the CPU per control step, without the start-up (model loads, the plan,
+discovery).  Also the wall time of each long run (the lockstep run's real-time factor).  Columns
+``<tree>_observers``: the same tree with the observers that stay on in a monitored run, the recorder
+(``--bag-dir``, with its viewer topics where the tree writes them) and the Zenoh bridge (``--bridge``).
 """
 from __future__ import annotations
 
@@ -30,39 +29,24 @@ SHORT_S, LONG_S = 4.0, 16.0
 QUICK_SHORT_S, QUICK_LONG_S = 2.0, 6.0
 POLL_S = 0.2
 LAUNCHER = 'piperack_launcher'
-FORKSERVER = 'forkserver'
 DOMAIN = 88
 
 
-def _process_cpu(pid: int, nodes: dict[int, str] | None = None) -> tuple[str | None, float]:
-    """(node name, 'piperack_launcher', 'forkserver' or None, CPU seconds) of one process from /proc:
-    a node by its pid in ``nodes`` (the run's nodes.json: a node forked by the run's fork server has the
-    server's command line), or by ``-m piperack.nodes.<name>`` (a tree whose nodes are executed)."""
+def _process_cpu(pid: int) -> tuple[str | None, float]:
+    """(node name or 'piperack_launcher' or None, CPU seconds) of one process from /proc."""
     try:
         with open(f'/proc/{pid}/cmdline', 'rb') as f:
             argv = f.read().split(b'\0')
         cpu = process_cpu_s(pid)
     except OSError:
         return None, 0.0
-    if nodes and pid in nodes:
-        return nodes[pid], cpu
     name = None
     for i, arg in enumerate(argv[:-1]):
         if arg == b'-m' and argv[i + 1].startswith(b'piperack.nodes.'):
             name = argv[i + 1].decode().rsplit('.', 1)[1]
-        elif arg == b'-m' and argv[i + 1] == b'piperack.launch.forkserver':
-            name = FORKSERVER
         elif arg == b'-m' and argv[i + 1] == b'piperack.cli.main' and b'run' in argv:
             name = LAUNCHER
     return name, cpu
-
-
-def _node_pids(run_dir: Path) -> dict[int, str]:
-    """pid -> node name from the run's nodes.json ({} before it is written)."""
-    try:
-        return {entry['pid']: name for name, entry in json.loads((run_dir / 'nodes.json').read_text()).items()}
-    except (OSError, ValueError, KeyError, TypeError):
-        return {}
 
 
 def _descendants(root: int) -> set[int]:
@@ -97,9 +81,8 @@ def run_case(tree: Path, duration: float, workdir: Path, domain: int, extra: tup
     reader = threading.Thread(target=lambda: output.extend(proc.stdout), daemon=True)
     reader.start()
     while proc.poll() is None:
-        nodes = _node_pids(run_dir)
         for pid in _descendants(proc.pid):
-            name, cpu = _process_cpu(pid, nodes)
+            name, cpu = _process_cpu(pid)
             if name is not None:
                 last[pid] = (name, cpu)
         time.sleep(POLL_S)

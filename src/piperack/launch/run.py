@@ -28,7 +28,6 @@ from piperack.core.config import ConfigError, build
 from piperack.deploy.spec import dds_environment
 from piperack.launch import report
 from piperack.launch import scenario as scn
-from piperack.launch.forkserver import ForkServerLost
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
 from piperack.launch.prepare import RunOptions, default_domain, default_run_dir, prepare, resolve_deployment
 from piperack.launch.restart import Restarter, check_restart
@@ -81,7 +80,7 @@ def run(options: RunOptions) -> RunResult:
     else:
         domain = options.domain_id if options.domain_id is not None else default_domain()
         env = isolated_env(domain, run_dir)
-    supervisor = Supervisor(run_dir, env, namespace, [interface.NODE_MODULES[n] for n in local_nodes])
+    supervisor = Supervisor(run_dir, env, namespace)
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
@@ -109,7 +108,7 @@ def run(options: RunOptions) -> RunResult:
                 monitor.start_run()
             follow(monitor, supervisor, params, options, interrupted, say, restarter,
                     lambda: cpu_marks.setdefault('stepping', cpu_seconds(supervisor, cpu_start)))
-        except (RunFailed, ForkServerLost) as exc:
+        except RunFailed as exc:
             message, code = str(exc), EXIT_FAILED
         except KeyboardInterrupt:
             message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED

@@ -1,8 +1,5 @@
 """Process supervision: every node its own OS process, its own log file, an isolated ROS domain.
 
-The node processes are forked by the run's fork server (piperack.launch.forkserver), which has imported
-their libraries once; each is started as ``python -m <node module>`` would be.
-
 Children run in their own session (a Ctrl-C in the terminal reaches the launcher only, which then
 stops the nodes in reverse start order: SIGINT, then SIGTERM, then SIGKILL after a grace period).
 """
@@ -11,19 +8,20 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Sequence
+from typing import IO, Any
 
 from piperack import interface
-from piperack.launch.forkserver import ForkedProcess, ForkServer
 from piperack.runtime.dds import local_dds_environment, names_a_profile
+from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
 
 NODES_FILE = 'nodes.json'
-FORKSERVER_LOG = 'forkserver.log'
 # Stopped once every other node has exited: the recorder records what the others publish.
 STOPPED_LAST = frozenset({interface.RECORDER})
 
@@ -64,7 +62,7 @@ def describe_exit(code: int) -> str:
 @dataclass
 class NodeProcess:
     name: str
-    popen: ForkedProcess
+    popen: subprocess.Popen
     log_path: Path
     log: IO[bytes]
 
@@ -113,31 +111,30 @@ class StartGate:
 
 
 class Supervisor:
-    def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '', modules: Sequence[str] = ()) -> None:
-        """``modules``: the node modules the fork server imports before its first fork (the run's)."""
+    def __init__(self, run_dir: Path, env: dict[str, str], namespace: str = '') -> None:
         self.run_dir = run_dir
         self.env = env
         self.namespace = namespace   # '' or '/robot1' (piperack.interface.check_namespace)
-        self.modules = tuple(modules)
         self.processes: list[NodeProcess] = []
-        self._server: ForkServer | None = None
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
 
     def start(self, name: str, module: str, params_file: Path, gate: StartGate | None = None) -> NodeProcess:
         """Start node ``name`` (``python -m module``) on the scenario file; through ``gate`` it waits
         for :meth:`StartGate.open` before joining the ROS domain."""
-        if self._server is None:
-            self._server = ForkServer(self.modules, self.env, self.run_dir, self.run_dir / 'logs' / FORKSERVER_LOG)
         log_path = self.run_dir / 'logs' / f'{name}.log'
         log = log_path.open('wb')
-        argv = ['--ros-args', '-r', f'__node:={name}', '--params-file', str(params_file)]
+        cmd = [sys.executable, '-m', module, '--ros-args', '-r', f'__node:={name}',
+               '--params-file', str(params_file)]
         if self.namespace:
             # Every contract topic is relative; rclpy's TimeSource subscribes to the absolute /clock.
-            argv += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
-        popen = self._server.spawn(name, module, argv, self.env, self.run_dir, log.fileno(),
-                                   gate.read_fd if gate is not None else None)
+            cmd += ['-r', f'__ns:={self.namespace}', '-r', f'/clock:={self.namespace}/clock']
+        env = {**self.env, LAUNCHER_PID_ENV: str(os.getpid())}
         if gate is not None:
+            env[START_FD_ENV] = str(gate.read_fd)
             gate.waiting += 1
+        popen = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                                 cwd=self.run_dir, start_new_session=True,
+                                 pass_fds=(gate.read_fd,) if gate is not None else ())
         proc = NodeProcess(name, popen, log_path, log)
         self.processes.append(proc)
         return proc
@@ -153,18 +150,13 @@ class Supervisor:
     def stop_all(self, grace_s: float = 5.0) -> dict[str, int]:
         """Stop every node (reverse start order), the recorder after the others have exited: it takes
         what they sent last from its queues while they shut down (SIGINT ends its spinning at once);
-        returns name -> exit code.  Then the fork server ends (whatever happened: a node it leaves
-        behind gets SIGTERM as the server exits, piperack.launch.forkserver)."""
-        try:
-            running = [p for p in reversed(self.processes) if p.returncode is None]
-            self._stop([p for p in running if p.name not in STOPPED_LAST], grace_s)
-            self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
-            for p in self.processes:
-                p.log.close()
-            return {p.name: p.popen.wait() for p in self.processes}
-        finally:
-            if self._server is not None:
-                self._server.close()
+        returns name -> exit code."""
+        running = [p for p in reversed(self.processes) if p.returncode is None]
+        self._stop([p for p in running if p.name not in STOPPED_LAST], grace_s)
+        self._stop([p for p in running if p.name in STOPPED_LAST], grace_s)
+        for p in self.processes:
+            p.log.close()
+        return {p.name: p.popen.wait() for p in self.processes}
 
     @staticmethod
     def _stop(running: list[NodeProcess], grace_s: float) -> None:
