@@ -309,10 +309,12 @@ class PlantNode(common.PiperackNode):
                 if pub in running and pub not in {w.node for w in self._writers(topic)}:
                     missing.append(f'{pub} -> {topic}')
             if not self.started:
-                missing.append(f'{interface.LAUNCHER} -> /launcher/start ({self._start_writer()})')
+                missing.append(f'{interface.LAUNCHER} -> /launcher/start')
             if not missing:
                 return
             if time.monotonic() > deadline:
+                if not self.started:
+                    missing[-1] += f' ({self._start_writer()})'
                 raise TimeoutError(f'graph not connected after {self.run_params.startup_timeout_s:.0f} s: '
                                    f'{", ".join(missing)}')
             executor.spin_once(timeout_sec=0.05)
