@@ -284,10 +284,9 @@ class PlantNode(common.PiperackNode):
         """Where the launcher's start is stuck, as this plant sees it: its writer not discovered (DDS
         discovery), discovered but not matched (QoS), or matched with its latched sample not received
         (delivery; a launcher publishes it once it sees the graph connected)."""
-        found = len(self.get_publishers_info_by_topic(self.resolve_topic_name(interface.START)))
-        matched = self.sub_start.get_publisher_count()
-        if not found:
+        if interface.LAUNCHER not in {w.node for w in self._writers(interface.START)}:
             return 'its writer not discovered'
+        matched = self.sub_start.get_publisher_count() > 0
         return f'its writer discovered and {"matched, its sample not received" if matched else "not matched"}'
 
     def _wait_for_graph(self, executor: LeanExecutor) -> None:
