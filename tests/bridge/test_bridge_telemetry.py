@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import io
 import threading
+import time
 
 import pytest
 from rosbags.typesys import Stores, get_typestore
@@ -52,6 +53,8 @@ def test_discovers_decodes_and_reports_unknown_types(fake_bridge):
     client = TelemetryClient(session, (), on_sample, events.append)
     wait_for(lambda: len(client.snapshot()) == 2, 10, 'two routes discovered')
 
+    before = time.time()
+
     def received_all_three() -> bool:
         bridge.put('probe/force', vector3(1.25))
         bridge.put('custom/thing', b'\x00\x01\x00\x00')
@@ -65,6 +68,9 @@ def test_discovers_decodes_and_reports_unknown_types(fake_bridge):
     session.close()
     assert samples[0]['topic'] == '/probe/force' and samples[0]['type'] == VECTOR3
     assert samples[0]['msg'] == {'x': 1.25, 'y': 2.0, 'z': -3.5}
+    # the publisher's stamp (its session stamps every put; read as a datetime, to the microsecond), between
+    # the first put and the reception
+    assert before - 1e-6 <= samples[0]['sent'] <= samples[0]['t']
     assert any('unknown type foo_msgs/msg/Bar for /custom/thing' in e for e in events)
     assert any('cannot decode /probe/force' in e for e in events)  # the truncated payload
     assert states['/custom/thing'].count > 0 and not states['/custom/thing'].decodable

@@ -170,8 +170,11 @@ class TelemetryClient:
             state.last = plain
             stamp = plain.get('header', {}).get('stamp') if isinstance(plain, dict) else None
             state.last_stamp = stamp['sec'] + 1e-9 * stamp['nanosec'] if stamp else None
+            # 'sent': the publisher's Zenoh timestamp (our bridge's: reception from ROS), unlike 't' not
+            # delayed by this process's own scheduling
+            sent = None if sample.timestamp is None else sample.timestamp.get_time().timestamp()
             self.on_sample({'topic': state.topic, 'key': key, 'type': state.ros_type, 'zid': state.zid,
-                            't': now, 'msg': plain})
+                            't': now, 'sent': sent, 'msg': plain})
 
     def _event(self, text: str) -> None:
         with self.lock:
