@@ -10,9 +10,9 @@ import pytest
 from piperack import resources
 from piperack.core import config
 from piperack.core import model as rm
+from piperack.core.arm_params import ArmReferenceParams, HybridParams
 from piperack.core.arm_reference import (
     ArmReferenceError,
-    ArmReferenceParams,
     balanced_rover,
     build_arm_reference,
     build_for_balanced_rover,
@@ -21,7 +21,7 @@ from piperack.core.arm_reference import (
 )
 from piperack.core.avoidance import AvoidanceParams, build_skeleton, clearances
 from piperack.core.case2 import plan_case2
-from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
+from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.params import PipeParams
 from piperack.core.stabilization_task import StabilizationRequest
 

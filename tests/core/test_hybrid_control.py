@@ -10,22 +10,20 @@ import pytest
 from scipy.linalg import cho_factor, cho_solve
 
 from piperack.core import model as rm
+from piperack.core.arm_params import HybridParams, StabilizationParams, load_hybrid_params
 from piperack.core.arm_reference import ArmReference, rover_pose
 from piperack.core.avoidance import avoidance_torques
 from piperack.core.config import ConfigError
 from piperack.core.hybrid_control import (
     HybridController,
-    HybridParams,
     HybridState,
     cosine_step,
-    load_hybrid_params,
     selection_matrix,
 )
 from piperack.core.model import REST_CONFIGURATION
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (
-    StabilizationParams,
     StabilizationRequest,
     arm_moment,
     contact_force_change,

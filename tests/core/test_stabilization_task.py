@@ -5,12 +5,12 @@ import pinocchio as pin
 import pytest
 
 from piperack.core import model as rm
+from piperack.core.arm_params import StabilizationParams
 from piperack.core.arm_reference import rover_pose
 from piperack.core.hybrid_control import HybridController, selection_matrix
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (
-    StabilizationParams,
     StabilizationRequest,
     arm_moment,
     contact_force_change,

@@ -1,6 +1,9 @@
 """Scenario loading, --set resolution and strict validation (piperack.launch.scenario), no processes."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from piperack import resources
@@ -58,3 +61,24 @@ def test_effective_file_round_trips(tmp_path):
     again = scn.load_scenario(path)
     assert again.run_params().duration == 1.5
     assert again.blocks == s.blocks
+
+
+def test_checking_a_scenario_imports_no_node_and_nothing_they_run_with():
+    """A launcher checks every section of every node (with the bridge, recorder and Foxglove blocks of
+    --bridge, --bag-dir, --foxglove) from the parameters' modules alone: none of the nodes' modules, nor
+    rclpy, OSQP, SciPy, PyBullet, rosbags or zenoh, is imported for it."""
+    code = '''
+import sys
+from piperack import interface, resources
+from piperack.launch import scenario as scn
+for name in ('case1_stabilization.yaml', 'case2_inspection.yaml', 'case2_nominal.yaml', 'arm_assist.yaml'):
+    s = scn.load_scenario(resources.config_path(name))
+    for node in (interface.RECORDER, interface.BRIDGE, interface.FOXGLOVE):
+        s.blocks.setdefault(node, {})
+    scn.validate(s)
+heavy = ('rclpy', 'osqp', 'scipy', 'pybullet', 'rosbags', 'zenoh', *interface.NODE_MODULES.values())
+print(sorted(m for m in heavy if m in sys.modules))
+'''
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]'

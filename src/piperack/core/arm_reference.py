@@ -42,6 +42,7 @@ import pinocchio as pin
 from scipy import sparse
 
 from piperack.core import geometry
+from piperack.core.arm_params import ArmReferenceParams
 from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
 from piperack.core.model import ModelData, RobotModel, create_data, ee_pose, robot_com, rover_rotation
 from piperack.core.params import PipeParams, RackParams, RoverParams
@@ -130,51 +131,6 @@ class ContactApproach:
         return TrajectorySample(t, pin.SE3(end.pose.rotation, end.pose.translation + s * z),
                                 np.concatenate([ds / self.duration * z, zero]),
                                 np.concatenate([dds / self.duration ** 2 * z, zero]), end.frame)
-
-
-@dataclass(frozen=True)
-class ArmReferenceParams:
-    """Weights, limits and tolerances of the sequential IK (docs/ARM_REFERENCE.md)."""
-
-    period: float = 0.01                 # Ts, the control period [s]
-    rotation_weight: float = 0.5         # rho [m]: 1 rad of orientation error weighs as rho metres
-    velocity_weight: float = 1.0e-4      # w_v: minimum joint speed [m^2/rad^2]
-    smoothness_weight: float = 1.0e-3    # w_s: change of q' between ticks [m^2/rad^2]
-    velocity_limit: float = 1.57         # v_max [rad/s]; 0 = the URDF limits
-    acceleration_limit: float = 10.0     # a_max: |q'_k - q'_(k-1)| <= a_max Ts, braking before limits [rad/s^2]
-    limit_margin: float = 0.0            # kept inside the joint position limits [rad]
-    safe_distance: float = 0.035         # d_safe: target clearance of every pair [m] (d0 + 0.005)
-    activation_distance: float = 0.20    # clearance rows bounded below this distance [m]
-    max_rows: int = 48                   # at most this many (the nearest) clearance rows per tick
-    limit_band: float = 0.15             # joint-limit avoidance acts in this fraction of each half-range
-    limit_weight: float = 1.0e-2         # w_l [m^2/rad^2]
-    limit_speed: float = 0.3             # inward joint speed it asks for at the limit [rad/s]
-    rover_settle_s: float = 3.0          # balanced rover: theta_0 -> 0 in this time (build_for_rover) [s]
-    # Contact stage after the plan: the probe onto the inspected pipe in this time; 0 = none [s].
-    contact_s: float = 0.0
-    contact_safe_distance: float = 0.032  # d_safe of the link - inspected pipe rows in the contact stage [m]
-    tolerance: float = 1.0e-5            # OSQP eps_abs = eps_rel (constraints in m, scaled by Ts)
-    position_tolerance: float = 0.01     # largest allowed |p_ref - p_plan| on the way [m]
-    orientation_tolerance: float = 0.03  # largest allowed angle of R_plan^T R_ref on the way [rad]
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first parameter out of its range."""
-        for name in ('period', 'rotation_weight', 'position_tolerance', 'orientation_tolerance',
-                     'acceleration_limit', 'rover_settle_s'):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
-        if self.max_rows < 1 or not 0.0 < self.limit_band <= 1.0:
-            raise ValueError(f'need max_rows >= 1 and 0 < limit_band <= 1, got {self.max_rows}, {self.limit_band}')
-        for name in ('velocity_weight', 'smoothness_weight', 'velocity_limit', 'limit_margin', 'limit_weight',
-                     'limit_speed', 'tolerance', 'contact_s'):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
-        if not 0.0 < self.safe_distance < self.activation_distance:
-            raise ValueError(f'need 0 < safe_distance < activation_distance, got {self.safe_distance}, '
-                             f'{self.activation_distance}')
-        if self.contact_s > 0.0 and not 0.0 < self.contact_safe_distance <= self.safe_distance:
-            raise ValueError(f'need 0 < contact_safe_distance <= safe_distance, got {self.contact_safe_distance}, '
-                             f'{self.safe_distance}')
 
 
 @dataclass(frozen=True)
@@ -268,19 +224,18 @@ def _dense_csc(M: np.ndarray) -> sparse.csc_matrix:
                              shape=(m, n))
 
 
-def _upper_csc(M: np.ndarray) -> sparse.csc_matrix:
-    n = M.shape[0]
+def _upper_pattern(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the upper triangle of an n x n matrix in CSC order (column by column)."""
     rows, cols = np.triu_indices(n)
     order = np.lexsort((rows, cols))
-    rows, cols = rows[order], cols[order]
+    return rows[order], cols[order]
+
+
+def _upper_csc(M: np.ndarray, pattern: tuple[np.ndarray, np.ndarray]) -> sparse.csc_matrix:
+    rows, cols = pattern
+    n = M.shape[0]
     indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
-    return sparse.csc_matrix((M[rows, cols], rows, indptr), shape=(n, n))
-
-
-def _upper_values(M: np.ndarray) -> np.ndarray:
-    rows, cols = np.triu_indices(M.shape[0])
-    order = np.lexsort((rows, cols))
-    return M[rows[order], cols[order]]
+    return sparse.csc_matrix((M[pattern], rows, indptr), shape=(n, n))
 
 
 class _Kinematics:
@@ -401,6 +356,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     com, com_rate = np.empty((steps + 1, 3)), np.zeros((steps + 1, 3))
     dq_prev = np.zeros(n)
     solver = None
+    upper = _upper_pattern(n)   # P's stored entries: OSQP takes the upper triangle
     min_pipe = min_self = math.inf
     worst_p = worst_r = 0.0
     binding: list[str] = []
@@ -455,10 +411,10 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         row_names = [names[i] for i in range(n)] + [names[n + i] for i in order]
         if solver is None:
             solver = osqp.OSQP()
-            solver.setup(_upper_csc(P), g, _dense_csc(G), lo, hi, verbose=False, eps_abs=params.tolerance,
+            solver.setup(_upper_csc(P, upper), g, _dense_csc(G), lo, hi, verbose=False, eps_abs=params.tolerance,
                          eps_rel=params.tolerance, max_iter=20000, polishing=False, warm_starting=True)
         else:
-            solver.update(Px=_upper_values(P), q=g, Ax=G.flatten(order='F'))
+            solver.update(Px=P[upper], q=g, Ax=G.flatten(order='F'))
         # the acceleration limit is a smoothness bound: dropped for a tick where it makes the step infeasible
         for a_max in (params.acceleration_limit, math.inf):
             lo[:n], hi[:n] = _joint_box(q, dq_prev, q_lo, q_hi, v_max, a_max, dt) * dt

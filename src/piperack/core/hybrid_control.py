@@ -28,22 +28,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import get_lapack_funcs
 
-from piperack.core import config
+from piperack.core.arm_params import HybridParams
 from piperack.core.arm_reference import ArmReference, rover_pose
-from piperack.core.avoidance import AvoidanceParams, AvoidanceResult, avoidance_torques, build_skeleton
+from piperack.core.avoidance import AvoidanceResult, avoidance_torques, build_skeleton
 from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
 from piperack.core.stabilization_task import (
     ArmMoment,
-    StabilizationParams,
     StabilizationRequest,
     arm_moment,
     contact_force_change,
@@ -53,68 +51,6 @@ from piperack.core.stabilization_task import (
 from piperack.core.trajectory import TrajectorySample
 
 FORCE_AXIS = 2  # z linear of B in [v; w] order: the probing direction
-CONFIG_SECTION = 'arm_controller'
-CONFIG_NODE = 'arm_controller_node'
-
-
-@dataclass(frozen=True)
-class HybridParams:
-    """Gains and thresholds of Section 7 (paper values by default: Sec. 8; sources in docs/ROBOT.md)."""
-
-    period: float = 0.01                 # control period Ts [s] (integrates the force error)
-    k_p: float = 270.0                   # K_P = k_p I6 [1/s^2]
-    k_d: float = 35.0                    # K_D = k_d I6 [1/s]
-    k_pf: float = 1.0                    # K_Pf [1/kg]: force error -> acceleration through Lambda
-    k_if: float = 3.0                    # K_If [1/(kg s)]
-    lambda_d_contact: float = 0.0        # lambda = 1 at or below this tip-surface distance [m]
-    lambda_d_free: float = 0.02          # lambda = 0 at or beyond this distance [m]
-    lambda_filter: float = 1.0           # lambda <- lambda + c (lambda_step - lambda); 1 = no filter
-    contact_force_on: float = 0.0        # > 0: pressing force that latches contact (lambda = 1) [N]
-    contact_force_off: float = 0.0       # the latch releases at or below this pressing force [N]
-    roll_filter: float = 1.0             # gain c of the complementary roll filter per step; 1 = raw roll
-    singular_threshold: float = 0.05     # eps on the singular values of J B^-1/2
-    max_damping: float = 1.0e-3          # mu_max^2
-    null_damping: float = 20.0           # K_Dq: joint damping of the self-motion at priority 3 [1/s]
-    posture_k_p: float = 100.0           # K_Pq toward the whole-arm reference q_ref [1/s^2]
-    posture_avoidance_start: float = 0.035  # d_start of eq. (16) while a posture reference is set [m]
-    moment_k_p: float = 100.0            # K_Ps: rover task around sigma(q_ref), stiffness [1/s^2]
-    moment_k_d: float = 20.0             # K_Ds: and damping [1/s]
-    friction_compensation: float = 0.0   # Coulomb joint friction fed forward along q'_ref [N m]
-    friction_velocity: float = 0.01      # its tanh smoothing speed [rad/s]
-    max_avoidance_acceleration: float = 100.0  # |B^-1 tau_av| clamp, per joint [rad/s^2]
-    torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
-    avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
-    stabilization: StabilizationParams = field(default_factory=StabilizationParams)
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first parameter out of its range."""
-        for name in ('period', 'k_p', 'k_d'):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
-        for name in ('k_pf', 'k_if', 'singular_threshold', 'max_damping', 'null_damping', 'torque_limit',
-                     'max_avoidance_acceleration', 'posture_k_p', 'moment_k_p',
-                     'moment_k_d', 'friction_compensation'):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
-        if not self.lambda_d_free > self.lambda_d_contact:
-            raise ValueError(f'lambda_d_free ({self.lambda_d_free}) must exceed lambda_d_contact '
-                             f'({self.lambda_d_contact})')
-        if self.friction_velocity <= 0.0:
-            raise ValueError(f'friction_velocity: must be > 0, got {self.friction_velocity}')
-        for name in ('lambda_filter', 'roll_filter'):
-            if not 0.0 < getattr(self, name) <= 1.0:
-                raise ValueError(f'{name}: must be in (0, 1], got {getattr(self, name)}')
-        if min(self.contact_force_on, self.contact_force_off) < 0.0 or (
-                self.contact_force_on > 0.0 and self.contact_force_off >= self.contact_force_on):
-            raise ValueError(f'need contact_force_on >= 0 and 0 <= contact_force_off < contact_force_on, got '
-                             f'{self.contact_force_on}, {self.contact_force_off}')
-
-
-def load_hybrid_params(path: str | Path, node: str = CONFIG_NODE) -> HybridParams:
-    """HybridParams from the ``arm_controller`` section of a ROS 2 parameter file."""
-    return config.load(HybridParams, path, node, CONFIG_SECTION)
-
-
 def cosine_step(d: float, d_contact: float, d_free: float) -> float:
     """The contact blend lambda(d) of the selection matrix, from the surface distance d.
 

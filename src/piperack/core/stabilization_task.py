@@ -37,30 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from piperack.core.arm_params import StabilizationParams
 from piperack.core.redundancy import SecondaryTask, solve_in_null_space
-
-
-@dataclass(frozen=True)
-class StabilizationParams:
-    """Gains of the priority-2 task: k_r [1/s] (requested moment -> rate of the static moment), k_d [1/s]."""
-
-    enabled: bool = True
-    k_r: float = 1.0
-    k_d: float = 4.0
-    max_acceleration: float = 20.0   # |sigma''_des| clamp [N m / s^2]
-    singular_threshold: float = 1e-3
-    max_damping: float = 1e-6
-    contact_assist: bool = False     # in contact, realise the MPC's moment through the pressing force
-    contact_min_force: float = 1.0   # the assisted pressing force never drops below this [N]
-    contact_max_change: float = 4.0  # |f_cmd - f_des| bound of the assist [N]
-    min_lever: float = 0.05          # below this lever arm the assist is off [m]
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first parameter out of its range."""
-        for name in ('k_r', 'k_d', 'max_acceleration', 'singular_threshold', 'max_damping', 'contact_min_force',
-                     'contact_max_change', 'min_lever'):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f'{name}: must be >= 0, got {getattr(self, name)}')
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Scenario files: loading, ``--set key=value`` overrides, strict validation, the effective file.
 
 A scenario is one ROS 2 parameter file (``/**`` shared block + one block per node).  Which nodes run
-is the set of node blocks present.  Every node module declares the sections it reads as
-``SECTIONS = {'section': Dataclass}``; the launcher builds every section of every node before starting
+is the set of node blocks present.  The sections each node reads are its dataclasses in
+:mod:`piperack.nodes.sections`; the launcher builds every section of every node before starting
 anything, so a typo or a wrong type fails at once, naming the file and the key.
 
 Override keys (``--set``) are dotted paths, resolved in this order:
@@ -18,7 +18,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
-import importlib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +29,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.core.config import SHARED_NODE, ConfigError
 from piperack.interface import RunParams
+from piperack.nodes.sections import NODE_SECTIONS
 
 RUN_SECTION = 'run'
 # ROS' own parameter, allowed at the top of any block.
@@ -37,12 +37,9 @@ ROS_PARAMETERS = frozenset({'use_sim_time'})
 
 
 def node_sections(node: str) -> dict[str | None, type] | None:
-    """The sections ``node`` reads (its module's SECTIONS), or None if it declares none.
-
-    Key None stands for the node's own block as one dataclass (the planner's PlannerNodeConfig); the
-    other keys are sections of the node's parameters merged with ``/**``."""
-    module = importlib.import_module(interface.NODE_MODULES[node])
-    sections = getattr(module, 'SECTIONS', None)
+    """The sections ``node`` reads (:data:`piperack.nodes.sections.NODE_SECTIONS`), or None if it declares
+    none."""
+    sections = NODE_SECTIONS.get(node)
     return dict(sections) if sections is not None else None
 
 

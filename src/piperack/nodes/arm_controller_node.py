@@ -42,14 +42,14 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import interface, resources
 from piperack.core import model as robot_model
+from piperack.core.arm_params import ArmReferenceParams, HybridParams
 from piperack.core.arm_reference import (
-    ArmReferenceParams,
     desired_position_in_world,
     hold_reference,
     plan_posture,
 )
 from piperack.core.case2 import ScenarioConfig
-from piperack.core.hybrid_control import HybridController, HybridParams, HybridState
+from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc_params import MpcParams
 from piperack.core.params import load_description
 from piperack.core.stabilization_task import StabilizationRequest
@@ -60,8 +60,6 @@ from piperack.nodes import conversions as cv
 from piperack.runtime.pairing import StampedInputs
 from piperack.runtime.watchdog import Freshness
 
-SECTIONS = {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
-            'mpc': MpcParams, 'run': RunParams}
 WATCHDOG_PERIODS = 5
 JOINTS, ODOM, WRENCH = 'joints', 'odom', 'wrench'
 

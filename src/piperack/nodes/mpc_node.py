@@ -36,7 +36,6 @@ from piperack.nodes import conversions as cv
 from piperack.runtime.pairing import StampedInputs
 from piperack.runtime.watchdog import Freshness
 
-SECTIONS = {'mpc': MpcParams, 'run': RunParams}
 JOINTS, ODOM = 'joints', 'odom'
 WATCHDOG_PERIODS = 5
 

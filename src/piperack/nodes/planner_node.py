@@ -19,12 +19,10 @@ from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from piperack import interface
-from piperack.core.case2 import PlannerNodeConfig, ScenarioConfig, plan_case2
+from piperack.core.case2 import plan_case2
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 
-# The whole node block is one PlannerNodeConfig; the shared scenario block is ScenarioConfig.
-SECTIONS = {None: PlannerNodeConfig, 'scenario': ScenarioConfig}
 RECEPTION_BATCH_S = 0.1
 
 

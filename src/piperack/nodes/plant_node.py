@@ -61,8 +61,6 @@ from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
 from piperack.sim.state_faults import StateFaults, outgoing
 
-SECTIONS = {'run': RunParams, 'plant': PlantParams, 'state_faults': StateFaults}
-
 # Wheel hold of the safe default: PD on each equivalent wheel's angle [N m/rad, N m s/rad].
 HOLD_KP = 20.0
 HOLD_KD = 0.5
