@@ -20,8 +20,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from html import escape  # XML-safe (&, <, >, quotes); xml.sax.saxutils would import urllib and http
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 from piperack import resources
 from piperack.core.params import ArmParams, Description, RackParams, RoverParams, load_description
@@ -63,7 +63,7 @@ def _geometry(kind: str, xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0), **dims) -> st
 
 
 def _link(name: str, inertial: str, visual: str = '', collision: str = '', material: str = '') -> str:
-    out = f'  <link name={quoteattr(name)}>\n{inertial}'
+    out = f'  <link name="{escape(name)}">\n{inertial}'
     if visual:
         mat = f'      <material name="{material}"/>\n' if material else ''
         out += f'    <visual>\n{visual}{mat}    </visual>\n'
@@ -75,7 +75,7 @@ def _link(name: str, inertial: str, visual: str = '', collision: str = '', mater
 def _joint(name: str, kind: str, parent: str, child: str, xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0),
            axis=None, limit: tuple[float, float, float, float] | None = None,
            friction: float | None = None) -> str:
-    out = (f'  <joint name={quoteattr(name)} type="{kind}">\n'
+    out = (f'  <joint name="{escape(name)}" type="{kind}">\n'
            f'    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
            f'    <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n')
     if axis is not None:

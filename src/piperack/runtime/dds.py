@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from html import escape  # XML-safe (&, <, >, quotes); xml.sax.saxutils would import urllib and http
 from pathlib import Path
 from typing import Mapping, MutableMapping
-from xml.sax.saxutils import escape
 
 LEASE_ANNOUNCEMENT_S = 0.5
 PROFILE_NAME = 'piperack_robot_network'
