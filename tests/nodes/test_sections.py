@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import importlib
+import importlib.util
 import typing
 
 import pytest
@@ -15,8 +15,10 @@ from piperack.nodes.sections import NODE_SECTIONS
 
 def loaded_sections(node: str) -> dict[str, str]:
     """{section: dataclass name} of every ``common.load_section(self, Cls, 'section')`` in the node's module."""
-    module = importlib.import_module(interface.NODE_MODULES[node])
-    tree = ast.parse(open(module.__file__).read())
+    spec = importlib.util.find_spec(interface.NODE_MODULES[node])   # its source, not imported
+    assert spec is not None and spec.origin is not None
+    with open(spec.origin) as source:
+        tree = ast.parse(source.read())
     found = {}
     for call in ast.walk(tree):
         if (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute) and call.func.attr == 'load_section'):
