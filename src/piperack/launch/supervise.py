@@ -90,7 +90,12 @@ def wait_connected(monitor, supervisor, running, timeout, interrupted, say) -> N
             return
         time.sleep(0.1)
     shown = '; '.join(f'{t}: {p} -> {s}' for t, p, s in missing[:6])
-    raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}')
+    # which step of discovery failed: a node absent from the graph was never discovered at all (its
+    # participant), one present lacks endpoints or their matching
+    absent = sorted(running - set(monitor.get_node_names()))
+    where = (f'not in the graph at all: {", ".join(absent)}' if absent
+             else 'every node is in the graph, some of their endpoints not discovered or not matched')
+    raise RunFailed(f'the graph did not connect within {timeout:.0f} s; missing: {shown}; {where}')
 
 
 @contextmanager
