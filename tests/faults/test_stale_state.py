@@ -23,13 +23,15 @@ TOLERATED_AT_LEAST = 0.2  # the requirement: no fall with up to 20 % of the stat
 COMMON = ('--set', f'state_faults.start={START_S}', '--set', 'state_faults.seed=3')
 SHORT_WAIT = ('--set', 'run.lockstep_timeout_s=0.05')
 CONTROLLER_WARN = 'WARN: no fresh state for more than 5 control periods'
+OUTAGE_END_S = 0.45  # 'outage': no state at all from START_S to here (15 periods: beyond the watchdog)
 # name -> (state_faults setting, sim duration, other arguments).  The 8-period delay keeps the default
 # lockstep timeout (the plant waits for the controllers' watchdog holds, so their effect does not depend
 # on the machine's speed) and runs 1.5 s (the hold must keep the rover up well past the onset).
 CASES = {**{f'loss{int(100 * p)}': (f'drop_probability={p}', DURATION_S, SHORT_WAIT) for p in LOSSES},
          'delay2': ('delay_steps=2', DURATION_S, SHORT_WAIT), 'reorder': ('reorder_probability=0.5', DURATION_S,
                                                                           SHORT_WAIT),
-         'delay8': ('delay_steps=8', 1.5, ())}
+         'delay8': ('delay_steps=8', 1.5, ()),
+         'outage': ('drop_probability=1.0', DURATION_S, (*SHORT_WAIT, '--set', f'state_faults.end={OUTAGE_END_S}'))}
 
 
 @pytest.fixture(scope='module')
@@ -110,6 +112,29 @@ def test_delayed_and_reordered_states(reliability, stale_runs):
         ok_all = ok_all and ok
         reliability(GROUP, f'{fault} (from sim {START_S} s)', expected, _measured(o), safe, 'none of the record', ok)
     assert ok_all, [stale_runs[n].stdout[-3000:] for n, _, _ in cases]
+
+
+def test_the_controllers_resume_after_a_state_outage(reliability, stale_runs):
+    """Every state lost for 15 periods: both controllers hold, then answer the states that come again.
+
+    The plant publishes /clock(t_k) before the state of t_k, so a controller whose hold answered t_k
+    must still take the state of t_k when it comes: were the hold's answer final, every later state
+    would find its period answered already and the controller would hold for the rest of the run."""
+    run = stale_runs['outage']
+    o = _outcome(run)
+    end_k = round(OUTAGE_END_S / 0.01)
+    answered = {key: set(steps(run.series[key]['t']).tolist()) for key in ('mpc', 'arm')}
+    last = int(steps(run.series['truth']['t'])[-1])
+    after = set(range(end_k, last))   # from the first state after the outage to the one before the last
+    resumed = {key: after <= got for key, got in answered.items()}
+    ok = o['exit'] == 0 and o['mpc_warn'] and o['arm_warn'] and all(resumed.values()) and not o['fell']
+    reliability(GROUP, f'no state at all from sim {START_S} s to {OUTAGE_END_S} s (15 periods), then every state again',
+                'the controllers\' watchdogs hold (WARN), then both answer every state from the first one after '
+                'the outage on; no fall',
+                f'{_measured(o)}; every step from {end_k} to {last - 1} answered again: MPC {resumed["mpc"]}, '
+                f'arm {resumed["arm"]}', 'controllers: 6 periods after the onset (their watchdog)',
+                'none of the record', ok)
+    assert ok, (resumed, run.stdout[-3000:])
 
 
 def test_state_staler_than_the_controllers_watchdog(reliability, stale_runs):

@@ -14,6 +14,11 @@ def test_inactive_or_before_the_start_sends_the_current_step():
     assert first_step(StateFaults(drop_probability=1.0), TS) == 1     # never step 0 (the handshake)
 
 
+def test_from_the_end_on_the_current_step_goes_out_again():
+    f = StateFaults(start=0.3, end=0.45, drop_probability=1.0)
+    assert [outgoing(f, TS, k) for k in (29, 30, 44, 45, 46)] == [(29,), (), (), (45,), (46,)]
+
+
 def test_drop_rate_matches_the_probability_and_depends_only_on_seed_and_step():
     f = StateFaults(drop_probability=0.2, seed=4)
     sent = [outgoing(f, TS, k) for k in range(1, 5001)]
@@ -29,7 +34,7 @@ def test_delay_and_reorder():
 
 
 @pytest.mark.parametrize('bad', [dict(drop_probability=1.5), dict(reorder_probability=-0.1),
-                                 dict(delay_steps=-1), dict(start=-1.0)])
+                                 dict(delay_steps=-1), dict(start=-1.0), dict(start=0.5, end=0.5)])
 def test_invalid_values_are_refused(bad):
-    with pytest.raises(ValueError, match=next(iter(bad))):
+    with pytest.raises(ValueError, match=list(bad)[-1]):
         StateFaults(**bad).validate()

@@ -58,7 +58,7 @@ from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.runtime.pairing import StampedInputs
-from piperack.runtime.watchdog import Freshness
+from piperack.runtime.watchdog import Freshness, held_period_answered
 
 WATCHDOG_PERIODS = 5
 JOINTS, ODOM, WRENCH = 'joints', 'odom', 'wrench'
@@ -272,7 +272,7 @@ class ArmControllerNode(common.PiperackNode):
                       self.controller.limit)
         msg = cv.joint_state_msg(now, self.arm_names, effort=tau)
         self.pub_tau.publish(msg)
-        self.answered_ns, self.answer = now, msg
+        self.answered_ns, self.answer = held_period_answered(now, self.period_ns), None
         self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
                                 'gravity-compensation hold', age_periods=f'{self.freshness.age_periods(now):.0f}')
 

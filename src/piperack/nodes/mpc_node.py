@@ -34,7 +34,7 @@ from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.runtime.pairing import StampedInputs
-from piperack.runtime.watchdog import Freshness
+from piperack.runtime.watchdog import Freshness, held_period_answered
 
 JOINTS, ODOM = 'joints', 'odom'
 WATCHDOG_PERIODS = 5
@@ -146,7 +146,7 @@ class MpcNode(common.PiperackNode):
         force = cv.wrench_msg(now, cv.WORLD_FRAME, (0.0,) * 6)
         self.pub_wheels.publish(wheels)
         self.pub_force.publish(force)
-        self.answered_ns, self.answer = now, (wheels, force)
+        self.answered_ns, self.answer = held_period_answered(now, self.period_ns), None
         self.diagnostics.report('WARN', f'no fresh state for more than {WATCHDOG_PERIODS} control periods: '
                                 'wheel brake requested from the plant, F_p = 0',
                                 age_periods=f'{self.freshness.age_periods(now):.0f}')

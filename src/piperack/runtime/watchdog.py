@@ -29,3 +29,17 @@ class Freshness:
         state once (before that the plant's own handshake and watchdog cover the start), that state is
         stale, and nothing has been answered for ``now_ns`` yet."""
         return self.last_ns is not None and self.stale(now_ns) and now_ns > answered_ns
+
+
+def held_period_answered(now_ns: int, period_ns: int) -> int:
+    """The newest period a controller counts as answered after its watchdog hold at sim time ``now_ns``.
+
+    The hold answers period t_k = ``now_ns`` only until the state of t_k comes: the plant publishes
+    /clock(t_k) before that state, so a controller usually holds on the clock and then receives the
+    state of the same period, which the control law must still answer (the plant keeps the newest
+    command of a stamp).  Counting t_k itself as answered would leave every later state's period
+    answered by the hold that came first on its clock, and the controller would hold for good.
+    States older than t_k stay unanswered.
+    """
+    return now_ns - period_ns
+

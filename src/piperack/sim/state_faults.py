@@ -2,7 +2,7 @@
 
 The plant node publishes, each control period k, the measurement of step k (/joint_states,
 /rover/odom, /probe/wrench stamped t_k).  From sim time ``start`` on, :func:`outgoing` says which
-steps' measurements go out at step k instead, in order:
+steps' measurements go out at step k instead, in order, until sim time ``end`` (0: to the end of the run):
 
 - dropped with probability ``drop_probability``: nothing goes out at step k (the controllers miss it);
 - delayed by ``delay_steps`` = d: the measurement of step k - d, stamped t_(k-d) (stale data);
@@ -25,6 +25,7 @@ class StateFaults:
     """The ``state_faults`` section of plant_node (all off by default)."""
 
     start: float = 0.0                  # sim time from which the faults apply [s]
+    end: float = 0.0                    # sim time from which they no longer apply; 0 = never [s]
     drop_probability: float = 0.0       # of each step's state
     delay_steps: int = 0                # d: control periods of staleness of every state sent
     reorder_probability: float = 0.0    # of re-sending the previous state after each step's
@@ -38,6 +39,8 @@ class StateFaults:
             raise ValueError(f'delay_steps: must be >= 0, got {self.delay_steps}')
         if self.start < 0.0:
             raise ValueError(f'start: must be >= 0, got {self.start}')
+        if self.end != 0.0 and self.end <= self.start:
+            raise ValueError(f'end: must be 0 (never) or after start ({self.start}), got {self.end}')
         if self.seed < 0:
             raise ValueError(f'seed: must be >= 0, got {self.seed}')
 
@@ -53,7 +56,7 @@ def first_step(faults: StateFaults, period: float) -> int:
 
 def outgoing(faults: StateFaults, period: float, k: int) -> tuple[int, ...]:
     """The steps whose measurements the plant sends at step k, in sending order (empty: dropped)."""
-    if not faults.active or k < first_step(faults, period):
+    if not faults.active or k < first_step(faults, period) or (faults.end > 0.0 and k >= round(faults.end / period)):
         return (k,)
     drop, reorder = np.random.default_rng((faults.seed, k)).random(2)
     source = k - faults.delay_steps
