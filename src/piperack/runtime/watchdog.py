@@ -42,4 +42,3 @@ def held_period_answered(now_ns: int, period_ns: int) -> int:
     States older than t_k stay unanswered.
     """
     return now_ns - period_ns
-
