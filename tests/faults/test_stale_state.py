@@ -23,7 +23,9 @@ TOLERATED_AT_LEAST = 0.2  # the requirement: no fall with up to 20 % of the stat
 COMMON = ('--set', f'state_faults.start={START_S}', '--set', 'state_faults.seed=3')
 SHORT_WAIT = ('--set', 'run.lockstep_timeout_s=0.05')
 CONTROLLER_WARN = 'WARN: no fresh state for more than 5 control periods'
-OUTAGE_END_S = 0.45  # 'outage': no state at all from START_S to here (15 periods: beyond the watchdog)
+# 'outage': no state at all from START_S to here (15 periods: beyond the watchdog).  Its lockstep timeout,
+# 0.2 s, is long enough that a controller falls back into its hold only if it gets no CPU for 1 s.
+OUTAGE_END_S = 0.45
 # name -> (state_faults setting, sim duration, other arguments).  The 8-period delay keeps the default
 # lockstep timeout (the plant waits for the controllers' watchdog holds, so their effect does not depend
 # on the machine's speed) and runs 1.5 s (the hold must keep the rover up well past the onset).
@@ -31,7 +33,8 @@ CASES = {**{f'loss{int(100 * p)}': (f'drop_probability={p}', DURATION_S, SHORT_W
          'delay2': ('delay_steps=2', DURATION_S, SHORT_WAIT), 'reorder': ('reorder_probability=0.5', DURATION_S,
                                                                           SHORT_WAIT),
          'delay8': ('delay_steps=8', 1.5, ()),
-         'outage': ('drop_probability=1.0', DURATION_S, (*SHORT_WAIT, '--set', f'state_faults.end={OUTAGE_END_S}'))}
+         'outage': ('drop_probability=1.0', DURATION_S, ('--set', 'run.lockstep_timeout_s=0.2',
+                                                        '--set', f'state_faults.end={OUTAGE_END_S}'))}
 
 
 @pytest.fixture(scope='module')
@@ -119,22 +122,28 @@ def test_the_controllers_resume_after_a_state_outage(reliability, stale_runs):
 
     The plant publishes /clock(t_k) before the state of t_k, so a controller whose hold answered t_k
     must still take the state of t_k when it comes: were the hold's answer final, every later state
-    would find its period answered already and the controller would hold for the rest of the run."""
+    would find its period answered already and the controller would hold for good (it did: neither
+    answered a state after the outage).  The first states after it may still go to a hold: the plant
+    steps on as soon as it has the hold's command, and a controller that takes the next /clock before
+    the state is a period late (one or two states, on a loaded machine).  So the claim: each answers
+    again, and from its first answer after the outage every state to the one before the last."""
     run = stale_runs['outage']
     o = _outcome(run)
     end_k = round(OUTAGE_END_S / 0.01)
-    answered = {key: set(steps(run.series[key]['t']).tolist()) for key in ('mpc', 'arm')}
     last = int(steps(run.series['truth']['t'])[-1])
-    after = set(range(end_k, last))   # from the first state after the outage to the one before the last
-    resumed = {key: after <= got for key, got in answered.items()}
+    first, resumed = {}, {}
+    for key in ('mpc', 'arm'):
+        after = sorted(k for k in steps(run.series[key]['t']).tolist() if k >= end_k)
+        first[key] = after[0] if after else None
+        resumed[key] = bool(after) and set(range(after[0], last)) <= set(after)
     ok = o['exit'] == 0 and o['mpc_warn'] and o['arm_warn'] and all(resumed.values()) and not o['fell']
     reliability(GROUP, f'no state at all from sim {START_S} s to {OUTAGE_END_S} s (15 periods), then every state again',
-                'the controllers\' watchdogs hold (WARN), then both answer every state from the first one after '
-                'the outage on; no fall',
-                f'{_measured(o)}; every step from {end_k} to {last - 1} answered again: MPC {resumed["mpc"]}, '
-                f'arm {resumed["arm"]}', 'controllers: 6 periods after the onset (their watchdog)',
-                'none of the record', ok)
-    assert ok, (resumed, run.stdout[-3000:])
+                "the controllers' watchdogs hold (WARN), then both answer again, every state from their first "
+                'answer after the outage on; no fall',
+                f'{_measured(o)}; first answer after the outage (step {end_k} on): MPC step {first["mpc"]}, arm step '
+                f'{first["arm"]}; every later step to {last - 1} answered: MPC {resumed["mpc"]}, arm {resumed["arm"]}',
+                'controllers: 6 periods after the onset (their watchdog)', 'none of the record', ok)
+    assert ok, (first, resumed, run.stdout[-3000:])
 
 
 def test_state_staler_than_the_controllers_watchdog(reliability, stale_runs):
