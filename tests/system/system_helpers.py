@@ -89,7 +89,8 @@ def behaviour(summary: dict) -> dict:
 
 def summary_differences(config, name: str, summary: dict) -> dict[str, tuple]:
     """``{entry: (committed, this run)}`` for every entry of ``summary`` that differs from the value
-    committed under ``name`` in expected_summaries.json (NaN equals NaN: compared as JSON text).
+    committed under ``name`` in expected_summaries.json (NaN equals NaN: compared as JSON text).  The
+    committed values hold on every x86-64-v3 machine: the kernels are pinned (piperack.numerics).
 
     With ``pytest --update-expected-summaries`` the run's values are written there first (the other
     names in the file are kept), for a deliberate change of behaviour: review the diff and commit it."""

@@ -42,6 +42,7 @@ from piperack.launch.supervise import (
     wait_connected,
 )
 from piperack.launch.supervisor import StartGate, Supervisor, isolated_env, write_nodes
+from piperack.numerics import kernels_in_use
 
 REFUSED_EXIT_S = 15.0   # for the nodes of a refused run to finish their imports and leave, before SIGINT
 EXIT_OK = 0
@@ -219,6 +220,7 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
         'seed': plant.get('noise', {}).get('seed', 0) if isinstance(plant, dict) else 0,
         'mode': scenario.run_params().mode,
         'samples': {k: len(v) for k, v in rows.items()},
+        'numeric_kernels': kernels_in_use(os.environ),
         'wall_time_s': elapsed,
         'run_dir': str(run_dir),
         'restarts': restarts,

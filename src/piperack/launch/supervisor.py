@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from piperack import interface
+from piperack.numerics import pin_numeric_kernels
 from piperack.runtime.dds import local_dds_environment, names_a_profile
 from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
@@ -29,10 +30,11 @@ STOPPED_LAST = frozenset({interface.RECORDER})
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of a run: its own ROS domain, discovery on this host only (and the Fast DDS profile
     of piperack.runtime.dds.local_dds_environment in run_dir, unless ``base`` names a profile of its
-    own), logs under run_dir, unbuffered output so a dying node's last lines reach its log, and
-    single-threaded BLAS: the nodes' matrices are small, and OpenBLAS' worker threads spin while they
-    wait (a third of the MPC node's CPU per control period before this, on a machine whose two cores
-    the whole graph shares)."""
+    own), logs under run_dir, unbuffered output so a dying node's last lines reach its log,
+    single-threaded BLAS (the nodes' matrices are small, and OpenBLAS' worker threads spin while they
+    wait: a third of the MPC node's CPU per control period before this, on a machine whose two cores
+    the whole graph shares) and the numeric kernels of piperack.numerics (the same numbers on every
+    machine of its level)."""
     env = dict(os.environ if base is None else base)
     if not names_a_profile(env):
         env.update(local_dds_environment(run_dir))
@@ -47,6 +49,7 @@ def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = No
         'OMP_NUM_THREADS': '1',
     })
     env.pop('ROS_LOCALHOST_ONLY', None)
+    pin_numeric_kernels(env)
     return env
 
 
