@@ -27,6 +27,9 @@ the Fast DDS profile a launcher gives its run (piperack.runtime.dds.local_dds_en
 os.environ by pytest_configure below): with Fast DDS's defaults a participant that joins after another
 sees it only at that one's next announcement, up to 3 s later (docs/SYSTEM.md, "Start-up").
 
+Numeric kernels: the pins of piperack.numerics are set in os.environ as this file loads, before NumPy,
+so the tests' in-process chains and sweeps compute with the kernels of the runs they are compared with.
+
 Option ``--update-expected-summaries``: the regression tests of the scenarios' summaries write their
 runs' values into tests/system/expected_summaries.json instead of only comparing (system_helpers).
 """
@@ -34,10 +37,20 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
 import pytest
+
+from piperack.numerics import pin_numeric_kernels
+
+# The tests' own processes compute what they compare with the runs (in-process chains, sweeps): with
+# the runs' numeric kernels (piperack.numerics), which NumPy reads when it loads.
+if 'numpy' in sys.modules:
+    raise RuntimeError('NumPy was imported before tests/conftest.py could pin its kernels (piperack.numerics): '
+                       'a pytest plugin loaded it; the in-process results would not be comparable with the runs')
+pin_numeric_kernels(os.environ)
 
 TESTS = Path(__file__).resolve().parent
 GROUPED_DIRECTORIES = ('faults', 'bridge', 'sweep')

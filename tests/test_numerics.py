@@ -64,3 +64,11 @@ def test_a_node_of_a_run_uses_the_pinned_kernels(tmp_path: Path) -> None:
     chosen = json.loads(subprocess.run([sys.executable, '-c', PROBE], env=env, capture_output=True, text=True,
                                        check=True).stdout)
     assert chosen == {'numpy_avx512': False, 'openblas': 'Haswell'}
+
+
+@pytest.mark.skipif(not V3_MACHINE, reason='the pins apply to x86-64-v3 machines only; this CPU keeps its own')
+def test_the_test_process_computes_with_the_kernels_of_the_runs() -> None:
+    """tests/conftest.py pins the kernels before NumPy loads: the in-process chains of the tests compare
+    bit for bit with the runs."""
+    from numpy._core._multiarray_umath import __cpu_features__
+    assert __cpu_features__['X86_V4'] is False
