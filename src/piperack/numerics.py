@@ -3,11 +3,11 @@ every x86-64 machine of the x86-64-v3 level (AVX2 and FMA: Intel since Haswell, 
 
 NumPy and OpenBLAS choose their SIMD kernels by the CPU they load on.  On a machine with AVX-512 NumPy's
 reductions and OpenBLAS' SkylakeX kernels add in another order than an AVX2 machine's, so a lockstep
-run's summary differs in the last digits (Case 1) or, where the dynamics amplify it, in the third (Case 2
-without F_p falls 0.08 s earlier).  Both libraries are told the kernels to use before they load: OpenBLAS
+run's summary differs in the last digits (Case 1) or, where the dynamics amplify it, in the third (arm
+assist without F_p fell 0.08 s earlier).  Both libraries are told the kernels to use before they load: OpenBLAS
 the Haswell ones (``OPENBLAS_CORETYPE``, read by the DYNAMIC_ARCH builds of the NumPy and SciPy wheels),
 NumPy none of its AVX-512 ones (``NPY_DISABLE_CPU_FEATURES=X86_V4``).  Neither alone is enough; both
-made an AVX-512 Xeon reproduce an AVX2 machine's committed summaries (docs/SYSTEM.md, "The same numbers
+made an AVX-512 Xeon reproduce the summaries committed from a machine without AVX-512 (docs/SYSTEM.md, "The same numbers
 on every machine").  A machine below x86-64-v3, or not x86-64 at all, keeps its own kernels: its runs are
 deterministic, with numbers of its own; the summary says which kernels a run used.
 
