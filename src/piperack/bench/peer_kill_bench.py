@@ -5,7 +5,8 @@ sleep lets it, reliable, depth 10 (the subscribers: reliable, depth 2, as the co
 writes a heartbeat file (messages published, its CPU time) every 50 publications.  Subscribers are
 started one after another in its ROS domain; each is killed with SIGKILL at a random time (seeded,
 0.05-1 s after its first message), and the publisher must publish on within ``STALL_S`` after the
-kill.  A publisher that does not is counted as stalled, killed, and replaced by a fresh one.
+kill.  A publisher that does not is counted as stalled, killed, and replaced by a fresh one; so is one
+that a fresh subscriber does not match within ``FIRST_MESSAGE_S`` (counted as unmatched).
 
 Transports, both on this host only:
 
@@ -16,8 +17,8 @@ Transports, both on this host only:
 - ``udp``: ``SUBNET`` discovery with 127.0.0.1 as the static peer and the profile of
   :func:`udp_only_profile`: no segment is mapped.
 
-Reported per transport: kills, stalls, the kill numbers that stalled, and the publisher's CPU per
-publication [ms] (its heartbeat's CPU over its count).
+Reported per transport: kills, the kill numbers that stalled and that found no match, and the
+publisher's CPU per publication [ms] (its heartbeat's CPU over its count).
 """
 from __future__ import annotations
 
@@ -147,7 +148,9 @@ def measure(transport: str, kills: int, domain: int, seed: int = 1) -> dict:
         work = Path(tmp)
         env = transport_env(transport, work, domain)
         cmd = [sys.executable, '-m', MODULE]
-        stalls, unmatched, cpu_per_pub = [], 0, []
+        stalls: list[int] = []
+        unmatched: list[int] = []
+        cpu_per_pub: list[float] = []
         n_pub = 0
 
         def start_publisher() -> tuple[subprocess.Popen, Path]:
@@ -164,8 +167,10 @@ def measure(transport: str, kills: int, domain: int, seed: int = 1) -> dict:
                 time.sleep(rng.uniform(0.05, 1.0))
                 before = _read(beat)['published']
                 _kill(sub)
-                if not matched:
-                    unmatched += 1
+                if not matched:   # a publisher no fresh subscriber matches within FIRST_MESSAGE_S is wedged
+                    unmatched.append(k)
+                    _kill(pub)
+                    pub, beat = start_publisher()
                     continue
                 deadline = time.monotonic() + STALL_S
                 while _read(beat)['published'] == before and time.monotonic() < deadline:
@@ -181,7 +186,7 @@ def measure(transport: str, kills: int, domain: int, seed: int = 1) -> dict:
         finally:
             _kill(pub)
     return {'transport': transport, 'kills': kills, 'stalls': len(stalls), 'stalled_at_kill': stalls,
-            'subscribers_never_matched': unmatched,
+            'unmatched_at_kill': unmatched,
             'publisher_cpu_ms_per_publication': sorted(round(c, 4) for c in cpu_per_pub)}
 
 
