@@ -96,7 +96,9 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     s = run.summary
     truth = run.series['truth']
     n = len(truth['t'])
-    undisturbed = run_inprocess(CASE1, duration=float(truth['t'][-1])).series
+    # Stopped by SIGINT, the launcher may hold the MPC's answer to a state whose truth sample it did not
+    # collect: the undisturbed run covers both series.
+    undisturbed = run_inprocess(CASE1, duration=float(max(truth['t'][-1], run.series['mpc']['t'][-1]))).series
     clean = undisturbed['truth']
     mpc, clean_mpc = run.series['mpc'], undisturbed['mpc']
     m = len(mpc['t'])   # the MPC's answers the launcher collected when the test stopped the run
