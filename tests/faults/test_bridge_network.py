@@ -98,7 +98,8 @@ def test_garbage_and_router_restart_leave_the_ros_side_alone(tmp_path, reliabili
     n = len(truth['t'])
     # Stopped by SIGINT, the launcher may hold the MPC's answer to a state whose truth sample it did not
     # collect: the undisturbed run covers both series.
-    undisturbed = run_inprocess(CASE1, duration=float(max(truth['t'][-1], run.series['mpc']['t'][-1]))).series
+    end = max([truth['t'][-1], *run.series['mpc']['t'][-1:]])   # no answers at all: 0 < m below says so
+    undisturbed = run_inprocess(CASE1, duration=float(end)).series
     clean = undisturbed['truth']
     mpc, clean_mpc = run.series['mpc'], undisturbed['mpc']
     m = len(mpc['t'])   # the MPC's answers the launcher collected when the test stopped the run
