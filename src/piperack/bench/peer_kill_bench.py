@@ -34,12 +34,12 @@ import time
 from pathlib import Path
 
 from piperack.bench.timing import bench_main, machine
+from piperack.bench.transport_bench import joint_state_sample
 from piperack.interface import STATE
 from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, fastdds_profile, profile_environment
 
 MODULE = 'piperack.bench.peer_kill_bench'
 DOMAIN = 94
-N_JOINTS = 26
 STALL_S = 1.5          # the publisher must have published again this long after a kill
 FIRST_MESSAGE_S = 30.0  # a subscriber's start-up and discovery, on a loaded machine
 TRANSPORTS = ('shm', 'udp')
@@ -92,8 +92,7 @@ def publisher(heartbeat: str) -> None:
     rclpy.init()
     node = rclpy.create_node('peer_kill_pub')
     pub = node.create_publisher(JointState, 'joint_states', 10)
-    msg = JointState(name=[f'j{i}' for i in range(N_JOINTS)], position=[0.1] * N_JOINTS,
-                     velocity=[0.2] * N_JOINTS, effort=[0.3] * N_JOINTS)
+    msg = joint_state_sample()
     path, tmp = Path(heartbeat), Path(heartbeat + '.tmp')
     n = 0
     while True:   # until the benchmark kills it

@@ -51,14 +51,20 @@ def thread_cpu() -> dict[str, float]:
     return out
 
 
+def joint_state_sample():
+    """The benchmarks' sample: a sensor_msgs/JointState of N_JOINTS joints, as the plant's /joint_states."""
+    from sensor_msgs.msg import JointState
+    return JointState(name=[f'j{i}' for i in range(N_JOINTS)], position=[0.1] * N_JOINTS,
+                      velocity=[0.2] * N_JOINTS, effort=[0.3] * N_JOINTS)
+
+
 def publisher(duration: float) -> None:
     import rclpy
     from sensor_msgs.msg import JointState
     rclpy.init()
     node = rclpy.create_node('transport_bench_pub')
     pub = node.create_publisher(JointState, 'joint_states', 10)
-    msg = JointState(name=[f'j{i}' for i in range(N_JOINTS)], position=[0.1] * N_JOINTS,
-                     velocity=[0.2] * N_JOINTS, effort=[0.3] * N_JOINTS)
+    msg = joint_state_sample()
     t0 = time.monotonic()
     while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 20.0:
         time.sleep(0.01)
