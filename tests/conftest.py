@@ -22,10 +22,11 @@ Order: the groups holding the longest runs first (LONG_FIRST), so that the two w
 the bridge group second although it needs little CPU: its tests wait on wall-clock rates and
 restarts, so beside the fault runs it leaves them the CPU, where at the end it left the machine idle.
 
-DDS discovery: every ROS participant of the suite (the tests' own, and every process they start) uses
-the Fast DDS profile a launcher gives its run (piperack.runtime.dds.local_dds_environment, set in
-os.environ by pytest_configure below): with Fast DDS's defaults a participant that joins after another
-sees it only at that one's next announcement, up to 3 s later (docs/SYSTEM.md, "Start-up").
+DDS: every ROS participant of the suite (the tests' own, and every process they start) uses the
+environment a launcher gives its run (piperack.runtime.dds.local_dds_environment, set in os.environ by
+pytest_configure below): UDP on loopback only, unicast discovery, and a short announcement period (with
+Fast DDS's defaults a participant that joins after another sees it only at that one's next
+announcement, up to 3 s later; docs/SYSTEM.md, "Start-up").
 
 Numeric kernels: the pins of piperack.numerics are set in os.environ as this file loads, before NumPy,
 so the tests' in-process chains and sweeps compute with the kernels of the runs they are compared with.

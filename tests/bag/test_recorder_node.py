@@ -30,8 +30,7 @@ class Processes:
 
     def __init__(self, tmp_path: Path, domain: int) -> None:
         self.tmp = tmp_path
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                        PYTHONUNBUFFERED='1')
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
         self.procs: list[subprocess.Popen] = []
 
     def start(self, name: str, *args: str) -> subprocess.Popen:

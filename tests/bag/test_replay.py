@@ -93,7 +93,7 @@ def test_replay_under_a_namespace_rerecorded_under_it(tmp_path):
     """A bag recorded under /rover1, replayed with --namespace rover2, recorded by a recorder running under
     /rover2: every topic and message of the bag, each under /rover2, and nothing else published."""
     # 86: no other test's domain (the benches' range); above 101 Fast DDS's ports enter the ephemeral range
-    env = dict(os.environ, ROS_DOMAIN_ID='86', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    env = dict(os.environ, ROS_DOMAIN_ID='86', PYTHONUNBUFFERED='1')
     rover1 = _bag_under(SAMPLE, tmp_path / 'rover1', '/rover1')
     rerecorded = tmp_path / 'rerecorded'
     with (tmp_path / 'recorder.log').open('w') as log:

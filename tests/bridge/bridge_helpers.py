@@ -26,10 +26,10 @@ def free_port() -> int:
 
 
 def ros_env() -> dict[str, str]:
-    """A ROS domain in 40..60 of its own (other engineers' tests use other ranges), loopback only."""
+    """A ROS domain in 40..60 of its own (other engineers' tests use other ranges); DDS on loopback only (the
+    suite's environment, tests/conftest.py)."""
     domain = 40 + (os.getpid() * 7 + next(_domains)) % 21
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                PYTHONUNBUFFERED='1')
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
 
 
 class Processes:

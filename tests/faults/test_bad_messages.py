@@ -31,7 +31,7 @@ PHYSICAL = ('t', 'theta', 'theta_dot', 'roll', 'tau_w1_applied', 'tau_w2_applied
 
 
 def _injector(domain_id: int, kinds: str, out: Path) -> subprocess.Popen:
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
     env.pop('ROS_LOCALHOST_ONLY', None)
     return subprocess.Popen([sys.executable, str(INJECTOR), kinds, str(out), str(DURATION_S)], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

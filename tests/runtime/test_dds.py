@@ -1,5 +1,6 @@
-"""piperack's Fast DDS profile (piperack.runtime.dds): every profile's discovery period, and the single-host
-profile a node started by hand names for itself."""
+"""piperack's Fast DDS profile (piperack.runtime.dds): every profile's discovery period, the single-host
+run's transport (UDP on loopback, no shared memory), and the profile a node started by hand names for
+itself."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -8,13 +9,21 @@ import pytest
 
 from piperack import resources
 from piperack.deploy.spec import dds_environment, load_deployment
-from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, fastdds_profile, local_dds_environment, use_discovery_profile
+from piperack.runtime.dds import (
+    LEASE_ANNOUNCEMENT_S,
+    LOOPBACK,
+    fastdds_profile,
+    local_dds_environment,
+    names_the_local_profile,
+    use_discovery_profile,
+)
+
+NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 
 
 def _lease_announcement_s(profile_path) -> float:
-    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
-    period = ET.parse(profile_path).getroot().find('.//f:discovery_config/f:leaseAnnouncement', ns)
-    return int(period.find('f:sec', ns).text) + int(period.find('f:nanosec', ns).text) * 1e-9
+    period = ET.parse(profile_path).getroot().find('.//f:discovery_config/f:leaseAnnouncement', NS)
+    return int(period.find('f:sec', NS).text) + int(period.find('f:nanosec', NS).text) * 1e-9
 
 
 def test_every_profile_announces_its_participant_every_half_second(tmp_path):
@@ -26,9 +35,32 @@ def test_every_profile_announces_its_participant_every_half_second(tmp_path):
         assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == env['FASTDDS_DEFAULT_PROFILES_FILE']
         assert _lease_announcement_s(env['FASTRTPS_DEFAULT_PROFILES_FILE']) == pytest.approx(LEASE_ANNOUNCEMENT_S)
     assert LEASE_ANNOUNCEMENT_S == 0.5
-    root = ET.parse(local['FASTRTPS_DEFAULT_PROFILES_FILE']).getroot()
-    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
-    assert root.find('.//f:useBuiltinTransports', ns) is None   # one host: shared memory stays on
+
+
+def test_a_run_on_one_host_talks_udp_on_loopback_only_with_unicast_discovery(tmp_path):
+    """No shared memory (a SIGKILLed peer can block a writer on it; docs/SYSTEM.md), so not rmw's LOCALHOST
+    range, which adds shared memory whatever the profile says: SUBNET with 127.0.0.1 as the one static
+    peer, and a profile whose only transport is UDPv4 bound to 127.0.0.1."""
+    env = local_dds_environment(tmp_path)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET' and env['ROS_STATIC_PEERS'] == LOOPBACK == '127.0.0.1'
+    root = ET.parse(env['FASTDDS_DEFAULT_PROFILES_FILE']).getroot()
+    assert root.find('.//f:useBuiltinTransports', NS).text == 'false'
+    descriptors = root.findall('.//f:transport_descriptor', NS)
+    assert [d.find('f:type', NS).text for d in descriptors] == ['UDPv4']
+    assert [a.text for a in descriptors[0].findall('f:interfaceWhiteList/f:address', NS)] == ['127.0.0.1']
+    used = [t.text for t in root.findall('.//f:participant/f:rtps/f:userTransports/f:transport_id', NS)]
+    assert used == [descriptors[0].find('f:transport_id', NS).text]
+    assert names_the_local_profile(env)
+    assert not names_the_local_profile({'FASTDDS_DEFAULT_PROFILES_FILE': str(tmp_path / 'missing.xml')})
+    by_hand = tmp_path / 'by_hand.xml'
+    by_hand.write_text(fastdds_profile())
+    assert not names_the_local_profile({'FASTRTPS_DEFAULT_PROFILES_FILE': str(by_hand)})
+
+
+def test_a_node_started_by_hand_keeps_the_builtin_transports():
+    """Other ROS tools on the host (their defaults: UDP on every interface, shared memory) find it."""
+    root = ET.fromstring(fastdds_profile())
+    assert root.find('.//f:useBuiltinTransports', NS) is None and root.find('.//f:transport_descriptor', NS) is None
 
 
 def test_a_node_started_by_hand_names_the_profile_unless_one_is_named(tmp_path, monkeypatch):

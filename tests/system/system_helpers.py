@@ -1,9 +1,10 @@
 """Helpers of the system tests: `piperack run` as a real subprocess, each run in its own ROS domain.
 
-ROS_DOMAIN_ID values 1..29 belong to these tests, with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (set
-by the launcher).  Every test that starts ROS names its own slot 1..29, used by no other test (slots
-6..9: the viewer's tests); :func:`domain` rotates the slots by the session's number
-(:func:`session_number`: the same in every xdist worker of a session), so the tests of one session
+ROS_DOMAIN_ID values 1..29 belong to these tests, with DDS on loopback only (the launcher's and the
+suite's environment, piperack.runtime.dds.local_dds_environment).  Every test that starts ROS names its
+own slot 1..29, used by no other test (slots 6..9: the viewer's tests); :func:`domain` rotates the
+slots by the session's number (:func:`session_number`: the same in every xdist worker of a session),
+so the tests of one session
 never share a domain, even on two workers, and two sessions on one machine are unlikely to (the
 launcher also refuses a domain where another run's plant is already publishing /clock).
 """

@@ -52,8 +52,7 @@ DOMAINS = {'rover1': 64, 'rover2': 65, 'rover3': 66}
 
 def ros_env(domain: int) -> dict[str, str]:
     import os
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                PYTHONUNBUFFERED='1')
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
 
 
 def bag_truth_stamps(bag: Path) -> list[float]:

@@ -92,8 +92,12 @@ def test_three_hosts_dds_on_robot_network_telemetry_over_zenoh(topology, tmp_pat
                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         telemetry = Telemetry(start('monitor', [*PY, 'telemetry', '--connect', ROUTER, '--topic', '/clock', '--json',
                                                 '--timeout', '240'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL))
+        # The probe listens as a default participant would (every interface, multicast discovery), not
+        # with the suite's loopback-only environment, which could not hear the robot network anyway.
+        default_dds = {k: v for k, v in os.environ.items() if k not in (
+            'ROS_STATIC_PEERS', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
         dds_probe = start('monitor', [sys.executable, '-c', DDS_PROBE], stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, env={**os.environ, 'ROS_DOMAIN_ID': '91',
+                          stderr=subprocess.STDOUT, env={**default_dds, 'ROS_DOMAIN_ID': '91',
                                                          'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
         deadline = time.monotonic() + 180
         while not telemetry.samples and time.monotonic() < deadline and plant.poll() is None:

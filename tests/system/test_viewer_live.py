@@ -207,7 +207,7 @@ def test_a_port_in_use_is_a_clear_error(tmp_path):
         taken.bind(('127.0.0.1', 0))
         taken.listen()
         port = taken.getsockname()[1]
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain(8)), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain(8)))
         proc = subprocess.run([sys.executable, '-m', 'piperack.cli.main', 'foxglove', '--port', str(port)],
                               capture_output=True, text=True, timeout=60, cwd=ROOT, env=env)
     assert proc.returncode == 2, proc.stdout + proc.stderr

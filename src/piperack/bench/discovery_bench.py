@@ -1,13 +1,18 @@
-"""Discovery benchmark: how long a participant that joins late takes to be seen, per Fast DDS profile.
+"""Discovery benchmark: how long a participant that joins late takes to be seen, per DDS environment.
 
 A watcher process joins an isolated ROS domain first; one second later a late joiner creates a node
 with one publisher; the watcher reports the time from the joiner's "created" line to the moment its
 graph shows the joiner's node and publisher (rclpy's graph queries, which the launcher's
-``wait_connected`` uses).  Profiles: Fast DDS's defaults (a participant announces itself every 3 s after
-five initial announcements) and piperack's (piperack.runtime.dds.fastdds_profile: every
-LEASE_ANNOUNCEMENT_S), set for both processes, in rounds that alternate the two.  The price of the
-shorter period: the CPU that IDLE_PARTICIPANTS participants (a run's graph: its nodes and the
-launcher), each with one node and nothing else, use while they only announce themselves, per profile.
+``wait_connected`` uses).  Environments, set for every process, in rounds that alternate them:
+Fast DDS's defaults (a participant announces itself every 3 s after five initial announcements, rmw's
+LOCALHOST range); the same range with piperack's announcement period (piperack.runtime.dds: every
+LEASE_ANNOUNCEMENT_S) and the built-in transports, shared memory among them (``piperack_shm``: what a
+run used before); and a run's environment (``piperack``: piperack.runtime.dds.local_dds_environment,
+UDP on loopback only, unicast discovery to 127.0.0.1).  Then MESH_PARTICIPANTS participants (a run's
+graph: its nodes, the recorder, the bridge and the launcher), each with one node and nothing else,
+started together: the time until each one's graph lists every node (unicast discovery finds
+participants beyond Fast DDS's initial peer range of 4 only through the ones it found), and the CPU
+they use while they only announce themselves.
 """
 from __future__ import annotations
 
@@ -21,18 +26,25 @@ from pathlib import Path
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
-from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, local_dds_environment
+from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, fastdds_profile, local_dds_environment, profile_environment
 from piperack.runtime.procfs import process_cpu_s
 
 DOMAIN = 97
-IDLE_PARTICIPANTS = 6
-IDLE = '''
+MESH_PARTICIPANTS = 8
+MESH_TIMEOUT_S = 30.0
+IDLE = f'''
 import os
+import sys
 import time
 import rclpy
 rclpy.init()
-node = rclpy.create_node(f'idle_{os.getpid()}')
-print('up', flush=True)
+node = rclpy.create_node(f'idle_{{os.getpid()}}')
+t0 = time.monotonic()
+while len([n for n in node.get_node_names() if n.startswith('idle_')]) < {MESH_PARTICIPANTS}:
+    if time.monotonic() - t0 > {MESH_TIMEOUT_S}:
+        break
+    time.sleep(0.01)
+print(time.monotonic() - t0, len([n for n in node.get_node_names() if n.startswith('idle_')]), flush=True)
 time.sleep(120)
 '''
 JOINER = '''
@@ -62,8 +74,8 @@ joiner.wait()
 
 
 def _env(profile: dict[str, str]) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ('ROS_LOCALHOST_ONLY', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
+    env = {k: v for k, v in os.environ.items() if k not in (
+        'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
     return {**env, 'ROS_DOMAIN_ID': str(DOMAIN), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **profile}
 
 
@@ -74,17 +86,20 @@ def seen_after_s(profile: dict[str, str]) -> float:
     return float(out.stdout.split()[-1])
 
 
-def idle_cpu_ms_per_s(profile: dict[str, str], seconds: float) -> float:
-    """CPU [ms per s of wall time] of IDLE_PARTICIPANTS idle participants, all threads, after discovery."""
+def mesh(profile: dict[str, str], seconds: float) -> tuple[list[float], int, float]:
+    """MESH_PARTICIPANTS participants started together: the seconds until each one's graph listed all of
+    them, how many never did within MESH_TIMEOUT_S, and their CPU afterwards [ms per s of wall time,
+    all threads, all of them]."""
     procs = [subprocess.Popen([sys.executable, '-c', IDLE], env=_env(profile), stdout=subprocess.PIPE, text=True)
-             for _ in range(IDLE_PARTICIPANTS)]
+             for _ in range(MESH_PARTICIPANTS)]
     try:
-        for p in procs:
-            p.stdout.readline()
-        time.sleep(3.0)   # past the initial announcements and the discovery among them
+        seen = [p.stdout.readline().split() for p in procs]
+        complete = [float(t) for t, n in seen if int(n) == MESH_PARTICIPANTS]
+        time.sleep(1.0)
         before, t0 = sum(process_cpu_s(p.pid) for p in procs), time.monotonic()
         time.sleep(seconds)
-        return (sum(process_cpu_s(p.pid) for p in procs) - before) / (time.monotonic() - t0) * 1e3
+        cpu = (sum(process_cpu_s(p.pid) for p in procs) - before) / (time.monotonic() - t0) * 1e3
+        return complete, MESH_PARTICIPANTS - len(complete), cpu
     finally:
         for p in procs:
             p.kill()
@@ -94,21 +109,28 @@ def idle_cpu_ms_per_s(profile: dict[str, str], seconds: float) -> float:
 def run(quick: bool = False) -> dict:
     rounds = 4 if quick else 12
     with tempfile.TemporaryDirectory() as tmp:
-        profiles = {'fastdds_default': {}, 'piperack': local_dds_environment(Path(tmp))}
+        shm_profile = Path(tmp) / 'shm.xml'
+        shm_profile.write_text(fastdds_profile())
+        profiles = {'fastdds_default': {}, 'piperack_shm': profile_environment(shm_profile),
+                    'piperack': local_dds_environment(Path(tmp) / 'run')}
         seen: dict[str, list[float]] = {name: [] for name in profiles}
-        idle: dict[str, list[float]] = {name: [] for name in profiles}
+        meshes: dict[str, list[tuple[list[float], int, float]]] = {name: [] for name in profiles}
         for _ in range(rounds):
             for name, profile in profiles.items():
                 seen[name].append(seen_after_s(profile))
         for _ in range(2):
             for name, profile in profiles.items():
-                idle[name].append(idle_cpu_ms_per_s(profile, 5.0 if quick else 15.0))
+                meshes[name].append(mesh(profile, 5.0 if quick else 15.0))
     result = {'machine': machine(), 'rounds': rounds, 'lease_announcement_s': LEASE_ANNOUNCEMENT_S}
     for name, times in seen.items():
         t = np.asarray(times)
+        complete = np.asarray([s for m in meshes[name] for s in m[0]])
+        mesh_of = f'mesh_of_{MESH_PARTICIPANTS}'
         result[name] = {'median_s': float(np.median(t)), 'p90_s': float(np.percentile(t, 90)),
                         'max_s': float(t.max()), 'over_1s': int((t > 1.0).sum()),
-                        f'idle_cpu_ms_per_s_of_{IDLE_PARTICIPANTS}_participants': float(np.mean(idle[name]))}
+                        f'{mesh_of}_all_seen_max_s': float(complete.max()) if complete.size else None,
+                        f'{mesh_of}_incomplete': sum(m[1] for m in meshes[name]),
+                        f'{mesh_of}_idle_cpu_ms_per_s': float(np.mean([m[2] for m in meshes[name]]))}
     return result
 
 

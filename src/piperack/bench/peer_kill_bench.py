@@ -10,12 +10,13 @@ that a fresh subscriber does not match within ``FIRST_MESSAGE_S`` (counted as un
 
 Transports, both on this host only:
 
-- ``shm``: what a run uses (piperack.runtime.dds.fastdds_profile, ``ROS_AUTOMATIC_DISCOVERY_RANGE=
-  LOCALHOST``): Fast DDS's shared-memory transport beside UDP on loopback.  Under LOCALHOST the
-  participant maps Fast DDS's shared-memory segments (/proc/<pid>/maps: ``/dev/shm/fastrtps_*``) even
-  with a profile whose only transport is UDP, so this wheel's rmw_fastrtps adds the transport itself.
-- ``udp``: ``SUBNET`` discovery with 127.0.0.1 as the static peer and the profile of
-  :func:`udp_only_profile`: no segment is mapped.
+- ``udp``: what a run uses (piperack.runtime.dds.local_dds_environment): ``SUBNET`` discovery with
+  127.0.0.1 as the static peer and a profile whose only transport is UDPv4 bound to 127.0.0.1; no
+  shared-memory segment is mapped.
+- ``shm``: what a run used before, and what rmw's ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` gives:
+  Fast DDS's shared-memory transport beside UDP on loopback.  Under LOCALHOST the participant maps Fast
+  DDS's shared-memory segments (/proc/<pid>/maps: ``/dev/shm/fastrtps_*``) even with a profile whose
+  only transport is UDP, so this wheel's rmw_fastrtps adds the transport itself.
 
 Reported per transport: kills, the kill numbers that stalled and that found no match, and the
 publisher's CPU per publication [ms] (its heartbeat's CPU over its count).
@@ -36,7 +37,7 @@ from pathlib import Path
 from piperack.bench.timing import bench_main, machine
 from piperack.bench.transport_bench import joint_state_sample
 from piperack.interface import STATE
-from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, fastdds_profile, profile_environment
+from piperack.runtime.dds import fastdds_profile, local_dds_environment, profile_environment
 
 MODULE = 'piperack.bench.peer_kill_bench'
 DOMAIN = 94
@@ -45,43 +46,17 @@ FIRST_MESSAGE_S = 30.0  # a subscriber's start-up and discovery, on a loaded mac
 TRANSPORTS = ('shm', 'udp')
 
 
-def udp_only_profile() -> str:
-    """Fast DDS XML: UDPv4 on 127.0.0.1 as the participant's only transport, piperack's announcement period."""
-    seconds, fraction = divmod(LEASE_ANNOUNCEMENT_S, 1.0)
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>loopback_udp</transport_id>
-      <type>UDPv4</type>
-      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="peer_kill_udp" is_default_profile="true">
-    <rtps>
-      <builtin><discovery_config><leaseAnnouncement><sec>{int(seconds)}</sec>
-        <nanosec>{round(fraction * 1e9)}</nanosec></leaseAnnouncement></discovery_config></builtin>
-      <userTransports><transport_id>loopback_udp</transport_id></userTransports>
-      <useBuiltinTransports>false</useBuiltinTransports>
-    </rtps>
-  </participant>
-</profiles>
-"""
-
-
 def transport_env(transport: str, workdir: Path, domain: int) -> dict[str, str]:
     """The environment of the benchmark's processes for ``transport``."""
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_LOCALHOST_ONLY'}
-    profile = workdir / f'{transport}.xml'
-    if transport == 'shm':
+    env = {k: v for k, v in os.environ.items() if k not in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')}
+    if transport == 'udp':
+        env.update(local_dds_environment(workdir / transport))
+    elif transport == 'shm':
+        profile = workdir / f'{transport}.xml'
         profile.write_text(fastdds_profile())
-        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    elif transport == 'udp':
-        profile.write_text(udp_only_profile())
-        env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', ROS_STATIC_PEERS='127.0.0.1')
+        env.update(profile_environment(profile), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     else:
         raise ValueError(f'transport {transport!r}: expected one of {TRANSPORTS}')
-    env.update(profile_environment(profile))
     env.update(ROS_DOMAIN_ID=str(domain), OPENBLAS_NUM_THREADS='1', PYTHONUNBUFFERED='1')
     return env
 

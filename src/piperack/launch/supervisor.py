@@ -18,7 +18,7 @@ from typing import IO, Any
 
 from piperack import interface
 from piperack.numerics import pin_numeric_kernels
-from piperack.runtime.dds import local_dds_environment, names_a_profile
+from piperack.runtime.dds import local_dds_environment, names_a_profile, names_the_local_profile
 from piperack.runtime.parent import LAUNCHER_PID_ENV, START_FD_ENV
 from piperack.runtime.procfs import process_cpu_s
 
@@ -28,19 +28,21 @@ STOPPED_LAST = frozenset({interface.RECORDER})
 
 
 def isolated_env(domain_id: int, run_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment of a run: its own ROS domain, discovery on this host only (and the Fast DDS profile
-    of piperack.runtime.dds.local_dds_environment in run_dir, unless ``base`` names a profile of its
-    own), logs under run_dir, unbuffered output so a dying node's last lines reach its log,
-    single-threaded BLAS (the nodes' matrices are small, and OpenBLAS' worker threads spin while they
-    wait: a third of the MPC node's CPU per control period before this, on a machine whose two cores
-    the whole graph shares) and the numeric kernels of piperack.numerics (the same numbers on every
-    machine of its level)."""
+    """Environment of a run: its own ROS domain, DDS on this host only (the UDP-on-loopback profile and
+    unicast discovery of piperack.runtime.dds.local_dds_environment, written into run_dir; a profile of
+    the user's named in ``base`` is kept instead, with rmw's host-only discovery, LOCALHOST), logs under
+    run_dir, unbuffered output so a dying node's last lines reach its log, single-threaded BLAS (the
+    nodes' matrices are small, and OpenBLAS' worker threads spin while they wait: a third of the MPC
+    node's CPU per control period before this, on a machine whose two cores the whole graph shares) and
+    the numeric kernels of piperack.numerics (the same numbers on every machine of its level)."""
     env = dict(os.environ if base is None else base)
-    if not names_a_profile(env):
+    if names_a_profile(env) and not names_the_local_profile(env):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env.pop('ROS_STATIC_PEERS', None)
+    else:
         env.update(local_dds_environment(run_dir))
     env.update({
         'ROS_DOMAIN_ID': str(domain_id),
-        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
         'ROS_LOG_DIR': str(run_dir / 'ros_log'),
         'PYTHONUNBUFFERED': '1',
         'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
