@@ -73,3 +73,13 @@ def test_a_node_started_by_hand_names_the_profile_unless_one_is_named(tmp_path, 
     assert [p.name for p in tmp_path.iterdir()] == [profile.rsplit('/', 1)[1]]   # no partial file left
     own = {'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}
     assert use_discovery_profile(own) is False and own == {'FASTRTPS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}
+
+
+def test_without_a_run_directory_the_local_profile_is_written_once_per_user(tmp_path, monkeypatch):
+    """The benchmarks' processes: one file in the temporary directory, whole, the same for every caller."""
+    monkeypatch.setattr('tempfile.tempdir', str(tmp_path))
+    first, second = local_dds_environment(), local_dds_environment()
+    assert first == second and first['ROS_STATIC_PEERS'] == LOOPBACK
+    profile = first['FASTDDS_DEFAULT_PROFILES_FILE']
+    assert profile.startswith(str(tmp_path)) and open(profile).read() == fastdds_profile(LOOPBACK)
+    assert [p.name for p in tmp_path.iterdir()] == [profile.rsplit('/', 1)[1]]   # no partial file left

@@ -46,6 +46,7 @@ from piperack.bench.timing import bench_parser, emit
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.synthetic import fields
 from piperack.resources import share_dir
+from piperack.runtime.dds import local_dds_environment
 from piperack.runtime.procfs import process_cpu_s
 
 RATE_HZ = 1000.0
@@ -128,7 +129,7 @@ class Receiver:
 
 def _ros_env() -> dict[str, str]:
     domain = os.environ.get('ROS_DOMAIN_ID') or str(40 + os.getpid() % 21)  # the bridge tests' domains
-    return dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    return dict(os.environ, **local_dds_environment(), ROS_DOMAIN_ID=domain, PYTHONUNBUFFERED='1')
 
 
 def run_bridged(duration: float, workdir: Path) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from pathlib import Path
 import yaml
 
 from piperack.bench.timing import bench_main, machine
+from piperack.runtime.dds import local_dds_environment
 
 DOMAIN_ID = 90
 
@@ -64,7 +65,7 @@ def _in_process_rates(messages, repeats: int) -> dict[str, float]:
 
 def _node_run(speed: float, duration: float, tmp: Path) -> dict[str, object]:
     from rosbags.highlevel import AnyReader
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, **local_dds_environment(), ROS_DOMAIN_ID=str(DOMAIN_ID))
     bag, report = tmp / f'bag_{speed:g}', tmp / f'sent_{speed:g}.json'
     procs = []
     try:

@@ -28,6 +28,7 @@ import numpy as np
 from piperack import resources
 from piperack.bench.timing import bench_main, machine
 from piperack.launch.inprocess import run_inprocess
+from piperack.runtime.dds import local_dds_environment
 
 SCENARIO = 'case2_inspection.yaml'
 DOMAIN_LOCKSTEP, DOMAIN_REALTIME = 91, 92
@@ -65,7 +66,7 @@ class LatencyObserver:
         from sensor_msgs.msg import JointState
 
         from piperack.nodes import common
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ.update(local_dds_environment())   # the run's own transport and discovery
         os.environ.pop('ROS_LOCALHOST_ONLY', None)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)

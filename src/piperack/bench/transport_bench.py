@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
+from piperack.runtime.dds import local_dds_environment
 from piperack.runtime.procfs import stat_cpu_s
 
 KINDS = ('single_threaded', 'events', 'lean')
@@ -30,9 +31,7 @@ MODULE = 'piperack.bench.transport_bench'
 
 
 def _env(domain: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update({'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-                'OPENBLAS_NUM_THREADS': '1'})
+    env = dict(os.environ, **local_dds_environment(), ROS_DOMAIN_ID=str(domain), OPENBLAS_NUM_THREADS='1')
     env.pop('ROS_LOCALHOST_ONLY', None)
     return env
 

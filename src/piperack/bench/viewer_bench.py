@@ -35,6 +35,7 @@ from pathlib import Path
 
 from piperack import resources
 from piperack.bench.timing import machine
+from piperack.runtime.dds import local_dds_environment
 from piperack.runtime.procfs import process_cpu_s
 from piperack.viz.ws_client import FoxgloveWsClient
 
@@ -86,7 +87,7 @@ def recorder_cost(tree: Path, duration: float, repeats: int) -> dict:
 
 def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> dict:
     """foxglove_node of ``tree`` with one client, fed by the synthetic publisher at 1x (module docstring)."""
-    env = _env(tree, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    env = _env(tree, **local_dds_environment(), ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
     log = workdir / f'foxglove-{tree.name}-{domain}.log'
     report = workdir / f'sent-{tree.name}-{domain}.json'
     procs: list[subprocess.Popen] = []
@@ -109,7 +110,7 @@ def foxglove_cost(tree: Path, duration: float, workdir: Path, domain: int) -> di
         pub = subprocess.Popen([sys.executable, '-m', 'piperack.bag.synthetic_publisher', '--duration',
                                 str(duration), '--speed', '1', '--every', '1', '--wait-subscribers', '0',
                                 '--report', str(report)], env=_env(resources.share_dir(), **{
-                                    k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}),
+                                    k: env[k] for k in ('ROS_DOMAIN_ID', *local_dds_environment())}),
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         procs.append(pub)
         while pub.poll() is None:

@@ -74,12 +74,16 @@ def profile_environment(profile: Path) -> dict[str, str]:
     return {'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile), 'FASTDDS_DEFAULT_PROFILES_FILE': str(profile)}
 
 
-def local_dds_environment(workdir: Path) -> dict[str, str]:
-    """Environment of a run on one host (module text): UDPv4 on loopback only (the profile, written into
-    ``workdir``) and unicast discovery to 127.0.0.1."""
-    workdir.mkdir(parents=True, exist_ok=True)
-    profile = workdir / 'fastdds.xml'
-    profile.write_text(fastdds_profile(LOOPBACK))
+def local_dds_environment(workdir: Path | None = None) -> dict[str, str]:
+    """Environment of a run on one host (module text): UDPv4 on loopback only and unicast discovery to
+    127.0.0.1.  The profile is written into ``workdir`` (a run's directory), or without one once per
+    user into the temporary directory (the benchmarks' processes)."""
+    if workdir is None:
+        profile = Path(tempfile.gettempdir()) / f'piperack-fastdds-local-{os.getuid()}.xml'
+    else:
+        workdir.mkdir(parents=True, exist_ok=True)
+        profile = workdir / 'fastdds.xml'
+    _write_whole(profile, fastdds_profile(LOOPBACK))
     return {**profile_environment(profile), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': LOOPBACK}
 
 
@@ -105,10 +109,14 @@ def use_discovery_profile(environ: MutableMapping[str, str] = os.environ) -> boo
     if names_a_profile(environ):
         return False
     profile = Path(tempfile.gettempdir()) / f'piperack-fastdds-{os.getuid()}.xml'
-    text = fastdds_profile()
-    if not profile.is_file() or profile.read_text() != text:
-        partial = profile.with_suffix(f'.{os.getpid()}.tmp')
-        partial.write_text(text)
-        os.replace(partial, profile)   # whole, even while another process starts
+    _write_whole(profile, fastdds_profile())
     environ.update(profile_environment(profile))
     return True
+
+
+def _write_whole(path: Path, text: str) -> None:
+    """``text`` into ``path`` unless it holds it already; a process reading it meanwhile sees it whole."""
+    if not path.is_file() or path.read_text() != text:
+        partial = path.with_suffix(f'.{os.getpid()}.tmp')
+        partial.write_text(text)
+        os.replace(partial, path)
