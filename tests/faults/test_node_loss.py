@@ -119,7 +119,8 @@ def test_bridge_loss(tmp_path, reliability):
     s, series = run.summary, run.series
     degraded = s['watchdog_holds'] + s['lockstep_timeouts']
     # Cut mid-run: the plant's truth of t_(k+1) needed the answers up to t_(k-d) only (d periods of
-    # command delay), so at the stop the answers' series may trail the truth by d + 1 samples.
+    # command delay), so at the stop the answers' series may trail the truth by d + 1 samples, and by no
+    # more: the launcher reads its record once every node has stopped, nothing of it still in flight.
     lag = 1 + RunParams(duration=3.0).command_delay_periods   # the run above: Case 1, default schedule
     answered = min(len(series['mpc']['t']), len(series['arm']['t'])) >= len(series['truth']['t']) - lag
     ok = ended and degraded == 0 and answered

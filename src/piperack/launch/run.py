@@ -45,6 +45,7 @@ from piperack.launch.supervisor import StartGate, Supervisor, isolated_env, writ
 from piperack.numerics import kernels_in_use
 
 REFUSED_EXIT_S = 15.0   # for the nodes of a refused run to finish their imports and leave, before SIGINT
+FLIGHT_S = 0.2          # after the nodes stopped: their last samples reach the monitor (4 reception batches)
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_CONFIG = 2
@@ -117,16 +118,21 @@ def run(options: RunOptions) -> RunResult:
             try:
                 if interrupted['flag'] and code == EXIT_OK:
                     message, code = 'interrupted (Ctrl-C)', EXIT_INTERRUPTED
-                time.sleep(0.2)  # let the last samples in flight arrive
-                wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
-                rows = monitor.snapshot_rows()
-                cpu_end = cpu_seconds(supervisor, cpu_start)
-                print_events(monitor, say)
+                cpu_end = cpu_seconds(supervisor, cpu_start)   # while the nodes' /proc entries exist
             finally:  # whatever failed above, no node process outlives its launcher
                 gate.close()
                 if not gate.opened:   # refused: each node leaves by itself once imported (no traceback)
                     supervisor.wait_exited(REFUSED_EXIT_S)
                 supervisor.stop_all()
+            # The record is read once the nodes have stopped: read while they still ran (a run cut by a
+            # node's death or Ctrl-C), each series would end wherever its samples in flight happened to
+            # be, the answers trailing the truth by more than the command delay now and then.
+            try:
+                time.sleep(FLIGHT_S)
+                wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
+                rows = monitor.snapshot_rows()
+                print_events(monitor, say)
+            finally:
                 monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     stepping = cpu_marks.get('stepping', {})
