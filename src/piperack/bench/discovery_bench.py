@@ -10,9 +10,9 @@ LEASE_ANNOUNCEMENT_S) and the built-in transports, shared memory among them (``p
 run used before); and a run's environment (``piperack``: piperack.runtime.dds.local_dds_environment,
 UDP on loopback only, unicast discovery to 127.0.0.1).  Then MESH_PARTICIPANTS participants (a run's
 graph: its nodes, the recorder, the bridge and the launcher), each with one node and nothing else,
-started together: the time until each one's graph lists every node (unicast discovery finds
-participants beyond Fast DDS's initial peer range of 4 only through the ones it found), and the CPU
-they use while they only announce themselves.
+started together: the time until each one's graph lists every node, whether every one does (Fast DDS
+sends its first unicast announcements to only 4 participant ports of a static peer), and the CPU they
+use while they only announce themselves.
 """
 from __future__ import annotations
 
@@ -34,7 +34,6 @@ MESH_PARTICIPANTS = 8
 MESH_TIMEOUT_S = 30.0
 IDLE = f'''
 import os
-import sys
 import time
 import rclpy
 rclpy.init()
