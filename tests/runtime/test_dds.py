@@ -3,12 +3,16 @@ run's transport (UDP on loopback, no shared memory), and the profile a node star
 itself."""
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import pytest
 
 from piperack import resources
 from piperack.deploy.spec import dds_environment, load_deployment
+from piperack.launch.supervisor import isolated_env
 from piperack.runtime.dds import (
     LEASE_ANNOUNCEMENT_S,
     LOOPBACK,
@@ -83,3 +87,36 @@ def test_without_a_run_directory_the_local_profile_is_written_once_per_user(tmp_
     profile = first['FASTDDS_DEFAULT_PROFILES_FILE']
     assert profile.startswith(str(tmp_path)) and open(profile).read() == fastdds_profile(LOOPBACK)
     assert [p.name for p in tmp_path.iterdir()] == [profile.rsplit('/', 1)[1]]   # no partial file left
+
+
+SHM_PROBE = '''
+import time
+import rclpy
+from std_msgs.msg import Empty
+rclpy.init()
+node = rclpy.create_node('shm_probe')
+node.create_publisher(Empty, '/shm_probe', 1)
+node.create_subscription(Empty, '/shm_probe', lambda m: None, 1)
+end = time.monotonic() + 0.5
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+print(sum('/dev/shm/fastrtps' in line for line in open('/proc/self/maps')))
+'''
+
+
+@pytest.mark.ros
+def test_a_node_of_a_run_maps_no_shared_memory_where_localhost_discovery_would(tmp_path):
+    """The property the run's environment is for, in a real participant (/proc/self/maps): none of Fast
+    DDS's shared-memory segments; the same node under rmw's LOCALHOST range maps them even with the
+    same profile (the control: the probe sees them when they are there)."""
+    run_env = isolated_env(99, tmp_path / 'run', base=dict(os.environ))
+    localhost_env = {**run_env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    localhost_env.pop('ROS_STATIC_PEERS')
+
+    def mapped(env):
+        out = subprocess.run([sys.executable, '-c', SHM_PROBE], env=env, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        return int(out.stdout.split()[-1])
+
+    assert mapped(run_env) == 0
+    assert mapped(localhost_env) > 0
