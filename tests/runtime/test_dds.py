@@ -19,7 +19,9 @@ from piperack.runtime.dds import (
     fastdds_profile,
     local_dds_environment,
     names_the_local_profile,
+    shared_memory_environment,
     use_discovery_profile,
+    without_dds_settings,
 )
 
 NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
@@ -120,3 +122,13 @@ def test_a_node_of_a_run_maps_no_shared_memory_where_localhost_discovery_would(t
 
     assert mapped(run_env) == 0
     assert mapped(localhost_env) > 0
+
+
+def test_the_benchmarks_comparisons_shared_memory_and_fast_dds_defaults(tmp_path):
+    """The former single-host environment (LOCALHOST, the built-in transports) and a participant with
+    Fast DDS's defaults, built from a run's environment."""
+    run = {'PATH': '/usr/bin', 'ROS_LOCALHOST_ONLY': '1', **local_dds_environment(tmp_path / 'run')}
+    assert without_dds_settings(run) == {'PATH': '/usr/bin', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
+    shm = shared_memory_environment(tmp_path / 'shm')
+    assert shm['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST' and 'ROS_STATIC_PEERS' not in shm
+    assert open(shm['FASTDDS_DEFAULT_PROFILES_FILE']).read() == fastdds_profile()

@@ -19,6 +19,7 @@ import pytest
 import yaml
 
 from piperack import resources
+from piperack.runtime.dds import without_dds_settings
 
 from netns import MONITOR_NET, ROBOT_NET, Topology, unavailable_reason
 
@@ -94,8 +95,7 @@ def test_three_hosts_dds_on_robot_network_telemetry_over_zenoh(topology, tmp_pat
                                                 '--timeout', '240'], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL))
         # The probe listens as a default participant would (every interface, multicast discovery), not
         # with the suite's loopback-only environment, which could not hear the robot network anyway.
-        default_dds = {k: v for k, v in os.environ.items() if k not in (
-            'ROS_STATIC_PEERS', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
+        default_dds = without_dds_settings(os.environ)
         dds_probe = start('monitor', [sys.executable, '-c', DDS_PROBE], stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, env={**default_dds, 'ROS_DOMAIN_ID': '91',
                                                          'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})

@@ -26,7 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from piperack.bench.timing import bench_main, machine
-from piperack.runtime.dds import LEASE_ANNOUNCEMENT_S, fastdds_profile, local_dds_environment, profile_environment
+from piperack.runtime.dds import (
+    LEASE_ANNOUNCEMENT_S,
+    local_dds_environment,
+    shared_memory_environment,
+    without_dds_settings,
+)
 from piperack.runtime.procfs import process_cpu_s
 
 DOMAIN = 97
@@ -73,9 +78,8 @@ joiner.wait()
 
 
 def _env(profile: dict[str, str]) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k not in (
-        'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')}
-    return {**env, 'ROS_DOMAIN_ID': str(DOMAIN), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **profile}
+    return {**without_dds_settings(os.environ), 'ROS_DOMAIN_ID': str(DOMAIN),
+            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', **profile}
 
 
 def seen_after_s(profile: dict[str, str]) -> float:
@@ -108,9 +112,7 @@ def mesh(profile: dict[str, str], seconds: float) -> tuple[list[float], int, flo
 def run(quick: bool = False) -> dict:
     rounds = 4 if quick else 12
     with tempfile.TemporaryDirectory() as tmp:
-        shm_profile = Path(tmp) / 'shm.xml'
-        shm_profile.write_text(fastdds_profile())
-        profiles = {'fastdds_default': {}, 'piperack_shm': profile_environment(shm_profile),
+        profiles = {'fastdds_default': {}, 'piperack_shm': shared_memory_environment(Path(tmp) / 'shm'),
                     'piperack': local_dds_environment(Path(tmp) / 'run')}
         seen: dict[str, list[float]] = {name: [] for name in profiles}
         meshes: dict[str, list[tuple[list[float], int, float]]] = {name: [] for name in profiles}

@@ -37,7 +37,7 @@ from pathlib import Path
 from piperack.bench.timing import bench_main, machine
 from piperack.bench.transport_bench import joint_state_sample
 from piperack.interface import STATE
-from piperack.runtime.dds import fastdds_profile, local_dds_environment, profile_environment
+from piperack.runtime.dds import local_dds_environment, shared_memory_environment, without_dds_settings
 
 MODULE = 'piperack.bench.peer_kill_bench'
 DOMAIN = 94
@@ -48,13 +48,11 @@ TRANSPORTS = ('shm', 'udp')
 
 def transport_env(transport: str, workdir: Path, domain: int) -> dict[str, str]:
     """The environment of the benchmark's processes for ``transport``."""
-    env = {k: v for k, v in os.environ.items() if k not in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS')}
+    env = without_dds_settings(os.environ)
     if transport == 'udp':
         env.update(local_dds_environment(workdir / transport))
     elif transport == 'shm':
-        profile = workdir / f'{transport}.xml'
-        profile.write_text(fastdds_profile())
-        env.update(profile_environment(profile), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        env.update(shared_memory_environment(workdir / transport))
     else:
         raise ValueError(f'transport {transport!r}: expected one of {TRANSPORTS}')
     env.update(ROS_DOMAIN_ID=str(domain), OPENBLAS_NUM_THREADS='1', PYTHONUNBUFFERED='1')

@@ -87,6 +87,23 @@ def local_dds_environment(workdir: Path | None = None) -> dict[str, str]:
     return {**profile_environment(profile), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_STATIC_PEERS': LOOPBACK}
 
 
+def without_dds_settings(environ: Mapping[str, str]) -> dict[str, str]:
+    """``environ`` without the variables that choose a participant's transport and discovery peers
+    (ROS_LOCALHOST_ONLY, ROS_STATIC_PEERS, the profile files): a participant with Fast DDS's defaults."""
+    return {k: v for k, v in environ.items()
+            if k not in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', *profile_environment(Path()))}
+
+
+def shared_memory_environment(workdir: Path) -> dict[str, str]:
+    """What a run on one host used before UDP on loopback (the benchmarks' comparison, module text):
+    rmw's LOCALHOST range, which adds Fast DDS's shared memory, and the by-hand profile (built-in
+    transports, the announcement period), written into ``workdir``."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    profile = workdir / 'fastdds_shm.xml'
+    _write_whole(profile, fastdds_profile())
+    return {**profile_environment(profile), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+
+
 def names_the_local_profile(environ: Mapping[str, str]) -> bool:
     """Whether ``environ`` names a profile of :func:`local_dds_environment` (e.g. the test suite's own)."""
     path = environ.get('FASTDDS_DEFAULT_PROFILES_FILE') or environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')
