@@ -14,6 +14,12 @@ x-node: &node
   volumes:
     - ../runs:/opt/piperack/runs
   restart: "no"
+  # Real-time scheduling of a realtime run (docs/SYSTEM.md, "Real-time scheduling"): SCHED_FIFO for the
+  # control path and locked memory, as `docker run --cap-add=sys_nice --ulimit rtprio=99 --ulimit memlock=-1`.
+  cap_add: [SYS_NICE]
+  ulimits:
+    rtprio: 99
+    memlock: -1
 
 services:
   plant:

@@ -33,6 +33,8 @@ NODE_MODULES: dict[str, str] = {
     PLANT: 'piperack.nodes.plant_node',
 }
 REQUIRED_NODES = (PLANT, MPC, ARM)
+# The nodes whose periods are the control loop: real-time scheduled in a realtime run.
+CONTROL_PATH = (PLANT, MPC, ARM)
 
 # Topic names (relative), one constant each: a typo is a NameError, not a silent unmatched topic.
 CLOCK = 'clock'
@@ -60,13 +62,16 @@ class QosSpec:
     depth: int
 
 
-# docs/INTERFACES.md: "reliable", "requests", "latched" and "series".
-RELIABLE = QosSpec(reliable=True, transient_local=False, depth=10)
+# docs/INTERFACES.md: "reliable", "requests", "latched" and "series".  A reliable KEEP_LAST writer drops
+# a sample not yet acknowledged by a reader once ``depth`` newer ones follow it: 100 (1 s of a 100 Hz
+# stream) covers an observer (recorder, bridge) held off its CPU by the real-time control path, which a
+# depth of 10 did not (the bag of a realtime run lost samples of every 100 Hz topic).
+RELIABLE = QosSpec(reliable=True, transient_local=False, depth=100)
 LATCHED = QosSpec(reliable=True, transient_local=True, depth=1)
 # The MPC's answers, which the arm controller needs exactly (lockstep: the previous period's): kept by the
 # publisher for late-matching readers, so an answer published before DDS has matched the arm controller's
 # reader (the start-up race of step 0) still reaches it.
-REQUESTS = QosSpec(reliable=True, transient_local=True, depth=10)
+REQUESTS = QosSpec(reliable=True, transient_local=True, depth=100)
 # Subscriptions of the state in the controllers: a short history, so a late reader never works through a
 # backlog of stale steps (realtime mode).  In lockstep at most two periods' samples per topic are ever
 # outstanding (the plant publishes the state of t_(k+1) once it has the answers to t_(k-1)), so nothing
@@ -106,6 +111,52 @@ def resolve(name: str, namespace: str = '') -> str:
 
 
 @dataclass(frozen=True)
+class RealtimePriorities:
+    """SCHED_FIFO (or RR) priority of each control-path node in a realtime run (1..99; higher runs
+    first).  docs/SYSTEM.md, "Real-time scheduling", has the measurements behind the defaults."""
+
+    plant_node: int = 50
+    mpc_node: int = 50
+    arm_controller_node: int = 50
+
+    def of(self, node: str) -> int | None:
+        """The priority of ``node``, None for a node outside the control path."""
+        return getattr(self, node, None) if node in CONTROL_PATH else None
+
+    def validate(self) -> None:
+        for node in CONTROL_PATH:
+            if not 1 <= getattr(self, node) <= 99:
+                raise ValueError(f'priorities.{node}: must be in 1..99, got {getattr(self, node)}')
+
+
+@dataclass(frozen=True)
+class RealtimeScheduling:
+    """``run.realtime``: how the processes of a realtime run are scheduled (piperack.runtime.scheduling).
+
+    ``policy``: ``fifo`` (default), ``rr``, or ``other`` (SCHED_OTHER: every process at normal
+    scheduling, as a lockstep run always is).  The control path (:data:`CONTROL_PATH`) runs under it at ``priorities``,
+    with its memory locked (``lock_memory``) and the garbage collector's start-up objects frozen
+    (``freeze_gc``); ``rt_time_limit_s`` is the RLIMIT_RTTIME of those processes (CPU without a blocking
+    call before SIGXCPU demotes the process; the kernel kills it at 3x).  Every other node of the run
+    and the launcher run at nice ``observer_nice`` (-20..19): above other normal processes, below the
+    control path.
+    """
+
+    policy: Literal['fifo', 'rr', 'other'] = 'fifo'
+    priorities: RealtimePriorities = RealtimePriorities()
+    lock_memory: bool = True
+    freeze_gc: bool = True
+    rt_time_limit_s: float = 1.0
+    observer_nice: int = -10
+
+    def validate(self) -> None:
+        if not 0.01 <= self.rt_time_limit_s <= 60.0:
+            raise ValueError(f'rt_time_limit_s: must be in 0.01..60 s, got {self.rt_time_limit_s}')
+        if not -20 <= self.observer_nice <= 19:
+            raise ValueError(f'observer_nice: must be in -20..19, got {self.observer_nice}')
+
+
+@dataclass(frozen=True)
 class RunParams:
     """The ``run`` section (``/**``): how long the run is and how time advances.
 
@@ -114,7 +165,8 @@ class RunParams:
     time for the graph to connect.  ``nodes``: the nodes of the run, filled in by the launcher (the
     plant waits for their subscriptions before step 0).  ``command_delay_periods``: 1 (default) if
     step k applies the commands answering the state of t_(k-1), 0 if those answering t_k
-    (piperack.runtime.schedule).
+    (piperack.runtime.schedule).  ``realtime``: the scheduling of a realtime run's processes
+    (:class:`RealtimeScheduling`; unused in lockstep).
     """
 
     duration: float
@@ -123,6 +175,7 @@ class RunParams:
     startup_timeout_s: float = 60.0
     nodes: tuple[str, ...] = ()
     command_delay_periods: int = 1
+    realtime: RealtimeScheduling = RealtimeScheduling()
 
     def validate(self) -> None:
         if self.duration <= 0.0:

@@ -85,3 +85,12 @@ def test_com_angle_rate_is_the_derivative_of_com_angle():
 def test_roll_from_quaternion_inverts_a_rotation_about_x(roll):
     x, w = math.sin(0.5 * roll), math.cos(0.5 * roll)
     assert geo.roll_from_quaternion(x, 0.0, 0.0, w) == pytest.approx(roll, abs=1e-12)
+
+
+def test_cross_is_bit_identical_to_numpy_for_vectors_and_rows():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
+    assert np.array_equal(geo.cross(a, b), np.cross(a, b))
+    for x, y in zip(a[:50], b[:50]):
+        assert np.array_equal(geo.cross(x, y), np.cross(x, y))
+    assert np.array_equal(geo.cross(np.array([1.0, 0, 0]), np.array([0, 1.0, 0])), [0, 0, 1.0])

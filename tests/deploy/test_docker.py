@@ -53,6 +53,15 @@ def test_every_deployed_node_has_its_service_on_the_robot_network(compose):
     assert set(services['zenoh_bridge']['networks']) == {'robot', 'monitoring'}
 
 
+def test_every_node_service_may_schedule_in_real_time(compose):
+    """What a realtime run asks of the kernel (docs/SYSTEM.md): CAP_SYS_NICE, rtprio and locked memory."""
+    deployment = load_deployment(ROOT / 'docker' / 'deployment.yaml')
+    for host in deployment.hosts:
+        service = compose['services'][host]
+        assert 'SYS_NICE' in service['cap_add'], host
+        assert service['ulimits']['rtprio'] == 99 and service['ulimits']['memlock'] == -1, host
+
+
 def test_commands_scenarios_and_overrides_are_valid(compose, monkeypatch):
     subnets = {n: c['ipam']['config'][0]['subnet'] for n, c in compose['networks'].items()}
     assert set(subnets) == {'robot', 'monitoring'}

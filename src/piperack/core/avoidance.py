@@ -49,6 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from piperack.core.geometry import cross
+
 
 @dataclass(frozen=True)
 class AvoidanceParams:
@@ -293,7 +295,7 @@ def _gradients(data: pin.Data, points: np.ndarray, normals: np.ndarray, mask: np
     """
     w = np.empty((len(points), 6))
     w[:, :3] = normals
-    w[:, 3:] = cross_rows(points, normals)
+    w[:, 3:] = cross(points, normals)
     return (w @ data.J) * mask
 
 
@@ -382,14 +384,7 @@ def point_jacobians_transpose(data: pin.Data, links: np.ndarray, points: np.ndar
     The links are Pinocchio joint ids of a serial chain: joint j transmits the spatial force (u, p x u)
     iff j <= link.
     """
-    w = np.hstack([directions, cross_rows(points, directions)])
+    w = np.hstack([directions, cross(points, directions)])
     n = data.J.shape[1]
     return (w @ data.J) * (np.arange(1, n + 1)[None, :] <= links[:, None])
 
-
-_NEXT, _PREV = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b for (k, 3) arrays (np.cross costs more than the arithmetic at these sizes)."""
-    return a.take(_NEXT, 1) * b.take(_PREV, 1) - a.take(_PREV, 1) * b.take(_NEXT, 1)

@@ -119,6 +119,11 @@ class Monitor(Node):
             events, self.events = self.events, []
         return events
 
+    def status_values(self) -> dict[str, dict[str, str]]:
+        """node -> the key-values of its last /diagnostics status."""
+        with self.lock:
+            return {name: dict(event.values) for name, event in self.status.items()}
+
     def snapshot_rows(self) -> dict[str, list[dict[str, float]]]:
         with self.lock:
             return {k: list(v) for k, v in self.rows.items()}

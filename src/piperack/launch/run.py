@@ -26,7 +26,7 @@ from piperack import interface, metrics
 from piperack.bridge.config import BridgeConfig
 from piperack.core.config import ConfigError, build
 from piperack.deploy.spec import dds_environment
-from piperack.launch import report
+from piperack.launch import realtime, report
 from piperack.launch import scenario as scn
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
 from piperack.launch.prepare import RunOptions, default_domain, default_run_dir, prepare, resolve_deployment
@@ -86,6 +86,8 @@ def run(options: RunOptions) -> RunResult:
     say = options.say
     restarter = Restarter(supervisor, params_file, restartable, say)
     message, code = '', EXIT_OK
+    realtime.preflight(params, say)
+    launcher_grant: dict[str, str] = {}
     with launcher_session(env) as interrupted, ExitStack() as claims:
         monitor = Monitor(namespace, forwards)
         monitor.start()
@@ -102,6 +104,7 @@ def run(options: RunOptions) -> RunResult:
                 check_domain_free(monitor, domain)   # while the nodes import, before they join the domain
             gate.open()
             write_nodes(supervisor, run_dir)
+            launcher_grant = claims.enter_context(realtime.launcher_priority(params))
             where = f', host {options.host} of {options.deployment}' if deployment is not None else ''
             under = f', namespace {namespace}' if namespace else ''
             say(f'run dir {run_dir}  (ROS_DOMAIN_ID={domain}{where}{under}, nodes: {", ".join(local_nodes)})')
@@ -131,10 +134,13 @@ def run(options: RunOptions) -> RunResult:
                 time.sleep(FLIGHT_S)
                 wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
                 rows = monitor.snapshot_rows()
+                granted = realtime.grants(monitor.status_values(), launcher_grant)
                 print_events(monitor, say)
             finally:
                 monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
+    if granted:
+        summary['scheduling'] = granted
     stepping = cpu_marks.get('stepping', {})
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)

@@ -65,6 +65,7 @@ JOINTS, ODOM, WRENCH = 'joints', 'odom', 'wrench'
 
 
 class ArmControllerNode(common.PiperackNode):
+    deferred_scheduling = True   # the whole-arm reference is built at the first step
     def __init__(self) -> None:
         super().__init__(interface.ARM)
         params = common.load_section(self, HybridParams, 'arm_controller', required=False)
@@ -247,6 +248,7 @@ class ArmControllerNode(common.PiperackNode):
         msg = cv.joint_state_msg(ns, self.arm_names, effort=out.tau)
         self.pub_tau.publish(msg)
         self.answered_ns, self.answer = ns, msg
+        self.ready()   # the first answer is out: the reference is built, the period's work is what remains
         d = out.diagnostics
         p_des = desired_position_in_world(ref, self.rover, self.rack, o.roll)
         self.pub_status.publish(cv.labelled_msg({

@@ -26,6 +26,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
+from piperack.runtime import scheduling
 from piperack.runtime.dds import use_discovery_profile
 from piperack.runtime.parent import end_with_launcher, leave_within, wait_for_start
 
@@ -51,6 +52,7 @@ SERIES = qos_profile(interface.SERIES)
 IMPLICIT_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
 
 EXIT_CONFIG_ERROR = 2
+RUN_SECTION = 'run'
 
 
 def params_file(argv: list[str] | None = None) -> str:
@@ -93,6 +95,8 @@ class Diagnostics:
         self._node = node
         self._pub = node.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, qos)
         self._status: tuple[str, str, dict[str, object]] = ('OK', 'starting', {})
+        # Key-values of every status from now on: what the node is, not what just happened (its scheduling).
+        self.fixed: dict[str, str] = {}
         node.create_timer(1.0, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
@@ -118,7 +122,8 @@ class Diagnostics:
         level, message, values = self._status
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
-        msg.status = [cv.diagnostic_status(self._node.get_name(), 'piperack', level, message, values)]
+        msg.status = [cv.diagnostic_status(self._node.get_name(), 'piperack', level, message,
+                                           {**self.fixed, **values})]
         self._pub.publish(msg)
 
 
@@ -134,11 +139,26 @@ class PiperackNode(Node):
 
     reception_batch_s: float | None = None
     lazy_types: tuple[type, ...] = (ClockMsg,)
+    # True: the run's scheduling (:func:`schedule_process`) waits for :meth:`ready`, for a node whose first
+    # period still does start-up work (the controllers build their models from the first state): at
+    # real-time priority it would run seconds without blocking.  False: applied as soon as it is built.
+    deferred_scheduling = False
 
     def __init__(self, name: str) -> None:
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.diagnostics = Diagnostics(self)
+        self._scheduled = False
+
+    def ready(self) -> None:
+        """The node's start-up work is done: its run's scheduling applies from now on (once)."""
+        if not self._scheduled:
+            self._scheduled = True
+            grant = schedule_process(self.get_name(), parameter_tree(self).get(RUN_SECTION),
+                                     f'{params_file()}: {self.get_name()}.{RUN_SECTION}', self.diagnostics.report,
+                                     self.get_logger())
+            if grant is not None:
+                self.diagnostics.fixed.update(grant.fields())
 
     def run(self, executor: LeanExecutor) -> None:
         executor.spin()
@@ -161,19 +181,20 @@ class PiperackNode(Node):
 def spin_node(factory: Callable[[], PiperackNode]) -> int:
     """Build the node and spin it; the one failure handler of every node.
 
-    Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing), 2 on a configuration error,
+    Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing); 2 when the node refuses its
+    configuration (piperack.core.config.REFUSALS: a ConfigError, or a feasibility error of the core
+    such as ArmReferenceError, in the constructor or at its first steps): the traceback, then one line
+    :func:`piperack.core.config.refusal_line` last, which the launcher quotes instead of the stack;
     1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics), and 1
     when the teardown after that outlasts its deadline (piperack.runtime.parent.leave_within).
     """
     try:
         node = factory()
-    except config.ConfigError as exc:
-        print(f'configuration error: {exc}', file=sys.stderr, flush=True)
-        return EXIT_CONFIG_ERROR
     except Exception as exc:
-        print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
-              flush=True)
-        return 1
+        refused = isinstance(exc, config.REFUSALS)
+        reason = config.refusal_line(exc) if refused else f'start-up failed: {type(exc).__name__}: {exc}'
+        print(f'{traceback.format_exc()}{reason}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR if refused else 1
     executor = LeanExecutor(batch_period_s=node.reception_batch_s, lazy_types=node.lazy_types)
     executor.add_node(node)
     try:
@@ -187,6 +208,9 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
             node.diagnostics.report('ERROR', f'{type(exc).__name__}: {exc}')
         except Exception:  # the context may already be shut down; the log has the error
             pass
+        if isinstance(exc, config.REFUSALS):   # after the stack: the log's last word, for the launcher
+            print(config.refusal_line(exc), file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
         return 1
     finally:
         leave_within()   # a teardown that hangs must not leave the node running (piperack.runtime.parent)
@@ -209,11 +233,45 @@ def join_domain(args: list[str] | None, **init_options: Any) -> bool:
     return True
 
 
+def schedule_process(name: str, run_tree: Any, where: str, report: Callable[[str, str], None],
+                     logger: Any) -> scheduling.Grant | None:
+    """In a realtime run (``run_tree``: the node's ``run`` section), the scheduling of
+    piperack.runtime.scheduling for node ``name``: the control path under SCHED_FIFO with its memory
+    locked, an observer at its nice value.  What was refused is said with ``report(level, message)``
+    (WARN, with the way to grant it); a real-time overrun later as ERROR.  None outside a realtime run."""
+    if not isinstance(run_tree, Mapping):
+        return None
+    run = config.build(interface.RunParams, run_tree, where)
+    if run.mode != 'realtime':
+        return None
+
+    def overrun() -> None:
+        report('ERROR', f'real-time overrun: a thread ran {run.realtime.rt_time_limit_s:g} s at real-time '
+               'priority without blocking; demoted to normal scheduling')
+    grant = scheduling.apply_scheduling(run.realtime, name, overrun)
+    if grant is None:
+        return None
+    if grant.complete:
+        logger.info(f'scheduling: {grant.granted}, memory locked {grant.memory_locked}, gc frozen {grant.gc_frozen}')
+    else:
+        report('WARN', f'real-time scheduling not granted ({grant.fields()["scheduling_refused"]}): running '
+               f'{grant.granted}; {scheduling.GRANT_HINT}')
+    return grant
+
+
+def started(node: PiperackNode) -> PiperackNode:
+    """A node just built: its run's scheduling applies now unless it waits for :meth:`PiperackNode.ready`."""
+    if not node.deferred_scheduling:
+        node.ready()
+    return node
+
+
 def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None) -> int:
-    """``main()`` of a node: :func:`join_domain`, :func:`spin_node`, shutdown."""
+    """``main()`` of a node: :func:`join_domain`, :func:`spin_node` of the node under its run's
+    scheduling (:func:`started`), shutdown."""
     if not join_domain(args):
         return 0
     try:
-        return spin_node(factory)
+        return spin_node(lambda: started(factory()))
     finally:
         rclpy.try_shutdown()

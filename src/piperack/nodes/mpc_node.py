@@ -41,6 +41,7 @@ WATCHDOG_PERIODS = 5
 
 
 class MpcNode(common.PiperackNode):
+    deferred_scheduling = True   # the controller is built from the first state
     def __init__(self) -> None:
         super().__init__(interface.MPC)
         self.params = common.load_section(self, MpcParams, 'mpc', required=False)
@@ -123,6 +124,7 @@ class MpcNode(common.PiperackNode):
         self.pub_wheels.publish(wheels)
         self.pub_force.publish(force)
         self.answered_ns, self.answer = ns, (wheels, force)
+        self.ready()   # the first answer is out: the controller is built from the first state
         F = cmd.F_n
         self.pub_status.publish(cv.labelled_msg({
             't': cv.ns_to_seconds(ns), 'theta': th, 'theta_dot': state.theta_dot,

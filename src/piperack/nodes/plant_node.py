@@ -77,6 +77,7 @@ def is_brake(cmd: cv.JointVector) -> bool:
 
 
 class PlantNode(common.PiperackNode):
+    deferred_scheduling = True   # real-time from the first step on: the start handshake waits seconds
     def __init__(self) -> None:
         super().__init__(interface.PLANT)
         self.run_params = common.load_section(self, RunParams, 'run')
@@ -118,7 +119,8 @@ class PlantNode(common.PiperackNode):
                          'watchdog_holds': 0}
         if self.state_faults.active:
             self.counters['state_faults_injected'] = 0
-        self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan}  # of the step just taken
+        # Of the step just taken; period_late_ms (realtime): how late its state went out against the wall clock.
+        self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan, 'period_late_ms': math.nan}
         self.deadlines = DeadlineMonitor()
         self.published_at = time.monotonic()
         self.k = 0
@@ -257,6 +259,7 @@ class PlantNode(common.PiperackNode):
         self._wait_for_graph(executor)
         self._publish_truth(self.measurement)
         self._handshake(executor)
+        self.ready()
         realtime = self.run_params.mode == 'realtime'
         self.diagnostics.report('OK', 'running', mode=self.run_params.mode, steps=self.n_steps)
         t0 = time.monotonic()
@@ -272,6 +275,8 @@ class PlantNode(common.PiperackNode):
                 self._judge_realtime(self._pace(due, late) or late)
             self.k += 1
             self._publish_state(self.measurement)
+            if realtime:
+                self.timing['period_late_ms'] = 1e3 * (self.published_at - due)
             self._publish_truth(self.measurement)
         reason = self.measurement.reason or 'duration reached'
         self.diagnostics.report('OK', f'finished: {reason} at t = {self.measurement.t:.2f} s', finished='true',

@@ -37,7 +37,7 @@ from piperack import interface
 from piperack.bag.recorder import BagRecorder, SequenceGaps, message_class, qos_profile
 from piperack.bag.viewer import BagViewer, viewer_stream
 from piperack.core.config import ConfigError
-from piperack.nodes.common import PiperackNode, join_domain, spin_node
+from piperack.nodes.common import PiperackNode, join_domain, spin_node, started
 from piperack.nodes.executor import LeanExecutor
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
@@ -179,7 +179,7 @@ def main(args: list[str] | None = None) -> int:
     if not join_domain(args, signal_handler_options=SignalHandlerOptions.NO):
         return 0
     try:
-        return spin_node(RecorderNode)
+        return spin_node(lambda: started(RecorderNode()))
     finally:
         rclpy.try_shutdown()
 

@@ -60,11 +60,17 @@ def params_files(argv: list[str]) -> list[str]:
     return files
 
 
-def load_config(files: list[str]) -> BridgeConfig:
-    """Merge the ``bridge`` section of this node (and ``/**``) over all files; defaults if none."""
+def merged_parameters(files: list[str]) -> dict[str, Any]:
+    """This node's parameters (its block over ``/**``) merged over all files, later files winning."""
     params: dict[str, Any] = {}
     for path in files:
-        params = merge(params, node_parameters(path, NODE_NAME).get(SECTION, {}))
+        params = merge(params, node_parameters(path, NODE_NAME))
+    return params
+
+
+def load_config(files: list[str]) -> BridgeConfig:
+    """Merge the ``bridge`` section of this node (and ``/**``) over all files; defaults if none."""
+    params = merged_parameters(files).get(SECTION, {})
     where = f'{", ".join(files) or "defaults"}: {SECTION}'
     config = build(BridgeConfig, params, where)
     for i, (_, ros_type) in enumerate(config.writes_topics):
@@ -257,6 +263,8 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             self.unusable: dict[str, str] = {}  # topic -> why it is not forwarded (reported, not fatal)
             self.writes = dict(config.writes_topics)
             self._zenoh_subscribers = []
+            self.fixed: dict[str, str] = {}            # key-values of every status (its scheduling)
+            self.notice: tuple[int, str] | None = None  # a process-level report (scheduling), shown when OK
             self.diagnostics = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, 10)
             for topic, ros_type in config.writes_topics:
                 self._add_zenoh_to_ros(topic, ros_type)
@@ -352,7 +360,9 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
                                                          f'{config.drop_policy})')
             if worker.errors:
                 level, message = DiagnosticStatus.ERROR, f'zenoh error: {worker.errors[-1]}'
-            values = {'zid': worker.zid, 'mode': config.mode, 'listen': ' '.join(config.listen),
+            if self.notice is not None and self.notice[0] > level:
+                level, message = self.notice
+            values = {**self.fixed, 'zid': worker.zid, 'mode': config.mode, 'listen': ' '.join(config.listen),
                       'connect': ' '.join(config.connect), 'routers': ' '.join(worker.routers),
                       'peers': ' '.join(worker.peers),
                       'queue_length': str(sum(len(lane.queue) for lane in worker.lanes.values())),
@@ -374,6 +384,14 @@ def make_node(config: BridgeConfig, session: zenoh.Session) -> Any:
             msg = DiagnosticArray(status=statuses)
             msg.header.stamp = self.get_clock().now().to_msg()
             self.diagnostics.publish(msg)
+
+        def report(self, level: str, message: str) -> None:
+            """A process-level status (piperack.nodes.common.schedule_process): logged, and the node's
+            status while nothing worse is to be said."""
+            code = {'WARN': DiagnosticStatus.WARN, 'ERROR': DiagnosticStatus.ERROR}.get(level, DiagnosticStatus.OK)
+            (self.get_logger().error if code == DiagnosticStatus.ERROR else self.get_logger().warning)(message)
+            self.notice = (code, message)
+            self.publish_diagnostics()
 
         def close(self) -> None:
             for subscriber in self._zenoh_subscribers:
@@ -397,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from piperack.nodes.common import join_domain
+    from piperack.nodes.common import join_domain, schedule_process
     from piperack.nodes.executor import LeanExecutor
     from piperack.runtime.parent import leave_within
 
@@ -407,6 +425,11 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         node = make_node(config, session)
+        files = params_files(argv)
+        grant = schedule_process(NODE_NAME, merged_parameters(files).get('run'),
+                                 f'{", ".join(files)}: {NODE_NAME}.run', node.report, node.get_logger())
+        if grant is not None:
+            node.fixed.update(grant.fields())
         executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)
         executor.spin()

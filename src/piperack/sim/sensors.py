@@ -26,7 +26,7 @@ import pybullet as p
 
 from piperack.core import model as rm
 from piperack.core.avoidance import Skeleton, min_clearances
-from piperack.core.geometry import com_angle, com_angle_rate
+from piperack.core.geometry import com_angle, com_angle_rate, cross
 from piperack.core.model import RobotModel
 from piperack.core.params import RackParams
 from piperack.sim.world import World
@@ -112,10 +112,10 @@ class ContactSensor:
             side = self._wheel_side.get(link)
             if side is not None:
                 st = wheel_states[w.wheel_links.index(link)]
-                v = np.asarray(st[6]) + np.cross(st[7], position - np.asarray(st[0]))
+                v = np.asarray(st[6]) + cross(np.asarray(st[7]), position - np.asarray(st[0]))
                 normal[side] += fn
                 total[side] += force
-                slip_weighted[side] += fn * float(v @ np.cross(X_AXIS, n))
+                slip_weighted[side] += fn * float(v @ cross(X_AXIS, n))
                 continue
             if c[8] > 0.0:
                 continue                     # within the contact margin but not touching
@@ -140,7 +140,7 @@ def probe_wrench(points: tuple[ContactPoint, ...], tip_position: np.ndarray, tip
     tau = np.zeros(3)
     for c in points:
         f += c.force
-        tau += np.cross(c.position - tip_position, c.force)
+        tau += cross(c.position - tip_position, c.force)
     return np.concatenate([tip_rotation.T @ f, tip_rotation.T @ tau])
 
 
