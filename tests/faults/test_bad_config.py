@@ -1,8 +1,9 @@
 """Bad configuration: every error is clear at start-up, names the key and the file, exits non-zero and
 leaves no partial run.  Errors found while loading (unknown key, wrong type, out-of-range value, a goal
 below a pipe's surface) stop the launcher before anything starts (exit 2, no run directory); a goal the
-planner finds inside an obstacle or unreachable is found by planner_node at its start (exit 1 naming
-it, before sim time starts; every other node stopped; the summary carries the error, no metrics)."""
+planner finds inside an obstacle or unreachable is found by planner_node at its start (it refuses its
+configuration: the launcher exits 1 quoting its one-line reason, before sim time starts; every other node
+stopped; the summary carries the error, no metrics)."""
 from __future__ import annotations
 
 import pytest
@@ -79,8 +80,8 @@ PLANNING_ERRORS = [
 @pytest.mark.parametrize('fault, args, message', PLANNING_ERRORS, ids=['goal_in_obstacle', 'unreachable_goal'])
 def test_planning_errors_stop_the_run_before_sim_time(tmp_path, reliability, fault, args, message):
     result = run(CASE2, tmp_path / 'run', 8, '--duration', '1', *args)
-    named = 'node "planner_node" died (exit status 1) before the simulation started' in result.stderr
-    explained = 'PlanningError' in result.stderr and message in result.stderr
+    named = 'node "planner_node" refused its configuration before the simulation started' in result.stderr
+    explained = 'PlanningError: ' in result.stderr and message in result.stderr and 'Traceback' not in result.stderr
     left = [n for n, pid in result.nodes.items() if alive(pid['pid'])] if (tmp_path / 'run' / 'nodes.json').exists() \
         else ['nodes.json missing']
     s = result.summary

@@ -44,6 +44,7 @@ from scipy import sparse
 from piperack.core import geometry
 from piperack.core.arm_params import ArmReferenceParams
 from piperack.core.avoidance import AvoidanceParams, Skeleton, build_skeleton, clearances
+from piperack.core.config import InfeasibleError
 from piperack.core.model import ModelData, RobotModel, create_data, ee_pose, robot_com, rover_rotation
 from piperack.core.params import PipeParams, RackParams, RoverParams
 from piperack.core.time_law import quintic
@@ -52,7 +53,7 @@ from piperack.core.trajectory import TrajectorySample
 PIPE_NAMES = ('support_pipe', 'inspected_pipe')
 
 
-class ArmReferenceError(RuntimeError):
+class ArmReferenceError(InfeasibleError):
     """The plan cannot be followed by the arm within its limits and clearances."""
 
 

@@ -18,7 +18,7 @@ import math
 import types
 import typing
 from pathlib import Path
-from typing import Any, Mapping, TypeVar
+from typing import Any, Iterable, Mapping, TypeVar
 
 import yaml
 
@@ -29,6 +29,34 @@ SHARED_NODE = '/**'
 
 class ConfigError(ValueError):
     """A configuration value is missing, unknown, or of the wrong type (message names key and file)."""
+
+
+class InfeasibleError(RuntimeError):
+    """A well-formed configuration asks for what cannot be done (no collision-free plan, no arm reference).
+
+    The base of the core's feasibility errors, so that a node tells them from a bug (:data:`REFUSALS`).
+    """
+
+
+# A node refuses its configuration (exit status 2, one line the launcher quotes) for these; anything
+# else is a failure whose stack matters.
+REFUSALS: tuple[type[Exception], ...] = (ConfigError, InfeasibleError)
+REFUSAL_MARKER = 'piperack refusal: '
+
+
+def refusal_line(exc: BaseException) -> str:
+    """The one line a node ends its log with when it refuses its configuration.
+
+    The marker lets the launcher pick it out of the log (:func:`refusal_reason`); newlines are folded
+    so the reason stays one line.
+    """
+    return REFUSAL_MARKER + ' '.join(f'{type(exc).__name__}: {exc}'.split())
+
+
+def refusal_reason(lines: Iterable[str]) -> str | None:
+    """The reason of the last :func:`refusal_line` among ``lines`` (a node's log), None without one."""
+    reasons = [line[len(REFUSAL_MARKER):] for line in lines if line.startswith(REFUSAL_MARKER)]
+    return reasons[-1] if reasons else None
 
 
 def read_yaml(path: Path, missing: str, error: type[Exception] = ConfigError) -> Any:

@@ -25,13 +25,15 @@ from typing import Literal, Sequence, Union
 
 import numpy as np
 
+from piperack.core.config import InfeasibleError
+
 Vec2 = tuple[float, float]
 
 UNREACHED = -1
 BLOCKED = -2
 
 
-class PlanningError(RuntimeError):
+class PlanningError(InfeasibleError):
     """No collision-free path: the message says which point, where, and why."""
 
 

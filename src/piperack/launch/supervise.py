@@ -19,9 +19,11 @@ from typing import Callable, Iterator, Mapping
 import rclpy
 
 from piperack import interface
+from piperack.core.config import refusal_reason
 from piperack.interface import RunParams
 from piperack.launch.restart import RESTART_LIMIT, Restarter
 from piperack.launch.supervisor import Supervisor, describe_exit
+from piperack.nodes.common import EXIT_CONFIG_ERROR
 
 DISCOVERY_S = 1.0  # wall time to discover a foreign run in the domain before starting
 # The variables of the run's environment that rclpy reads at init in the launcher's own process.
@@ -70,8 +72,15 @@ def launcher_session(env: Mapping[str, str]) -> Iterator[dict[str, bool]]:
 
 
 def _failure(proc, sim_t: float | None, again: str = '') -> str:
+    """Why node ``proc`` died: its one-line reason when it refused its configuration (exit status 2 and
+    a refusal line in its log, piperack.nodes.common.spin_node; the stack stays in the log), otherwise
+    the last lines of its log."""
     at = f' at sim time {sim_t:.2f} s' if sim_t is not None else ' before the simulation started'
-    tail = '\n'.join(f'    {line}' for line in proc.tail()) or '    (empty log)'
+    lines = proc.tail()
+    reason = refusal_reason(lines) if proc.returncode == EXIT_CONFIG_ERROR else None
+    if reason is not None:
+        return f'node "{proc.name}" refused its configuration{again}{at}: {reason} (the stack: {proc.log_path})'
+    tail = '\n'.join(f'    {line}' for line in lines) or '    (empty log)'
     return (f'node "{proc.name}" died ({describe_exit(proc.returncode)}){again}{at}; last lines of '
             f'{proc.log_path}:\n{tail}')
 

@@ -161,19 +161,20 @@ class PiperackNode(Node):
 def spin_node(factory: Callable[[], PiperackNode]) -> int:
     """Build the node and spin it; the one failure handler of every node.
 
-    Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing), 2 on a configuration error,
+    Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing); 2 when the node refuses its
+    configuration (piperack.core.config.REFUSALS: a ConfigError, or a feasibility error of the core
+    such as ArmReferenceError, in the constructor or at its first steps): the traceback, then one line
+    :func:`piperack.core.config.refusal_line` last, which the launcher quotes instead of the stack;
     1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics), and 1
     when the teardown after that outlasts its deadline (piperack.runtime.parent.leave_within).
     """
     try:
         node = factory()
-    except config.ConfigError as exc:
-        print(f'configuration error: {exc}', file=sys.stderr, flush=True)
-        return EXIT_CONFIG_ERROR
     except Exception as exc:
-        print(f'start-up failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}', file=sys.stderr,
-              flush=True)
-        return 1
+        refused = isinstance(exc, config.REFUSALS)
+        reason = config.refusal_line(exc) if refused else f'start-up failed: {type(exc).__name__}: {exc}'
+        print(f'{traceback.format_exc()}{reason}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR if refused else 1
     executor = LeanExecutor(batch_period_s=node.reception_batch_s, lazy_types=node.lazy_types)
     executor.add_node(node)
     try:
@@ -187,6 +188,9 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
             node.diagnostics.report('ERROR', f'{type(exc).__name__}: {exc}')
         except Exception:  # the context may already be shut down; the log has the error
             pass
+        if isinstance(exc, config.REFUSALS):   # after the stack: the log's last word, for the launcher
+            print(config.refusal_line(exc), file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
         return 1
     finally:
         leave_within()   # a teardown that hangs must not leave the node running (piperack.runtime.parent)

@@ -1,0 +1,77 @@
+"""A node that refuses its configuration (piperack.nodes.common.spin_node: exit status 2, a refusal line
+last in its log) is reported by the launcher in one line, its reason; the stack stays in the node's log.
+A node that dies of anything else is reported with the tail of its log, as before."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from piperack.core.arm_reference import ArmReferenceError
+from piperack.core.config import REFUSAL_MARKER, refusal_line
+from piperack.launch.supervise import _failure
+
+from system_helpers import piperack_run, scenario
+
+SLOT = 10
+STACK = ['Traceback (most recent call last):', '  File "node.py", line 1, in <module>',
+         'ArmReferenceError: t = 5.440 s: the arm cannot follow the plan']
+
+
+@dataclass
+class Dead:
+    """A node process that has exited, as the launcher's check sees it (name, exit status, its log)."""
+
+    name: str
+    returncode: int
+    log_path: Path
+    lines: list[str]
+
+    def tail(self, lines: int = 12) -> list[str]:
+        return self.lines[-lines:]
+
+
+def test_a_refusal_is_reported_by_its_reason_in_one_line(tmp_path):
+    reason = refusal_line(ArmReferenceError('t = 5.440 s: the arm cannot\nfollow the plan'))
+    message = _failure(Dead('arm_controller_node', 2, tmp_path / 'arm.log', [*STACK, reason, '']), 0.0)
+    assert message == ('node "arm_controller_node" refused its configuration at sim time 0.00 s: ArmReferenceError: '
+                       f't = 5.440 s: the arm cannot follow the plan (the stack: {tmp_path / "arm.log"})')
+
+
+@pytest.mark.parametrize('code, lines', [(1, STACK), (2, STACK)], ids=['crash', 'exit 2 without a refusal line'])
+def test_any_other_death_shows_the_tail_of_the_log(tmp_path, code, lines):
+    message = _failure(Dead('mpc_node', code, tmp_path / 'mpc.log', lines), None)
+    assert message.splitlines() == [f'node "mpc_node" died (exit status {code}) before the simulation started; '
+                                    f'last lines of {tmp_path / "mpc.log"}:', *(f'    {line}' for line in lines)]
+
+
+def test_a_node_refusing_at_start_gives_exit_status_2_and_the_line_last():
+    """A ConfigError in the constructor: spin_node's verdict, the stack first, the refusal line last."""
+    code = ('import sys\nfrom piperack.core.config import ConfigError\nfrom piperack.nodes.common import spin_node\n'
+            'def build():\n    raise ConfigError("scenario.yaml: mpc.horizon: must be >= 1")\n'
+            'sys.exit(spin_node(build))\n')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    lines = proc.stderr.splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert 'Traceback (most recent call last):' in lines
+    assert lines[-1] == f'{REFUSAL_MARKER}ConfigError: scenario.yaml: mpc.horizon: must be >= 1'
+
+
+@pytest.mark.ros
+def test_the_launcher_quotes_the_reason_of_a_refusing_node(tmp_path):
+    """Case 2 with the rover level (initial theta 0): the arm cannot follow the plan, arm_controller_node
+    refuses at its first step (ArmReferenceError, sim time 0)."""
+    run = piperack_run(scenario('case2_inspection.yaml'), tmp_path / 'run', SLOT, '--duration', '1', '--quiet',
+                       '--set', 'plant.initial_theta=0.0', '--set', 'scenario.initial_theta=0.0')
+    log = tmp_path / 'run' / 'logs' / 'arm_controller_node.log'
+    said = [line for line in run.stderr.splitlines() if line.startswith('piperack run: ')]
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert len(said) == 1 and said[0].startswith('piperack run: node "arm_controller_node" refused its configuration '
+                                                 'at sim time 0.00 s: ArmReferenceError: '), run.stderr
+    assert str(log) in said[0] and said[0] == run.stderr.strip()
+    assert 'Traceback' not in run.stdout + run.stderr
+    text = log.read_text()
+    assert 'Traceback (most recent call last):' in text and 'raise ArmReferenceError' in text
