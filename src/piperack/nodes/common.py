@@ -163,7 +163,8 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
 
     Exit status: 0 on shutdown (Ctrl-C / SIGTERM / the node finishing); 2 when the node refuses its
     configuration (piperack.core.config.REFUSALS: a ConfigError, or a feasibility error of the core
-    such as ArmReferenceError, in the constructor or at its first steps): the traceback, then one line
+    such as ArmReferenceError, in the constructor or at its first steps): the traceback (none for a
+    ConfigError in the constructor: its message names the key and the file), then one line
     :func:`piperack.core.config.refusal_line` last, which the launcher quotes instead of the stack;
     1 on any other exception (logged with its traceback and reported as ERROR on /diagnostics), and 1
     when the teardown after that outlasts its deadline (piperack.runtime.parent.leave_within).
@@ -172,8 +173,9 @@ def spin_node(factory: Callable[[], PiperackNode]) -> int:
         node = factory()
     except Exception as exc:
         refused = isinstance(exc, config.REFUSALS)
+        stack = '' if isinstance(exc, config.ConfigError) else traceback.format_exc()  # it names key and file
         reason = config.refusal_line(exc) if refused else f'start-up failed: {type(exc).__name__}: {exc}'
-        print(f'{traceback.format_exc()}{reason}', file=sys.stderr, flush=True)
+        print(f'{stack}{reason}', file=sys.stderr, flush=True)
         return EXIT_CONFIG_ERROR if refused else 1
     executor = LeanExecutor(batch_period_s=node.reception_batch_s, lazy_types=node.lazy_types)
     executor.add_node(node)
