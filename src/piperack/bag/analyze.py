@@ -8,14 +8,17 @@ those columns — the same function the launcher's summary.json uses.
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Iterator
 
 import numpy as np
-import yaml
 
 from piperack import labels, metrics
 from piperack.bag.recorder import TYPESTORE
+from piperack.core import config
+from piperack.core.config import ConfigError
 from piperack.core.geometry import roll_from_quaternion
 
 TRUTH, MPC, ARM = '/plant/truth', '/mpc/status', '/arm/status'
@@ -55,14 +58,45 @@ def bag_namespace(topics: list[str]) -> str:
     return ''
 
 
-def read_bag(bag_dir: str | Path) -> BagData:
-    from rosbags.highlevel import AnyReader
+def bag_info(bag_dir: Path) -> dict[str, Any]:
+    """The rosbag2 metadata (``rosbag2_bagfile_information``) of ``bag_dir``; ConfigError naming it, in
+    one line, when it is not a bag directory, so that a command given the wrong path says so."""
+    if not bag_dir.is_dir():
+        raise ConfigError(f'{bag_dir}: {"not a directory" if bag_dir.exists() else "no such directory"} '
+                          '(a bag is a rosbag2 directory)')
+    if not (bag_dir / 'metadata.yaml').exists():
+        raise ConfigError(f'{bag_dir}: not a bag directory (no metadata.yaml)')
+    raw = config.read_yaml(bag_dir / 'metadata.yaml', 'not a bag directory (no metadata.yaml)')
+    info = raw.get('rosbag2_bagfile_information') if isinstance(raw, dict) else None
+    if not isinstance(info, dict):
+        raise ConfigError(f'{bag_dir / "metadata.yaml"}: not rosbag2 metadata (no rosbag2_bagfile_information)')
+    return info
 
+
+@contextmanager
+def open_bag(bag_dir: str | Path) -> Iterator[Any]:
+    """An open rosbags AnyReader of the bag, with the message definitions of ROS 2 Jazzy as default;
+    ConfigError naming the bag when it is not one (:func:`bag_info`) or its storage cannot be opened."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    bag_dir = Path(bag_dir)
+    bag_info(bag_dir)
+    try:
+        reader = AnyReader([bag_dir], default_typestore=TYPESTORE)
+        reader.open()
+    except AnyReaderError as exc:
+        raise ConfigError(f'{bag_dir}: not a readable bag: {exc}') from exc
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def read_bag(bag_dir: str | Path) -> BagData:
     out = BagData()
     rows: dict[str, list[dict[str, float]]] = {t: [] for t in LABELLED}
     joints: list[tuple[float, list[str], list[float]]] = []
     odom: list[tuple[float, float, float, float]] = []
-    with AnyReader([Path(bag_dir)], default_typestore=TYPESTORE) as reader:
+    with open_bag(bag_dir) as reader:
         out.counts = {c.topic: c.msgcount for c in reader.connections}
         ns = bag_namespace([c.topic for c in reader.connections])
         out.namespace = ns
@@ -86,8 +120,7 @@ def read_bag(bag_dir: str | Path) -> BagData:
                              p.position.y, p.position.z, roll_from_quaternion(o.x, o.y, o.z, o.w)))
             else:
                 out.path_yz = np.array([[ps.pose.position.y, ps.pose.position.z] for ps in msg.poses])
-    info = yaml.safe_load((Path(bag_dir) / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    out.custom = dict(info.get('custom_data') or {})
+    out.custom = dict(bag_info(Path(bag_dir)).get('custom_data') or {})
     out.series = {t: metrics.columns(r) for t, r in rows.items()}
     if joints:
         out.joint_names = tuple(joints[0][1])
@@ -174,8 +207,19 @@ def load_plan(bag_dir: Path) -> dict | None:
     """The planner's ``plan.json`` (``piperack plan``) beside the bag or in its parent (run) directory."""
     for candidate in (bag_dir / 'plan.json', bag_dir.parent / 'plan.json'):
         if candidate.is_file():
-            return json.loads(candidate.read_text())
+            return read_plan(candidate)
     return None
+
+
+def read_plan(path: Path) -> dict:
+    """The plan.json at ``path``; ConfigError naming it, in one line, when it is not a readable JSON file."""
+    try:
+        plan = json.loads(config.check_input_file(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f'{path}: not a plan (JSON): {exc}') from exc
+    if not isinstance(plan, dict):
+        raise ConfigError(f'{path}: not a plan (a JSON object)')
+    return plan
 
 
 def potential_map(plan: dict):
@@ -297,15 +341,19 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
 
 def analyze(bag_dir: str | Path, out_dir: str | Path, plan_path: str | Path | None = None) -> dict[str, object]:
     """metrics.json, the figures and report.md for one bag; returns the metrics.  ``plan_path``: the
-    planner's plan.json when it is not in or beside the bag directory."""
+    planner's plan.json when it is not in or beside the bag directory.  ConfigError (nothing written)
+    for a path that is not a run's bag or a plan."""
     import matplotlib
     matplotlib.use('Agg')
     bag_dir, out = Path(bag_dir), Path(out_dir)
+    data = read_bag(bag_dir)   # everything read, and refused with ConfigError, before anything is written
+    try:
+        result = bag_metrics(data)
+    except ValueError as exc:
+        raise ConfigError(f'{bag_dir}: {exc}') from exc
+    plan = read_plan(Path(plan_path)) if plan_path is not None else load_plan(bag_dir)
     out.mkdir(parents=True, exist_ok=True)
-    data = read_bag(bag_dir)
-    result = bag_metrics(data)
     (out / 'metrics.json').write_text(json.dumps(result, indent=2, sort_keys=True))
-    plan = json.loads(Path(plan_path).read_text()) if plan_path is not None else load_plan(bag_dir)
     plot_mpc(data, out / FIGURES[0])
     plot_force(data, out / FIGURES[1])
     plot_path(data, plan, out / FIGURES[2])

@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import QosDurability, QosReliability
 
 from piperack import interface
-from piperack.bag.analyze import bag_namespace
+from piperack.bag.analyze import bag_namespace, open_bag
 from piperack.bag.recorder import TYPESTORE, message_class
 
 CLOCK = '/clock'
@@ -106,9 +106,8 @@ def replay(node: Node, bag_dir: str | Path, *, rate: float = 1.0, topics: Sequen
     (module docstring).  Before the first message: until every topic has ``subscribers`` matched
     subscriptions (a recorder that must get everything: discovery takes as long as it takes on a loaded
     machine), then ``wait_s`` more.  Returns messages sent per published topic name."""
-    from rosbags.highlevel import AnyReader
     sent: dict[str, int] = {}
-    with AnyReader([Path(bag_dir)], default_typestore=TYPESTORE) as reader:
+    with open_bag(bag_dir) as reader:
         recorded_ns = bag_namespace([c.topic for c in reader.connections])
         recorded_clock = recorded_ns + CLOCK
         names = published_names(sorted({c.topic for c in reader.connections} | {recorded_clock}), recorded_ns,

@@ -14,8 +14,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import yaml
-
 from piperack import interface
 from piperack.bag.recorder import BagRecorder, qos_profile
 from piperack.core.params import load_description
@@ -61,16 +59,12 @@ def augment(bag: Path, out: Path, urdf: str | Path | None = None) -> dict[str, i
 
     ValueError (nothing written) when ``out`` exists, the bag already has them, lacks joint states or
     odometry, or its joint states do not match the URDF."""
-    from rosbags.highlevel import AnyReader
-
-    from piperack.bag.analyze import bag_namespace
-    from piperack.bag.recorder import TYPESTORE
+    from piperack.bag.analyze import bag_info, bag_namespace, open_bag
     if out.exists():
         raise ValueError(f'{out}: exists (bag augment never overwrites)')
     stream = viewer_stream(urdf)
-    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    custom = {**(info.get('custom_data') or {}), 'augmented_from': bag.name}
-    with AnyReader([bag], default_typestore=TYPESTORE) as reader:
+    custom = {**(bag_info(bag).get('custom_data') or {}), 'augmented_from': bag.name}
+    with open_bag(bag) as reader:
         topics = {c.topic for c in reader.connections}
         ns = bag_namespace(sorted(topics))
         present = sorted(t for t in (interface.resolve(n, ns) for n in scene.OUTPUTS) if t in topics)

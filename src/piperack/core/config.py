@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import types
 import typing
 from pathlib import Path
@@ -59,17 +60,72 @@ def refusal_reason(lines: Iterable[str]) -> str | None:
     return reasons[-1] if reasons else None
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error in one line: what is wrong and where (PyYAML's own text spans several lines)."""
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None) or str(exc)
+    where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+    return ' '.join(f'{problem}{where}'.split())
+
+
 def read_yaml(path: Path, missing: str, error: type[Exception] = ConfigError) -> Any:
     """The YAML document of ``path``.
 
-    ``error`` names the file when it is absent (``missing``) or not YAML.
+    ``error`` names the file, in one line, when it is absent (``missing``), a directory, unreadable or
+    not YAML: the command line reports it as it is.
     """
+    if path.is_dir():
+        raise error(f'{path}: is a directory, not a file')
     if not path.is_file():
         raise error(f'{path}: {missing}')
     try:
         return yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise error(f'{path}: cannot read: {exc.strerror}') from exc
+    except UnicodeDecodeError as exc:
+        raise error(f'{path}: not a text file ({exc.reason} at byte {exc.start})') from exc
     except yaml.YAMLError as exc:
-        raise error(f'{path}: not valid YAML: {exc}') from exc
+        raise error(f'{path}: not valid YAML: {yaml_problem(exc)}') from exc
+
+
+def check_input_file(path: Path, what: str = '') -> Path:
+    """``path``, when it is an existing file; ConfigError naming it (and the argument ``what``) otherwise."""
+    if not path.is_file():
+        kind = 'is a directory, not a file' if path.is_dir() else 'no such file'
+        raise ConfigError(f'{what} {path}: {kind}'.lstrip())
+    return path
+
+
+def check_output_dir(path: Path, what: str) -> Path:
+    """``path``, when it can be the output directory given as ``what`` (e.g. ``--out``).
+
+    That is a directory, or absent under a writable one; ConfigError otherwise, before anything is written.
+    """
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f'{what} {path}: exists and is not a directory')
+    _check_creatable(path, what)
+    return path
+
+
+def check_output_file(path: Path, what: str) -> Path:
+    """``path``, when it can be the output file given as ``what``.
+
+    That is not a directory, in a directory that is or can be created; ConfigError otherwise, before any
+    work is done.
+    """
+    if path.is_dir():
+        raise ConfigError(f'{what} {path}: is a directory, not a file')
+    _check_creatable(path.parent, what)
+    return path
+
+
+def _check_creatable(path: Path, what: str) -> None:
+    """The nearest existing ancestor of ``path`` (itself included) must be a directory one may write in."""
+    existing = next(p for p in (path, *path.parents) if p.exists() or p == p.parent)
+    if not existing.is_dir():
+        raise ConfigError(f'{what} {path}: {existing} is not a directory')
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f'{what} {path}: {existing} is not writable')
 
 
 def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:

@@ -105,7 +105,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     try:
         value = yaml.safe_load(raw) if raw.strip() else ''
     except yaml.YAMLError as exc:
-        raise ConfigError(f'--set {text!r}: value is not valid YAML: {exc}') from exc
+        raise ConfigError(f'--set {text!r}: value is not valid YAML: {config.yaml_problem(exc)}') from exc
     if isinstance(value, Mapping):
         raise ConfigError(f'--set {text!r}: set one key at a time, not a mapping')
     return key, value
