@@ -24,6 +24,7 @@ from html import escape  # XML-safe (&, <, >, quotes); xml.sax.saxutils would im
 from pathlib import Path
 
 from piperack import resources
+from piperack.core.config import check_output_dir
 from piperack.core.params import ArmParams, Description, RackParams, RoverParams, load_description
 
 ROVER_JOINTS = ('rover_y', 'rover_z', 'rover_roll')
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--config', type=Path, default=resources.config_path('robot.yaml'))
     parser.add_argument('--out', type=Path, default=resources.urdf_dir())
     args = parser.parse_args(argv)
-    for path in generate(args.config, args.out):
+    for path in generate(args.config, check_output_dir(args.out, '--out')):
         print(f'wrote {path}')
     return 0
 

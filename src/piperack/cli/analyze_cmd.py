@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 
@@ -20,16 +19,18 @@ def main(argv: list[str]) -> int:
                     'sagittal plane, theta and the force at real speed (docs/VIEWING.md)')
     ap.add_argument('--fps', type=float, default=25.0, help='frames per second of the video (default 25)')
     args = ap.parse_args(argv)
-    from piperack.bag.analyze import analyze
-    out = args.out or args.bag.parent / f'analysis_{args.bag.name}'
+    from piperack.bag.analyze import analyze, bag_info
+    from piperack.cli.main import refuse
+    from piperack.core.config import check_output_dir
+    bag_info(args.bag)   # the bag first: the default --out is named after it
+    out = check_output_dir(args.out or args.bag.parent / f'analysis_{args.bag.name}', '--out')
     result = analyze(args.bag, out, args.plan)
     if args.video:
         from piperack.bag.video import write_video
         try:
             print(f'video: {write_video(args.bag, out, args.fps)}')
         except ValueError as exc:
-            print(f'piperack analyze: {exc}', file=sys.stderr)
-            return 2
+            return refuse('piperack analyze', exc)
     print(json.dumps(result, indent=2, sort_keys=True))
     print(f'report: {out / "report.md"}')
     return 0

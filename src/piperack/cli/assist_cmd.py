@@ -25,6 +25,7 @@ from piperack import interface, resources
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import rover_pose
+from piperack.core.config import check_output_file
 from piperack.core.geometry import roll_for_theta
 from piperack.core.internal_motion import internal_angle_jacobian, max_internal_angle_rate
 from piperack.core.params import load_description
@@ -87,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--tol', type=float, default=0.005, help='bisection tolerance [N m]')
     parser.add_argument('--out', type=Path, help='write the result as JSON')
     args = parser.parse_args(argv)
+    if args.out:
+        check_output_file(args.out, '--out')
     result = start_bounds(args.scenario, args.overrides)
     for key, arm_force in (('threshold_with_arm_force_Nm', True), ('threshold_without_arm_force_Nm', False)):
         result[key] = holding_threshold(args.scenario, args.overrides, arm_force, args.low, args.high, args.tol)

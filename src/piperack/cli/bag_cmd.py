@@ -7,8 +7,10 @@ appears only complete.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from piperack.cli.main import refuse
+from piperack.core.config import check_input_file, check_output_dir
 
 
 def parser() -> argparse.ArgumentParser:
@@ -23,15 +25,15 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    from piperack.bag.analyze import bag_info
     from piperack.bag.viewer import augment
-    if not (args.bag / 'metadata.yaml').is_file():
-        print(f'piperack bag augment: {args.bag}: not a bag directory (no metadata.yaml)', file=sys.stderr)
-        return 2
-    out = args.out or args.bag.with_name(f'{args.bag.name}_viz')
+    bag_info(args.bag)
+    out = check_output_dir(args.out or args.bag.with_name(f'{args.bag.name}_viz'), '--out')
+    if args.urdf is not None:
+        check_input_file(args.urdf, '--urdf')
     try:
         counts = augment(args.bag, out, args.urdf)
     except (ValueError, OSError) as exc:
-        print(f'piperack bag augment: {exc}', file=sys.stderr)
-        return 2
+        return refuse('piperack bag augment', exc)
     print(f'wrote {out}: ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items())))
     return 0

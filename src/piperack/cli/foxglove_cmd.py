@@ -8,6 +8,21 @@ from __future__ import annotations
 
 import argparse
 
+from piperack import interface
+from piperack.core.config import ConfigError
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """ConfigError naming the argument the server cannot start with."""
+    if not 0 <= args.port <= 65535:
+        raise ConfigError(f'--port {args.port}: not a TCP port (0..65535; 0: any free one)')
+    if not args.rate > 0:
+        raise ConfigError(f'--rate {args.rate:g}: must be > 0')
+    try:
+        interface.check_namespace(args.namespace)
+    except ValueError as exc:
+        raise ConfigError(f'--namespace: {exc}') from None
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='piperack foxglove', description=__doc__.splitlines()[0])
@@ -16,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--rate', type=float, default=30.0, help='updates per second per channel (default 30)')
     ap.add_argument('--namespace', default='', help='the run\'s namespace (e.g. robot1)')
     args = ap.parse_args(argv)
+    check_arguments(args)   # before ROS starts; an address it cannot serve on is the node's one-line refusal
     from piperack.nodes.foxglove_node import main as node_main
     ros = ['--ros-args', '-p', f'port:={args.port}', '-p', f'address:={args.address}', '-p', f'rate_hz:={args.rate}']
     if args.namespace:

@@ -1,8 +1,18 @@
-"""`piperack` command line: one entry point, one module per subcommand (imported on demand)."""
+"""`piperack` command line: one entry point, one module per subcommand (imported on demand).
+
+Bad input answers in one line: a subcommand raises ConfigError naming the argument and what is wrong
+(a missing or malformed file, a file where a directory belongs, a bad value) before it writes anything,
+and :func:`main` prints ``piperack COMMAND: message`` on stderr and exits 2, as argparse does for its
+usage errors.
+"""
 from __future__ import annotations
 
 import importlib
 import sys
+
+from piperack.core.config import ConfigError
+
+EXIT_BAD_INPUT = 2
 
 # name -> (module exposing main(argv) -> int, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -43,7 +53,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f'piperack: unknown command "{name}"\n\n{_usage()}', file=sys.stderr)
         return 2
     module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest) or 0)
+    try:
+        return int(module.main(rest) or 0)
+    except ConfigError as exc:
+        return refuse(f'piperack {name}', exc)
+
+
+def refuse(prog: str, reason: object) -> int:
+    """Say why ``prog`` refuses its input, in one line on stderr; the exit status of bad input."""
+    print(f'{prog}: {" ".join(str(reason).split())}', file=sys.stderr)
+    return EXIT_BAD_INPUT
 
 
 if __name__ == '__main__':

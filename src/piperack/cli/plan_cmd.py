@@ -1,7 +1,7 @@
 """`piperack plan`: the Case-2 E-E plan (Sec. 5) as DIR/plan.json and DIR/potential_map.png (Fig. 4).
 
 ``piperack plan SCENARIO.yaml --out DIR [--set NAME=VALUE ...]``; exit status 1 with the reason when
-the scenario file is invalid or no collision-free plan exists.
+no collision-free plan exists, 2 (piperack.cli.main) when the scenario file, an override or --out is bad.
 """
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from piperack.core.case2 import Case2Plan, plan_case2, plan_to_json
-from piperack.core.config import ConfigError
+from piperack.core.config import check_output_dir
 from piperack.core.planner import BLOCKED, UNREACHED, Circle, PlanningError
+from piperack.launch.scenario import parse_assignment
 
 
 def draw_potential_map(plan: Case2Plan, path: Path) -> None:
@@ -70,16 +70,6 @@ def draw_potential_map(plan: Case2Plan, path: Path) -> None:
     plt.close(fig)
 
 
-def _parse_set(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        name, sep, value = item.partition('=')
-        if not sep or not name:
-            raise ConfigError(f'--set {item!r}: expected NAME=VALUE')
-        out[name] = yaml.safe_load(value)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='piperack plan', description=__doc__.splitlines()[0])
     parser.add_argument('scenario', type=Path, help='scenario parameter file (config/case2_inspection.yaml)')
@@ -87,9 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                         help='override a parameter (planner.grid.connectivity=8, scenario.initial_theta=0)')
     args = parser.parse_args(argv)
+    check_output_dir(args.out, '--out')
     try:
-        plan = plan_case2(args.scenario, _parse_set(args.set))
-    except (ConfigError, PlanningError) as exc:
+        plan = plan_case2(args.scenario, dict(parse_assignment(item) for item in args.set))
+    except PlanningError as exc:
         print(f'piperack plan: {exc}', file=sys.stderr)
         return 1
     args.out.mkdir(parents=True, exist_ok=True)

@@ -3,9 +3,32 @@ topics with its clock."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
+
+from piperack.cli.main import refuse
+from piperack.core.config import ConfigError
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """ConfigError naming the argument that cannot be replayed: the bag, a --topics regex, --namespace."""
+    from piperack import interface
+    from piperack.bag.analyze import bag_info
+    bag_info(args.bag)
+    for pattern in args.topics:
+        try:
+            re.compile(pattern)
+        except re.error as exc:
+            raise ConfigError(f'--topics {pattern!r}: not a regular expression: {exc}') from None
+    if args.namespace is not None:
+        try:
+            interface.check_namespace(args.namespace)
+        except ValueError as exc:
+            raise ConfigError(f'--namespace: {exc}') from None
+    if args.rate < 0:
+        raise ConfigError(f'--rate {args.rate:g}: must be >= 0')
 
 
 def main(argv: list[str]) -> int:
@@ -28,13 +51,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument('--linger', type=float, default=1.0,
                     help='seconds to keep the publishers alive at the end (latched topics, last samples)')
     args = ap.parse_args(argv)
-    from piperack import interface
-    if args.namespace is not None:
-        try:
-            interface.check_namespace(args.namespace)
-        except ValueError as exc:  # before starting ROS: a typo fails at once
-            print(f'piperack replay: --namespace: {exc}', file=sys.stderr)
-            return 2
+    check_arguments(args)   # before starting ROS: a typo fails at once
     import rclpy
 
     from piperack.bag.replay import replay
@@ -54,8 +71,7 @@ def main(argv: list[str]) -> int:
         print(f'piperack replay: {exc}', file=sys.stderr)
         return 1
     except ValueError as exc:  # two recorded topics re-rooted onto one name
-        print(f'piperack replay: {exc}', file=sys.stderr)
-        return 2
+        return refuse('piperack replay', exc)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

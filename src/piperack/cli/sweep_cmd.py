@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piperack.core.config import ConfigError
+from piperack.core.config import ConfigError, check_output_dir
 
 EXIT_CONFIG = 2
 
@@ -31,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     from piperack.sweep.runner import run_sweep
     from piperack.sweep.spec import load_spec
     try:
+        check_output_dir(args.out, '--out')
         spec = load_spec(args.spec)
         result = run_sweep(spec, args.out, workers=args.workers, address=args.address, resume=args.resume,
                            csv=args.csv)

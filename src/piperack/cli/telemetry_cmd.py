@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from piperack.bridge import fleet
 from piperack.bridge.config import check_endpoint
 from piperack.bridge.session import open_session, session_config
 from piperack.bridge.telemetry import TelemetryClient, stream
+from piperack.core.config import check_output_file
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f'--stale-after must be positive, got {args.stale_after:g}')
         for endpoint in args.connect:
             check_endpoint(endpoint)
+        if args.plot_file:
+            check_output_file(Path(args.plot_file), '--plot-file')
         session = open_session(session_config(args.mode, (), tuple(args.connect), config_file=args.config))
     except ValueError as exc:
         print(f'piperack telemetry: {exc}', file=sys.stderr)

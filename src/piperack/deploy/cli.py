@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from piperack.core.config import ConfigError
+from piperack.core.config import ConfigError, check_output_dir
 from piperack.deploy.spec import dds_environment, load_deployment
 
 
@@ -36,7 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         deployment = load_deployment(args.deployment)
-        workdir = args.workdir or Path(tempfile.gettempdir()) / f'piperack-dds-{args.host}'
+        workdir = check_output_dir(args.workdir or Path(tempfile.gettempdir()) / f'piperack-dds-{args.host}',
+                                   '--workdir')
         env = dds_environment(deployment, args.host, workdir)
     except (ConfigError, KeyError) as exc:
         print(f'piperack deploy: {exc}', file=sys.stderr)

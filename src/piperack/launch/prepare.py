@@ -42,7 +42,11 @@ class RunOptions:
 
 def prepare(options: RunOptions) -> scn.Scenario:
     """The effective scenario: file (+ the bridge's block for --bridge) + --set + --duration/--mode,
-    the recorder's block for --bag-dir (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError)."""
+    the recorder's block for --bag-dir (bag BAG_DIR/<scenario>-<time>-<pid>), validated (ConfigError, as
+    is a --run-dir or --bag-dir that cannot be a directory)."""
+    for given, what in ((options.run_dir, '--run-dir'), (options.bag_dir, '--bag-dir')):
+        if given is not None:
+            config.check_output_dir(Path(given), what)
     assignments = list(options.overrides)
     if options.duration is not None:
         assignments.append(f'run.duration={options.duration!r}')
@@ -71,6 +75,7 @@ def prepare(options: RunOptions) -> scn.Scenario:
         described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
     shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [interface.LAUNCHER]
     _check_agreement(scenario, scn.validate(scenario))
+    resolve_deployment(options, scenario.nodes)   # a bad --deployment or --host, too, before any directory
     return scenario
 
 
