@@ -48,16 +48,18 @@ def test_any_other_death_shows_the_tail_of_the_log(tmp_path, code, lines):
                                     f'last lines of {tmp_path / "mpc.log"}:', *(f'    {line}' for line in lines)]
 
 
-def test_a_node_refusing_at_start_gives_exit_status_2_and_the_line_last():
-    """A ConfigError in the constructor: spin_node's verdict, the stack first, the refusal line last."""
-    code = ('import sys\nfrom piperack.core.config import ConfigError\nfrom piperack.nodes.common import spin_node\n'
-            'def build():\n    raise ConfigError("scenario.yaml: mpc.horizon: must be >= 1")\n'
+@pytest.mark.parametrize('error, stack', [('ConfigError', False), ('InfeasibleError', True)])
+def test_a_node_refusing_at_start_gives_exit_status_2_and_the_line_last(error, stack):
+    """spin_node's verdict on a refusal in the constructor: the stack first (none for a ConfigError, whose
+    message names key and file), the refusal line last."""
+    code = (f'import sys\nfrom piperack.core.config import {error}\nfrom piperack.nodes.common import spin_node\n'
+            f'def build():\n    raise {error}("scenario.yaml: mpc.horizon: must be >= 1")\n'
             'sys.exit(spin_node(build))\n')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     lines = proc.stderr.splitlines()
     assert proc.returncode == 2, proc.stderr
-    assert 'Traceback (most recent call last):' in lines
-    assert lines[-1] == f'{REFUSAL_MARKER}ConfigError: scenario.yaml: mpc.horizon: must be >= 1'
+    assert ('Traceback (most recent call last):' in lines) == stack, proc.stderr
+    assert lines[-1] == f'{REFUSAL_MARKER}{error}: scenario.yaml: mpc.horizon: must be >= 1'
 
 
 @pytest.mark.ros
