@@ -13,7 +13,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
 from piperack.bag.recorder import TYPESTORE, BagRecorder, qos_profile
 from piperack.bag.replay import clock_bytes, published_names, publisher_qos, rerooted, selected
-from piperack.cli import replay_cmd
+from piperack.cli.main import main as piperack
 
 SAMPLE = Path(__file__).resolve().parents[2] / 'bags' / 'samples' / 'case2_excerpt'
 
@@ -57,7 +57,7 @@ def test_published_names_check_the_namespace_and_clashes():
 
 
 def test_a_malformed_namespace_fails_before_ros_starts(capsys):
-    assert replay_cmd.main([str(SAMPLE), '--namespace', 'rover 2']) == 2
+    assert piperack(['replay', str(SAMPLE), '--namespace', 'rover 2']) == 2
     assert "piperack replay: --namespace: namespace 'rover 2'" in capsys.readouterr().err
 
 

@@ -8,6 +8,7 @@ import pytest
 from conftest import copy_without, decode_all_mcap
 from piperack.bag.viewer import augment
 from piperack.cli.bag_cmd import main as bag_main
+from piperack.cli.main import main as piperack
 from piperack.resources import robot_urdf_path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,8 +51,8 @@ def test_augment_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
     augment(SAMPLE, done)
     with pytest.raises(ValueError, match=r"already has \['/rack/markers', '/rack/probe_force', '/robot_description', "):
         augment(done, tmp_path / 'again')
-    assert bag_main(['augment', str(tmp_path / 'nothing')]) == 2
-    assert 'not a bag directory' in capsys.readouterr().err
+    assert piperack(['bag', 'augment', str(tmp_path / 'nothing')]) == 2   # refused by the command line
+    assert f'piperack bag: {tmp_path / "nothing"}: no such directory' in capsys.readouterr().err
 
 
 def test_a_viewer_opening_the_bag_at_any_time_gets_the_pipes_and_the_path(tmp_path):
