@@ -1,4 +1,4 @@
-"""A control-path node whose loop never blocks (tests/launch/test_realtime.py): once its run's real-time
+"""A control-path node whose loop never blocks (tests/launch/test_realtime_scheduling.py): once its run's real-time
 scheduling applies it spins, as a controller stuck in a loop would."""
 from __future__ import annotations
 

@@ -75,7 +75,7 @@ def test_without_the_privilege_one_line_says_so_and_the_run_completes_best_effor
     assert len(lines) == 1 and 'RLIMIT_RTPRIO is 0' in lines[0] and 'limits.conf' in lines[0], proc.stdout
     assert proc.stdout.index(NOT_GRANTED) < proc.stdout.index('run dir ')   # before any node starts
     s = summary(tmp_path / 'run')
-    assert s['steps'] == 200 and s['fell'] is False
+    assert s['steps'] == 201 and s['fell'] is False   # t = 0 .. 2 s
     for node in CONTROL_PATH:
         assert s['scheduling'][node]['scheduling_granted'] == 'other'
         assert 'EPERM' in s['scheduling'][node]['scheduling_refused']
@@ -107,7 +107,8 @@ def test_the_launcher_stops_a_control_path_node_spinning_at_real_time_priority(t
     finally:
         codes = supervisor.stop_all(grace_s=2.0)
     assert codes['mpc_node'] is not None
-    assert any('real-time overrun' in line for line in node.tail(40)), node.tail(40)
+    log = node.log_path.read_text()
+    assert 'scheduling: fifo 50' in log and 'real-time overrun' in log, log
 
 
 def wait_until(predicate, timeout_s: float) -> bool:
