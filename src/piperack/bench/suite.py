@@ -30,6 +30,7 @@ BENCHMARKS: dict[str, str] = {
     'recorder': 'piperack.bench.recorder_bench',
     'bridge': 'piperack.bench.bridge_bench',
     'system': 'piperack.bench.system_bench',
+    'latency': 'piperack.bench.latency_bench',
     'cpu_budget': 'piperack.bench.cpu_budget_bench',
     'transport': 'piperack.bench.transport_bench',
     'scaling': 'piperack.bench.scaling_bench',

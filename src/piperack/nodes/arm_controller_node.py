@@ -246,9 +246,11 @@ class ArmControllerNode(common.PiperackNode):
         self.freshness.update(ns)
         self.last_q = (q.copy(), o.roll)
         msg = cv.joint_state_msg(ns, self.arm_names, effort=out.tau)
+        # The first answer is computed (the whole-arm reference is built): real-time from now on, before it
+        # goes out, so that the scheduling's set-up (mlockall) is over when the plant starts.
+        self.ready()
         self.pub_tau.publish(msg)
         self.answered_ns, self.answer = ns, msg
-        self.ready()   # the first answer is out: the reference is built, the period's work is what remains
         d = out.diagnostics
         p_des = desired_position_in_world(ref, self.rover, self.rack, o.roll)
         self.pub_status.publish(cv.labelled_msg({

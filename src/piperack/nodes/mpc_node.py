@@ -121,10 +121,12 @@ class MpcNode(common.PiperackNode):
         wheels = cv.joint_state_msg(ns, cv.EQUIVALENT_WHEELS, effort=(tau1, tau2))
         # F_p = u1 t_0 with t_0 = (-cos theta, -sin theta) (y, z of W); moment about the pipe axis L u1.
         force = cv.wrench_msg(ns, cv.WORLD_FRAME, (0.0, -u1 * math.cos(th), -u1 * math.sin(th), L * u1, 0.0, 0.0))
+        # The first answer is computed (the controller is built from the first state): real-time from now
+        # on, before it goes out, so that the scheduling's set-up (mlockall) is over when the plant starts.
+        self.ready()
         self.pub_wheels.publish(wheels)
         self.pub_force.publish(force)
         self.answered_ns, self.answer = ns, (wheels, force)
-        self.ready()   # the first answer is out: the controller is built from the first state
         F = cmd.F_n
         self.pub_status.publish(cv.labelled_msg({
             't': cv.ns_to_seconds(ns), 'theta': th, 'theta_dot': state.theta_dot,
