@@ -78,8 +78,9 @@ REQUESTS = QosSpec(reliable=True, transient_local=True, depth=100)
 # is lost.
 STATE = QosSpec(reliable=True, transient_local=False, depth=2)
 # Time series the summary is computed from (plant/truth, mpc/status, arm/status): a deeper history so a
-# briefly busy reader (launcher, recorder) loses no sample.
-SERIES = QosSpec(reliable=True, transient_local=False, depth=200)
+# busy reader (launcher, recorder) loses no sample: 10 s of a 100 Hz series (at 200, a launcher held off
+# its CPU by a loaded machine lost truth samples of a realtime run).
+SERIES = QosSpec(reliable=True, transient_local=False, depth=1000)
 QOS_BY_NAME = {'reliable': RELIABLE, 'requests': REQUESTS, 'latched': LATCHED, 'series': SERIES}
 
 

@@ -45,7 +45,9 @@ print(json.dumps({
     'nices': sorted({os.getpriority(os.PRIO_PROCESS, t) for t in scheduling.threads()}),
     'threads': len(scheduling.threads()),
     'locked_kb': locked_kb(), 'frozen': gc.get_freeze_count(),
-    'rttime': resource.getrlimit(resource.RLIMIT_RTTIME)}), flush=True)
+    'rttime': resource.getrlimit(resource.RLIMIT_RTTIME),
+    'autogroup': open('/proc/self/autogroup').read().strip() if os.path.exists('/proc/self/autogroup') else None}),
+    flush=True)
 if len(sys.argv) > 3:                         # then spin: a control loop that never blocks
     if sys.argv[3] == 'ignore-sigxcpu':
         signal.signal(signal.SIGXCPU, signal.SIG_IGN)
@@ -67,9 +69,11 @@ def no_rtprio() -> None:
     resource.setrlimit(resource.RLIMIT_MEMLOCK, (64 * 1024, 64 * 1024))
 
 
-def child(params: dict, node: str, *extra: str, prefix: list[str] = (), preexec=None) -> subprocess.Popen:
+def child(params: dict, node: str, *extra: str, prefix: list[str] = (), preexec=None,
+          session: bool = False) -> subprocess.Popen:
     return subprocess.Popen([*prefix, sys.executable, '-c', CHILD, json.dumps(params), node, *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=preexec)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=preexec,
+                            start_new_session=session)
 
 
 def report(params: dict, node: str, **kw) -> dict:
@@ -102,8 +106,17 @@ def test_the_control_path_gets_fifo_on_every_thread_memory_locked_gc_frozen():
 @needs_privilege
 def test_an_observer_gets_its_nice_value_and_no_real_time_policy():
     r = report({'observer_nice': -7}, 'recorder_node')
-    assert r['grant']['scheduling_granted'] == 'nice -7'
+    assert r['grant']['scheduling_granted'] == 'nice -7'   # not a session leader: its session's group untouched
     assert r['policies'] == [os.SCHED_OTHER] and r['nices'] == [-7] and r['frozen'] == 0
+
+
+@needs_privilege
+@pytest.mark.skipif(not os.path.exists(scheduling.AUTOGROUP), reason='no autogroups in this kernel')
+def test_an_observer_leading_its_own_session_sets_its_autogroups_nice_too():
+    """As the launcher starts every node: in a session of its own, whose autogroup is the node alone."""
+    r = report({'observer_nice': -7}, 'zenoh_bridge_node', session=True)
+    assert r['grant']['scheduling_granted'] == 'nice -7 (autogroup too)'
+    assert r['autogroup'].endswith('nice -7') and r['nices'] == [-7]
 
 
 def test_without_the_privilege_every_measure_is_refused_with_the_reason_and_the_process_goes_on():

@@ -2,7 +2,8 @@
 ``piperack run config/case2_inspection.yaml --mode realtime --bridge --bag-dir DIR`` does it, per variant.
 
 Variants: the run's scheduling (``fifo``: piperack's real-time scheduling, docs/SYSTEM.md; ``other``:
-every process at normal scheduling), 0, 1 or 2 CPU hogs (``python -c 'while True: pass'`` at normal
+every process at normal scheduling), ``fifo`` without ``mlockall`` or without ``gc.freeze`` (each
+measure kept only if it shows), 0, 1 or 2 CPU hogs (``python -c 'while True: pass'`` at normal
 priority, started before the run and stopped after it), and the Foxglove live view on or off.
 
 Per variant, from the run's own record (summary.json, series.npz) and its bag:
@@ -41,17 +42,26 @@ HOG = 'while True: pass'
 @dataclass(frozen=True)
 class Variant:
     policy: str
-    hogs: int
-    foxglove: bool
+    hogs: int = 0
+    foxglove: bool = False
+    lock_memory: bool = True
+    freeze_gc: bool = True
 
     @property
     def name(self) -> str:
-        return f'{self.policy}, {self.hogs} hog{"s" if self.hogs != 1 else ""}{", foxglove" if self.foxglove else ""}'
+        parts = [self.policy, f'{self.hogs} hog{"s" if self.hogs != 1 else ""}']
+        parts += ['foxglove'] * self.foxglove + ['no mlockall'] * (not self.lock_memory)
+        parts += ['no gc.freeze'] * (not self.freeze_gc)
+        return ', '.join(parts)
+
+    def overrides(self) -> list[str]:
+        return [f'run.realtime.policy={self.policy}', f'run.realtime.lock_memory={str(self.lock_memory).lower()}',
+                f'run.realtime.freeze_gc={str(self.freeze_gc).lower()}']
 
 
-FULL = (Variant('other', 0, False), Variant('fifo', 0, False), Variant('fifo', 1, False),
-        Variant('fifo', 2, False), Variant('fifo', 0, True), Variant('other', 1, False))
-QUICK = (Variant('other', 0, False), Variant('fifo', 0, False), Variant('fifo', 1, False))
+FULL = (Variant('other'), Variant('fifo'), Variant('fifo', lock_memory=False), Variant('fifo', freeze_gc=False),
+        Variant('fifo', hogs=1), Variant('fifo', hogs=2), Variant('fifo', foxglove=True), Variant('other', hogs=1))
+QUICK = (Variant('other'), Variant('fifo'), Variant('fifo', hogs=1))
 
 
 def distribution(values: np.ndarray) -> dict:
@@ -88,7 +98,9 @@ def run_variant(variant: Variant, duration: float, workdir: Path) -> dict:
     run_dir, bag_dir = workdir / 'run', workdir / 'bag'
     cmd = [sys.executable, '-m', 'piperack.cli.main', 'run', str(resources.config_path(SCENARIO)), '--quiet',
            '--mode', 'realtime', '--duration', str(duration), '--domain-id', str(DOMAIN), '--run-dir', str(run_dir),
-           '--bridge', '--bag-dir', str(bag_dir), '--set', f'run.realtime.policy={variant.policy}']
+           '--bridge', '--bag-dir', str(bag_dir)]
+    for override in variant.overrides():
+        cmd += ['--set', override]
     if variant.foxglove:
         cmd += ['--foxglove', str(free_port())]
     hogs = [subprocess.Popen([sys.executable, '-c', HOG]) for _ in range(variant.hogs)]

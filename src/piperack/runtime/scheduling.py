@@ -4,9 +4,10 @@ The control path of a realtime run (plant, MPC, arm controller) runs under SCHED
 ros2_control's controller manager runs its loop (priority 50, memory locked): the Linux scheduler then
 gives the CPU to a control-path thread the moment it wakes, whatever the observers (recorder, bridge,
 live view, launcher) or any other process at normal priority are doing.  The observers stay at normal
-scheduling, raised by a nice value above other normal processes, so they catch up in the slack of the
-control path and a CPU hog at normal priority cannot starve them (their samples wait in the
-publishers' and readers' histories meanwhile).  docs/SYSTEM.md, "Real-time scheduling", has the
+scheduling, raised by a nice value above other normal processes (on their threads, and on their
+session's autogroup where the kernel groups sessions: :func:`set_autogroup_nice`), so they catch up in
+the slack of the control path and a CPU hog at normal priority cannot starve them (their samples wait
+in the publishers' and readers' histories meanwhile).  docs/SYSTEM.md, "Real-time scheduling", has the
 measurements behind each default.
 
 :func:`apply_scheduling` sets the policy on every thread the process has (rclpy's and the middleware's
@@ -42,6 +43,7 @@ _MCL_CURRENT, _MCL_FUTURE = 1, 2          # sys/mman.h
 _CAP_SYS_NICE = 23                         # linux/capability.h
 RT_RUNTIME = '/proc/sys/kernel/sched_rt_runtime_us'
 RT_PERIOD = '/proc/sys/kernel/sched_rt_period_us'
+AUTOGROUP = '/proc/self/autogroup'
 HARD_LIMIT_FACTOR = 3
 GRANT_HINT = ('grant it with "@realtime - rtprio 99" and "@realtime - memlock unlimited" in '
               '/etc/security/limits.conf (a member of group realtime, new login), or in a container '
@@ -162,6 +164,22 @@ def set_nice(value: int, pid: int = 0) -> None:
             continue
 
 
+def set_autogroup_nice(value: int) -> bool:
+    """Nice ``value`` on this process's autogroup if it leads a session of its own (True), else nothing.
+
+    With the kernel's autogroups (``/proc/sys/kernel/sched_autogroup_enabled``, on by default on
+    desktop and many server kernels) every session is a scheduling group of its own, and the groups
+    share the CPU fairly whatever their threads' nice values: a node's nice value then weighs only
+    against its own session, and a CPU hog started from another terminal gets as much as the recorder.
+    The launcher starts each node in a session of its own, whose group is the node alone.
+    """
+    if os.getsid(0) != os.getpid() or not os.path.exists(AUTOGROUP):
+        return False
+    with open(AUTOGROUP, 'w') as f:
+        f.write(str(value))
+    return True
+
+
 def demote(pid: int = 0) -> None:
     """Every thread of process ``pid`` back to normal scheduling (always permitted)."""
     _set_policy(os.SCHED_OTHER, 0, pid)
@@ -190,6 +208,8 @@ def apply_scheduling(params: RealtimeScheduling, node: str,
         try:
             set_nice(value)
             grant.granted = f'nice {value}'
+            if set_autogroup_nice(value):
+                grant.granted += ' (autogroup too)'
         except OSError as exc:
             grant.refused['nice'] = reason(exc)
         return grant
