@@ -191,3 +191,26 @@ def test_rt_throttling_off_is_recognised(tmp_path, monkeypatch):
         runtime.write_text(value + '\n')
         assert (scheduling.rt_throttling() is not None) == off, value
     assert 'RLIMIT_RTTIME' in scheduling.rt_throttling()
+
+
+@needs_privilege
+def test_the_plants_brief_block_in_a_late_period_keeps_it_within_its_rt_time_limit():
+    """A plant behind its realtime schedule blocks LATE_BLOCK_S once per period (plant_node._pace): it is
+    never taken for a spinning process, however long it stays behind."""
+    code = r'''
+import os, resource, signal, sys, time
+from piperack.nodes.plant_node import LATE_BLOCK_S
+signals = []
+signal.signal(signal.SIGXCPU, lambda *_: signals.append(1))
+resource.setrlimit(resource.RLIMIT_RTTIME, (100_000, 300_000))
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+start = time.monotonic()
+while time.monotonic() - start < 0.6:      # 5 ms of work per period, never on time
+    t = time.monotonic()
+    while time.monotonic() - t < 0.005:
+        pass
+    time.sleep(LATE_BLOCK_S)
+print(len(signals))
+'''
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == '0', proc.stderr

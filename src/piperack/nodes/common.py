@@ -154,11 +154,9 @@ class PiperackNode(Node):
         """The node's start-up work is done: its run's scheduling applies from now on (once)."""
         if not self._scheduled:
             self._scheduled = True
-            grant = schedule_process(self.get_name(), parameter_tree(self).get(RUN_SECTION),
-                                     f'{params_file()}: {self.get_name()}.{RUN_SECTION}', self.diagnostics.report,
-                                     self.get_logger())
-            if grant is not None:
-                self.diagnostics.fixed.update(grant.fields())
+            schedule_process(self.get_name(), parameter_tree(self).get(RUN_SECTION),
+                             f'{params_file()}: {self.get_name()}.{RUN_SECTION}', self.diagnostics.report,
+                             self.get_logger(), self.diagnostics.fixed)
 
     def run(self, executor: LeanExecutor) -> None:
         executor.spin()
@@ -236,11 +234,13 @@ def join_domain(args: list[str] | None, **init_options: Any) -> bool:
 
 
 def schedule_process(name: str, run_tree: Any, where: str, report: Callable[[str, str], None],
-                     logger: Any) -> scheduling.Grant | None:
+                     logger: Any, fields: dict[str, str]) -> scheduling.Grant | None:
     """In a realtime run (``run_tree``: the node's ``run`` section), the scheduling of
     piperack.runtime.scheduling for node ``name``: the control path under SCHED_FIFO with its memory
-    locked, an observer at its nice value.  What was refused is said with ``report(level, message)``
-    (WARN, with the way to grant it); a real-time overrun later as ERROR.  None outside a realtime run."""
+    locked, an observer at its nice value.  What was granted goes into ``fields`` (the key-values of
+    the node's every status); what was refused is said with ``report(level, message)`` (WARN, with the
+    way to grant it); a real-time overrun later as ERROR, and ``fields`` then say the process was
+    demoted.  None outside a realtime run."""
     if not isinstance(run_tree, Mapping):
         return None
     run = config.build(interface.RunParams, run_tree, where)
@@ -248,11 +248,13 @@ def schedule_process(name: str, run_tree: Any, where: str, report: Callable[[str
         return None
 
     def overrun() -> None:
+        fields['scheduling_granted'] = 'other (demoted after a real-time overrun)'
         report('ERROR', f'real-time overrun: a thread ran {run.realtime.rt_time_limit_s:g} s at real-time '
                'priority without blocking; demoted to normal scheduling')
     grant = scheduling.apply_scheduling(run.realtime, name, overrun)
     if grant is None:
         return None
+    fields.update(grant.fields())
     if grant.complete:
         logger.info(f'scheduling: {grant.granted}, memory locked {grant.memory_locked}, gc frozen {grant.gc_frozen}')
     else:

@@ -66,6 +66,7 @@ HOLD_KP = 20.0
 HOLD_KD = 0.5
 HANDSHAKE_PERIOD_S = 0.25
 DRAIN_CALLBACKS = 8  # callbacks taken without waiting when behind the realtime schedule
+LATE_BLOCK_S = 50e-6
 WHEEL, ARM = 'wheel', 'arm'
 COMMANDS = {WHEEL: (interface.WHEEL_TORQUES, interface.MPC), ARM: (interface.ARM_TORQUES, interface.ARM)}
 
@@ -374,6 +375,10 @@ class PlantNode(common.PiperackNode):
         if remaining > 0.0:
             time.sleep(remaining)
             return False
+        # A late period still blocks once, briefly: a real-time process's RLIMIT_RTTIME counts its CPU
+        # without a blocking call (piperack.runtime.scheduling), and a plant behind its schedule must
+        # not be taken for one that spins.
+        time.sleep(LATE_BLOCK_S)
         if not missed:
             self.counters['deadline_misses'] += 1
         return True

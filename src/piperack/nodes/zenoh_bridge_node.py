@@ -426,10 +426,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         node = make_node(config, session)
         files = params_files(argv)
-        grant = schedule_process(NODE_NAME, merged_parameters(files).get('run'),
-                                 f'{", ".join(files)}: {NODE_NAME}.run', node.report, node.get_logger())
-        if grant is not None:
-            node.fixed.update(grant.fields())
+        schedule_process(NODE_NAME, merged_parameters(files).get('run'), f'{", ".join(files)}: {NODE_NAME}.run',
+                         node.report, node.get_logger(), node.fixed)
         executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)
         executor.spin()
