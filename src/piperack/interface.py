@@ -166,7 +166,9 @@ class RunParams:
     plant waits for their subscriptions before step 0).  ``command_delay_periods``: 1 (default) if
     step k applies the commands answering the state of t_(k-1), 0 if those answering t_k
     (piperack.runtime.schedule).  ``realtime``: the scheduling of a realtime run's processes
-    (:class:`RealtimeScheduling`; unused in lockstep).
+    (:class:`RealtimeScheduling`; unused in lockstep).  ``world_dir``: the run's world, filled in by the
+    launcher (RUN_DIR/world: the scenario's description and the URDFs generated from it, the cached
+    whole-arm reference; piperack.resources.world_files); empty: the package's config/robot.yaml and urdf/.
     """
 
     duration: float
@@ -176,6 +178,7 @@ class RunParams:
     nodes: tuple[str, ...] = ()
     command_delay_periods: int = 1
     realtime: RealtimeScheduling = RealtimeScheduling()
+    world_dir: str = ''
 
     def validate(self) -> None:
         if self.duration <= 0.0:

@@ -1,8 +1,9 @@
-"""Locate the package's data (config/, urdf/) in a source checkout or an ament install."""
+"""Locate the package's data (config/, urdf/) in a source checkout or an ament install, and a run's world."""
 from __future__ import annotations
 
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 PACKAGE = 'piperack'
@@ -41,3 +42,33 @@ def robot_urdf_path() -> Path:
 
 def rack_urdf_path() -> Path:
     return urdf_dir() / 'pipe_rack.urdf'
+
+
+DESCRIPTION_FILE = 'robot.yaml'
+ROBOT_URDF_FILE = 'piperack.urdf'
+RACK_URDF_FILE = 'pipe_rack.urdf'
+ARM_REFERENCE_FILE = 'arm_reference.npz'
+
+
+@dataclass(frozen=True)
+class WorldFiles:
+    """The files of one world: the description (robot and rack) and the two URDFs generated from it.
+
+    ``arm_reference``: where the run's whole-arm reference is cached (None: not cached).
+    """
+
+    description: Path
+    robot_urdf: Path
+    rack_urdf: Path
+    arm_reference: Path | None = None
+
+
+def world_files(world_dir: str | Path = '') -> WorldFiles:
+    """The world of a run: the files in ``world_dir`` (``run.world_dir``, written by the launcher from the
+    scenario's ``description_file``: docs/SYSTEM.md), or with ``''`` the package's config/robot.yaml and
+    urdf/ (a node or tool started without a launcher; tests/test_urdf.py keeps those two in agreement)."""
+    if not str(world_dir):
+        return WorldFiles(config_path(DESCRIPTION_FILE), robot_urdf_path(), rack_urdf_path())
+    root = Path(world_dir)
+    return WorldFiles(root / DESCRIPTION_FILE, root / ROBOT_URDF_FILE, root / RACK_URDF_FILE,
+                      root / ARM_REFERENCE_FILE)

@@ -192,10 +192,20 @@ def generate(config_path: Path, out_dir: Path) -> list[Path]:
     """Write ``piperack.urdf`` and ``pipe_rack.urdf`` into ``out_dir``; return their paths."""
     desc = load_description(config_path)
     out_dir.mkdir(parents=True, exist_ok=True)
-    robot, rack = out_dir / 'piperack.urdf', out_dir / 'pipe_rack.urdf'
+    robot, rack = out_dir / resources.ROBOT_URDF_FILE, out_dir / resources.RACK_URDF_FILE
     robot.write_text(robot_urdf(desc))
     rack.write_text(rack_urdf(desc.rack))
     return [robot, rack]
+
+
+def write_world(description: Path, world_dir: Path) -> resources.WorldFiles:
+    """The world of a run in ``world_dir``: a copy of the ``description`` file (robot and rack) and the
+    two URDFs generated from that copy, so every node of the run reads one world (docs/SYSTEM.md)."""
+    world_dir.mkdir(parents=True, exist_ok=True)
+    files = resources.world_files(world_dir)
+    files.description.write_text(Path(description).read_text())
+    generate(files.description, world_dir)
+    return files
 
 
 def main(argv: list[str] | None = None) -> int:

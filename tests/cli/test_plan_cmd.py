@@ -29,14 +29,14 @@ def test_plan_writes_json_and_potential_map(tmp_path, capsys):
     assert '3 waypoints' in capsys.readouterr().out
 
 
-def test_plan_failure_exits_1_with_the_reason(tmp_path, capsys):
+def test_plan_failure_exits_2_with_the_reason(tmp_path, capsys):
     rc = cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'x'),
                    '--set', 'planner.extra_obstacles.wall.shape=rectangle',
                    '--set', 'planner.extra_obstacles.wall.lower=[-2.3, 2.2]',
                    '--set', 'planner.extra_obstacles.wall.upper=[-0.1, 2.25]'])
-    assert rc == 1
+    assert rc == 2
     err = capsys.readouterr().err
-    assert 'no path' in err and 'start point (y=' in err
+    assert len(err.strip().splitlines()) == 1 and 'infeasible' in err and 'no path' in err and 'start point (y=' in err
     assert not (tmp_path / 'x' / 'plan.json').exists()
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from piperack import interface
 from piperack.core.case2 import Case2Config
+from piperack.interface import RunParams
 from piperack.nodes.sections import NODE_SECTIONS
 
 
@@ -35,8 +36,10 @@ def test_a_node_loads_exactly_its_listed_sections(node):
 
 
 def test_the_planner_reads_its_block_and_the_scenario_as_listed():
-    """The planner loads its file with core.case2.load_case2_config: its block, and /**.scenario."""
+    """The planner loads its file with core.case2.load_case2_config (its block, and /**.scenario), and
+    the run's world from /**.run."""
     hints = typing.get_type_hints(Case2Config)
     fields = {f.name: hints[f.name] for f in dataclasses.fields(Case2Config)}
-    assert NODE_SECTIONS[interface.PLANNER] == {None: fields['node'], 'scenario': fields['scenario']}
-    assert loaded_sections(interface.PLANNER) == {}
+    assert NODE_SECTIONS[interface.PLANNER] == {None: fields['node'], 'scenario': fields['scenario'],
+                                                'run': RunParams}
+    assert loaded_sections(interface.PLANNER) == {'run': 'RunParams'}

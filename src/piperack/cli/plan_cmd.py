@@ -1,20 +1,24 @@
 """`piperack plan`: the Case-2 E-E plan (Sec. 5) as DIR/plan.json and DIR/potential_map.png (Fig. 4).
 
-``piperack plan SCENARIO.yaml --out DIR [--set NAME=VALUE ...]``; exit status 1 with the reason when
-no collision-free plan exists, 2 (piperack.cli.main) when the scenario file, an override or --out is bad.
+``piperack plan SCENARIO.yaml --out DIR [--set NAME=VALUE ...]``; before writing them it builds the
+whole-arm reference from the start as ``piperack run`` does (piperack.launch.feasibility; the run's world
+and the reference's cache go to DIR too).  Exit status 2 (piperack.cli.main) in one line when the case is
+infeasible (no collision-free plan, or the arm cannot follow it: what binds, where) or when the scenario
+file, an override or --out is bad.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from piperack.core.case2 import Case2Plan, plan_case2, plan_to_json
-from piperack.core.config import check_output_dir
+from piperack.core.config import ConfigError, check_output_dir
 from piperack.core.planner import BLOCKED, UNREACHED, Circle, PlanningError
+from piperack.launch.feasibility import check_feasible, write_run_world
+from piperack.launch.prepare import RunOptions, prepare
 from piperack.launch.scenario import parse_assignment
 
 
@@ -81,10 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         plan = plan_case2(args.scenario, dict(parse_assignment(item) for item in args.set))
     except PlanningError as exc:
-        print(f'piperack plan: {exc}', file=sys.stderr)
-        return 1
+        raise ConfigError(f'{args.scenario.name}: infeasible: {exc}') from None
     args.out.mkdir(parents=True, exist_ok=True)
+    # The whole-arm reference from the start, as `piperack run` checks it (its world and cache in --out).
+    scenario = prepare(RunOptions(args.scenario, overrides=list(args.set)))
+    reference = check_feasible(scenario, scenario.write(args.out / 'scenario.yaml'),
+                               write_run_world(scenario, args.out))
     result = plan_to_json(plan)
+    if reference is not None:
+        result['checks'].update(min_arm_pipe_clearance_m=reference.min_pipe_distance,
+                                min_arm_self_clearance_m=reference.min_self_distance,
+                                max_arm_position_error_m=reference.max_position_error)
     (args.out / 'plan.json').write_text(json.dumps(result, indent=2) + '\n')
     draw_potential_map(plan, args.out / 'potential_map.png')
     checks = result['checks']

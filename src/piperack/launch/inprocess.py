@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from piperack import interface, metrics, resources
+from piperack import interface, metrics
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
 from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
@@ -51,6 +51,7 @@ from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 from piperack.launch import prepare as launch_prepare
 from piperack.launch import scenario as scn
+from piperack.launch.feasibility import write_run_world
 from piperack.nodes import conversions as cv
 from piperack.runtime.schedule import command_step
 from piperack.sim.plant import Measurement, Plant, PlantCommand
@@ -99,16 +100,17 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
                                                                                enabled=False))
     force_reference = arm['scenario'].force_reference
     with_planner = interface.PLANNER in effective.nodes
+    run_dir = tempfile.TemporaryDirectory()   # the run's world, as long as the plant lives
+    world = write_run_world(effective, Path(run_dir.name))
+    desc = load_description(world.description)
+    rover, rack = desc.robot.rover, desc.rack
+    model = rm.load_robot_model(world.robot_urdf)
     trajectory = None
     if with_planner:
-        with tempfile.TemporaryDirectory() as tmp:
-            plan = plan_case2(effective.write(Path(tmp) / 'scenario.yaml'))
+        plan = plan_case2(effective.write(Path(run_dir.name) / 'scenario.yaml'), model=model)
         # Through the message, as the arm controller receives it (the samples' float64 fields).
         trajectory = cv.parse_trajectory(cv.trajectory_msg(plan.samples(), 0))
 
-    desc = load_description(resources.config_path('robot.yaml'))
-    rover, rack = desc.robot.rover, desc.rack
-    model = rm.load_robot_model()
     data = rm.create_data(model)                          # the MPC's
     arm_data = rm.create_data(model)                      # the arm controller's
     truth_data = rm.create_data(model)                    # the plant's clearances
@@ -125,7 +127,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     parts = {k: np.zeros(n_steps) for k in PARTS}
     clock = time.perf_counter
     t_start = clock()
-    with Plant(plant_params, model=model) as plant:
+    with run_dir, Plant(plant_params, desc, model, world) as plant:
         m = plant.measure()
         counters = {'deadline_misses': 0.0, 'lockstep_timeouts': 0.0, 'commands_rejected': 0.0,
                     'watchdog_holds': 0.0}

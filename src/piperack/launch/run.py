@@ -1,7 +1,10 @@
 """One run of a scenario: validate, start every node as its own process, supervise, summarise.
 
 Sequence: prepare the effective scenario (piperack.launch.prepare: ConfigError before anything starts)
--> write it to RUN_DIR/scenario.yaml (every node reads it with --params-file) -> start the launcher's
+-> write the run's world, RUN_DIR/world (the scenario's description and its URDFs), and the effective
+scenario naming it to RUN_DIR/scenario.yaml (every node reads it with --params-file) -> plan and build
+the whole-arm reference (piperack.launch.feasibility: an infeasible case is a ConfigError, the reference
+is cached for the arm controller) -> start the launcher's
 monitor node and the node processes in an isolated ROS domain -> wait until every edge of the topic
 contract is connected -> follow the sim clock until the plant reports the scenario finished
 (piperack.launch.supervise) -> stop every node -> RUN_DIR/summary.json from piperack.metrics.summarize.
@@ -28,6 +31,7 @@ from piperack.core.config import ConfigError, build
 from piperack.deploy.spec import dds_environment
 from piperack.launch import realtime, report
 from piperack.launch import scenario as scn
+from piperack.launch.feasibility import check_feasible, write_run_world
 from piperack.launch.monitor import SERIES_TOPICS, Monitor
 from piperack.launch.prepare import RunOptions, default_domain, default_run_dir, prepare, resolve_deployment
 from piperack.launch.restart import Restarter, check_restart
@@ -75,7 +79,9 @@ def run(options: RunOptions) -> RunResult:
     run_dir.mkdir(parents=True, exist_ok=True)
     deployment = resolve_deployment(options, scenario.nodes)
     local_nodes = [n for n in scenario.nodes if deployment is None or deployment.host_of(n) == options.host]
+    world = write_run_world(scenario, run_dir)
     params_file = scenario.write(run_dir / 'scenario.yaml', namespace)
+    check_feasible(scenario, params_file, world)   # an infeasible case: ConfigError before any node starts
     if deployment is not None:
         domain = deployment.domain_id
         env = {**isolated_env(domain, run_dir), **dds_environment(deployment, options.host, run_dir)}

@@ -16,7 +16,8 @@ Reference: when a planner runs (the controller answers only once it has the plan
 reference of the plan (piperack.core.arm_reference: q_ref(t) by sequential differential IK within the
 joint limits and clearances, with the rover where the MPC holds it; ``arm_reference`` section), built
 once at the first step from the measured configuration: its E-E motion (in S) is the E-E task's
-reference and q_ref the posture task's.
+reference and q_ref the posture task's; the launcher's, from the run's cache, when it was built from
+the same inputs (piperack.runtime.reference_cache: bit-identical, computed once per run).
 Without a planner, the E-E pose of the first measured state, held in the rover frame S (Case 1: the
 arm stays folded and the CoM fixed in S).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
@@ -43,11 +44,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from piperack import interface, resources
 from piperack.core import model as robot_model
 from piperack.core.arm_params import ArmReferenceParams, HybridParams
-from piperack.core.arm_reference import (
-    desired_position_in_world,
-    hold_reference,
-    plan_posture,
-)
+from piperack.core.arm_reference import desired_position_in_world, hold_reference
 from piperack.core.case2 import ScenarioConfig
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc_params import MpcParams
@@ -58,6 +55,7 @@ from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.runtime.pairing import StampedInputs
+from piperack.runtime.reference_cache import arm_reference
 from piperack.runtime.watchdog import Freshness, held_period_answered
 
 WATCHDOG_PERIODS = 5
@@ -81,9 +79,10 @@ class ArmControllerNode(common.PiperackNode):
         self.with_planner = interface.PLANNER in run.nodes
         self.with_mpc = interface.MPC in run.nodes or not run.nodes
         self.lockstep = run.mode == 'lockstep'
-        desc = load_description(resources.config_path('robot.yaml'))
+        self.world = resources.world_files(run.world_dir)
+        desc = load_description(self.world.description)
         self.rover, self.rack = desc.robot.rover, desc.rack
-        self.model = robot_model.load_robot_model()
+        self.model = robot_model.load_robot_model(self.world.robot_urdf)
         self.data = robot_model.create_data(self.model)
         self.controller = HybridController(self.model, self.rover, self.rack, params)
         self.state = HybridState()
@@ -214,11 +213,13 @@ class ArmControllerNode(common.PiperackNode):
 
     def _build_posture(self, q0: np.ndarray) -> None:
         t0 = time.perf_counter()
-        posture = plan_posture(self.model, self.rover, self.rack, self.trajectory, self.scenario.initial_theta,
-                               q0, self.reference_params, self.params.avoidance)
+        posture, cached = arm_reference(self.world.arm_reference, self.model, self.rover, self.rack,
+                                        self.trajectory, self.scenario.initial_theta, q0, self.reference_params,
+                                        self.params.avoidance)
         self.controller.set_posture_reference(posture)
         self.posture = posture
-        self.diagnostics.report('OK', 'whole-arm reference built', build_s=f'{time.perf_counter() - t0:.2f}',
+        self.diagnostics.report('OK', 'whole-arm reference ' + ('loaded (the launcher\'s)' if cached else 'built'),
+                                build_s=f'{time.perf_counter() - t0:.2f}',
                                 min_pipe_clearance_m=f'{posture.min_pipe_distance:.4f}',
                                 min_self_clearance_m=f'{posture.min_self_distance:.4f}',
                                 max_position_error_m=f'{posture.max_position_error:.2e}')

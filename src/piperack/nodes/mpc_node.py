@@ -45,10 +45,12 @@ class MpcNode(common.PiperackNode):
     def __init__(self) -> None:
         super().__init__(interface.MPC)
         self.params = common.load_section(self, MpcParams, 'mpc', required=False)
-        self.lockstep = common.load_section(self, RunParams, 'run').mode == 'lockstep'
-        desc = load_description(resources.config_path('robot.yaml'))
+        run = common.load_section(self, RunParams, 'run')
+        self.lockstep = run.mode == 'lockstep'
+        world = resources.world_files(run.world_dir)
+        desc = load_description(world.description)
         self.rover, self.pipe = desc.robot.rover, desc.rack.support
-        self.model = robot_model.load_robot_model()
+        self.model = robot_model.load_robot_model(world.robot_urdf)
         self.data = robot_model.create_data(self.model)
         self.arm_names = self.model.joint_names
         self.joint_names = tuple(self.arm_names) + robot_model.WHEEL_JOINTS

@@ -18,8 +18,10 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from piperack import interface
+from piperack import interface, resources
 from piperack.core.case2 import plan_case2
+from piperack.core.model import load_robot_model
+from piperack.interface import RunParams
 from piperack.nodes import common
 from piperack.nodes import conversions as cv
 
@@ -31,7 +33,8 @@ class PlannerNode(common.PiperackNode):
 
     def __init__(self) -> None:
         super().__init__(interface.PLANNER)
-        plan = plan_case2(common.params_file())
+        world = resources.world_files(common.load_section(self, RunParams, 'run').world_dir)
+        plan = plan_case2(common.params_file(), model=load_robot_model(world.robot_urdf))
         samples = plan.samples()
         self.pub_traj = self.create_publisher(MultiDOFJointTrajectory, interface.EE_TRAJECTORY, common.LATCHED)
         self.pub_path = self.create_publisher(Path, interface.PLANNER_PATH, common.LATCHED)

@@ -47,7 +47,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64MultiArray
 
-from piperack import interface
+from piperack import interface, resources
 from piperack.core import model as robot_model
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.interface import RunParams
@@ -83,7 +83,7 @@ class PlantNode(common.PiperackNode):
         self.run_params = common.load_section(self, RunParams, 'run')
         self.params = common.load_section(self, PlantParams, 'plant', required=False)
         self.state_faults = common.load_section(self, StateFaults, 'state_faults', required=False)
-        self.plant = Plant(self.params)
+        self.plant = Plant(self.params, world=resources.world_files(self.run_params.world_dir))
         self.model = self.plant.model
         self.model_data = robot_model.create_data(self.model)
         self.avoidance = AvoidanceParams()

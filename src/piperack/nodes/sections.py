@@ -19,7 +19,7 @@ from piperack.sim.params import PlantParams
 from piperack.sim.state_faults import StateFaults
 
 NODE_SECTIONS: dict[str, dict[str | None, type]] = {
-    interface.PLANNER: {None: PlannerNodeConfig, 'scenario': ScenarioConfig},
+    interface.PLANNER: {None: PlannerNodeConfig, 'scenario': ScenarioConfig, 'run': RunParams},
     interface.MPC: {'mpc': MpcParams, 'run': RunParams},
     interface.ARM: {'arm_controller': HybridParams, 'arm_reference': ArmReferenceParams, 'scenario': ScenarioConfig,
                     'mpc': MpcParams, 'run': RunParams},

@@ -10,8 +10,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from piperack.core import config
-from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION
+from piperack.core.model import CASE1_THETA0, REST_CONFIGURATION, RobotModel
 
 PLANT_NODE = 'plant_node'
 PLANT_SECTION = 'plant'
@@ -103,3 +105,14 @@ class PlantParams:
 def load_plant_params(path: str | Path, node: str = PLANT_NODE, overrides: dict | None = None) -> PlantParams:
     """PlantParams from the ``plant`` section of ``node`` (merged with ``/**``) in a parameter file."""
     return config.load(PlantParams, path, node, PLANT_SECTION, overrides)
+
+
+LIMIT_MARGIN = 1.0e-3   # initial arm joints kept this far inside their limits [rad]
+
+
+def initial_arm_position(params: PlantParams, model: RobotModel) -> np.ndarray:
+    """The arm joints [rad] the plant starts with: ``initial_arm_configuration`` kept LIMIT_MARGIN inside
+    the URDF limits (PyBullet's limit constraint kicks a joint that starts outside or on its limit: the
+    paper's rest configuration has joint 3 at -1.048558, beyond the +-1.047 module limit)."""
+    return np.clip(np.asarray(params.initial_arm_configuration, dtype=float),
+                   model.lower + LIMIT_MARGIN, model.upper - LIMIT_MARGIN)

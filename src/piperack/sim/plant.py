@@ -19,14 +19,13 @@ from piperack.core.params import Description, load_description
 from piperack.sim import sensors
 from piperack.sim import world as sim_world
 from piperack.sim.noise import MeasurementNoise
-from piperack.sim.params import PlantParams
+from piperack.sim.params import PlantParams, initial_arm_position
 from piperack.sim.sensors import ContactPoint, WheelTruth
 
 # Episode-end reasons (Measurement.reason; '' while running).
 THETA_LIMIT = 'theta_limit'
 WHEEL_OFF = ('wheel_1_off', 'wheel_2_off')
 BODY_CONTACT = 'rover_body_contact'
-LIMIT_MARGIN = 1.0e-3   # initial arm joints kept this far inside their limits [rad]
 
 
 @dataclass(frozen=True)
@@ -119,10 +118,13 @@ class Plant:
     """The lockstep plant.  ``reset()`` rebuilds the world, so episodes are reproducible bit for bit."""
 
     def __init__(self, params: PlantParams = PlantParams(), description: Description | None = None,
-                 model: RobotModel | None = None):
+                 model: RobotModel | None = None, world: resources.WorldFiles | None = None):
+        """The plant of ``world`` (default: the package's config/robot.yaml and urdf/); ``description`` and
+        ``model``, when given, must be that world's (they save loading it again)."""
         self.params = params
-        self.description = description or load_description(resources.config_path('robot.yaml'))
-        self.model = model or load_robot_model()
+        self.files = world or resources.world_files()
+        self.description = description or load_description(self.files.description)
+        self.model = model or load_robot_model(self.files.robot_urdf)
         n = self.model.n
         if len(params.initial_arm_configuration) != n:
             raise ValueError(f'initial_arm_configuration has {len(params.initial_arm_configuration)} values, '
@@ -138,15 +140,12 @@ class Plant:
     def reset(self, seed: int | None = None) -> Measurement:
         """Rebuild the world, stand the rover at ``initial_theta`` with the initial arm configuration."""
         prm = self.params
-        self.world = sim_world.build_world(prm, None if self.world is None else self.world.client)
+        self.world = sim_world.build_world(prm, None if self.world is None else self.world.client,
+                                           self.files.robot_urdf, self.files.rack_urdf)
         self._actuated = list(self.world.wheel_joints + self.world.arm_joints)
         self._contacts = sensors.ContactSensor(self.world)
         self._com = sensors.CenterOfMass(self.model, self.world)
-        # Clipped to LIMIT_MARGIN inside the URDF limits: PyBullet's limit constraint kicks a joint that
-        # starts outside or on its limit (the paper's rest configuration has joint 3 at -1.048558, beyond
-        # the +-1.047 module limit).
-        q_arm = np.clip(np.asarray(prm.initial_arm_configuration, dtype=float),
-                        self.model.lower + LIMIT_MARGIN, self.model.upper - LIMIT_MARGIN)
+        q_arm = initial_arm_position(prm, self.model)
         rover, pipe = self.description.robot.rover, self.description.rack.support
         com_s = robot_com(self.model, create_data(self.model), q_arm)
         roll = geometry.roll_for_theta(rover, pipe, com_s, prm.initial_theta)

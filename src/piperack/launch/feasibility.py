@@ -1,0 +1,95 @@
+"""One world per run, and whether it can be run, decided before any node starts.
+
+:func:`write_run_world`: the run's world (robot and rack) is the scenario's own description
+(``scenario.description_file``): the launcher copies it to RUN_DIR/world with the two URDFs generated
+from it (piperack.urdf.write_world) and points the effective scenario at them (``scenario.description_file``
+and ``run.world_dir``), so the plant loads the rack and robot the controllers plan for, whatever the
+checkout's urdf/ holds (docs/SYSTEM.md).
+
+:func:`check_feasible`: the plan (Algorithm 1, piperack.core.case2) and the whole-arm reference
+(piperack.core.arm_reference.plan_posture, from the plant's start configuration) are computed as the
+planner and the arm controller will compute them; an infeasible case is a ConfigError of one line (what
+binds, where, and what would free it), and the reference is left in the run's cache for the arm
+controller (piperack.runtime.reference_cache).
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from piperack import interface, resources
+from piperack.core.arm_reference import ArmReference, ArmReferenceError
+from piperack.core.case2 import INSPECTED, ScenarioConfig, plan_case2
+from piperack.core.config import SHARED_NODE, ConfigError
+from piperack.core.model import load_robot_model
+from piperack.core.params import Description
+from piperack.core.planner import PlanningError
+from piperack.launch import scenario as scn
+from piperack.nodes import conversions as cv
+from piperack.runtime.reference_cache import arm_reference
+from piperack.sim.params import initial_arm_position
+from piperack.urdf import write_world
+
+WORLD_DIR = 'world'
+# robot.yaml key of each arm joint's position limit (piperack.urdf: turret, tilt, modules, wrist)
+_LIMIT_KEYS = {1: 'arm.turret_limit', 2: 'arm.tilt_limit'}
+
+
+def write_run_world(scenario: scn.Scenario, run_dir: Path) -> resources.WorldFiles:
+    """RUN_DIR/world from the scenario's description; the effective scenario then names those files."""
+    shared = scenario.blocks.setdefault(SHARED_NODE, {})
+    described = shared.setdefault('scenario', {})
+    source = scenario.path.parent / described.get('description_file', ScenarioConfig.description_file)
+    try:
+        world = write_world(source, run_dir / WORLD_DIR)
+    except OSError as exc:
+        raise ConfigError(f'{scenario.path}: scenario.description_file: cannot read {source}: '
+                          f'{exc.strerror}') from None
+    described['description_file'] = str(world.description)
+    shared.setdefault(scn.RUN_SECTION, {})['world_dir'] = str(world.description.parent)
+    return world
+
+
+def check_feasible(scenario: scn.Scenario, params_file: Path, world: resources.WorldFiles) -> ArmReference | None:
+    """The whole-arm reference of the effective scenario ``params_file`` in ``world``, planned and built
+    as the nodes will (and cached in ``world.arm_reference``); ConfigError of one line if the case is
+    infeasible.  None without a planner (Case 1: nothing to check)."""
+    if interface.PLANNER not in scenario.nodes or interface.ARM not in scenario.nodes:
+        return None
+    built = scn.validate(scenario)
+    arm, plant = built[interface.ARM], built[interface.PLANT]['plant']
+    theta = arm['scenario'].initial_theta
+    where = f'{scenario.path.name}: infeasible from theta_0 = {theta:.4f} rad'
+    model = load_robot_model(world.robot_urdf)
+    try:
+        plan = plan_case2(params_file, model=model)
+    except PlanningError as exc:
+        raise ConfigError(f'{where}: {exc}') from None
+    trajectory = cv.parse_trajectory(cv.trajectory_msg(plan.samples(), 0))   # as the arm controller gets it
+    desc = plan.config.description
+    try:
+        reference, _ = arm_reference(world.arm_reference, model, desc.robot.rover, desc.rack, trajectory, theta,
+                      initial_arm_position(plant, model), arm['arm_reference'], arm['arm_controller'].avoidance)
+    except ArmReferenceError as exc:
+        raise ConfigError(f'{where}: whole-arm reference: {exc}'
+                          f'{what_would_free(str(exc), desc)}') from None
+    return reference
+
+
+def what_would_free(message: str, desc: Description) -> str:
+    """Cheap remedies of the constraints an ArmReferenceError names (empty if it names none)."""
+    remedies = []
+    for joint in sorted({int(j) for j in re.findall(r'position limit of arm_joint_(\d+)', message)}):
+        n = desc.robot.arm.n_joints
+        key = _LIMIT_KEYS.get(joint, 'arm.wrist_limit' if joint == n else 'arm.module_limit')
+        remedies.append(f'a wider range of arm_joint_{joint} ({key})')
+    if re.search(r'velocity limit of arm_joint_\d+', message):
+        remedies.append('a slower plan (planner_node timing.limits)')
+    if f'- {INSPECTED}' in message:
+        rack = desc.rack
+        spacing = abs(rack.inspected.center[0] - rack.support.center[0])
+        gap = spacing - rack.inspected.radius - rack.support.radius
+        remedies.append(f'a wider gap between the pipes (now {spacing:.3f} m apart, {gap:.3f} m free)')
+    if re.search(r'- support_pipe', message):
+        remedies.append('another start angle (scenario.initial_theta and plant.initial_theta)')
+    return f'; it may be freed by: {"; or ".join(remedies)}' if remedies else ''
