@@ -1,4 +1,5 @@
-"""The PyBullet world: the pipe rack and the robot from the committed URDFs, set up for torque control.
+"""The PyBullet world: the pipe rack and the robot from a world's URDFs (a run's RUN_DIR/world, or the
+package's urdf/), set up for torque control.
 
 Modelling decisions (measured: docs/PLANT.md; the plant facts they rest on: docs/ROBOT.md):
 - pipes collide as long capsules, wheels as spheres of the wheel radius: smooth single-point contacts;
