@@ -63,17 +63,17 @@ def test_a_node_refusing_at_start_gives_exit_status_2_and_the_line_last(error, s
 
 
 @pytest.mark.ros
-def test_the_launcher_quotes_the_reason_of_a_refusing_node(tmp_path):
-    """Case 2 with the rover level (initial theta 0): the arm cannot follow the plan, arm_controller_node
-    refuses at its first step (ArmReferenceError, sim time 0)."""
+def test_the_launcher_refuses_an_infeasible_start_before_any_node_starts(tmp_path):
+    """Case 2 with the rover level (initial theta 0): the arm cannot follow the plan.  The launcher
+    builds the whole-arm reference before it starts a node (piperack.launch.feasibility) and refuses in
+    one line naming what binds, where and what may free it: exit status 2, no traceback, no node."""
     run = piperack_run(scenario('case2_inspection.yaml'), tmp_path / 'run', SLOT, '--duration', '1', '--quiet',
                        '--set', 'plant.initial_theta=0.0', '--set', 'scenario.initial_theta=0.0')
-    log = tmp_path / 'run' / 'logs' / 'arm_controller_node.log'
-    said = [line for line in run.stderr.splitlines() if line.startswith('piperack run: ')]
-    assert run.returncode == 1, run.stdout + run.stderr
-    assert len(said) == 1 and said[0].startswith('piperack run: node "arm_controller_node" refused its configuration '
-                                                 'at sim time 0.00 s: ArmReferenceError: '), run.stderr
-    assert str(log) in said[0] and said[0] == run.stderr.strip()
+    said = run.stderr.strip().splitlines()
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert len(said) == 1 and said[0].startswith('piperack run: case2_inspection.yaml: infeasible from theta_0 = '
+                                                 '0.0000 rad: whole-arm reference: t = '), run.stderr
+    assert 'position limit of arm_joint_2' in said[0] and 'support_pipe' in said[0]
+    assert 'it may be freed by: a wider range of arm_joint_2 (arm.tilt_limit)' in said[0]
     assert 'Traceback' not in run.stdout + run.stderr
-    text = log.read_text()
-    assert 'Traceback (most recent call last):' in text and 'raise ArmReferenceError' in text
+    assert not (tmp_path / 'run' / 'logs').exists()
