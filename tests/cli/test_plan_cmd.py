@@ -13,12 +13,14 @@ SCENARIO = resources.config_path('case2_inspection.yaml')
 
 
 def test_plan_writes_json_and_potential_map(tmp_path, capsys):
-    # the paper's timing; the scenario file itself derives durations from limits (docs/ARM_REFERENCE.md)
-    assert cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'out'), '--set', 'timing.mode=given']) == 0
+    # the scenario's timing, derived from limits (docs/ARM_REFERENCE.md): the arm can follow it
+    assert cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'out')]) == 0
     plan = json.loads((tmp_path / 'out' / 'plan.json').read_text())
     assert plan['frame'] == 'world'
     assert len(plan['waypoints']) == 5 and all(len(w) == 3 for w in plan['waypoints'])
-    assert plan['durations_s'] == pytest.approx([6.0, 1.0, 1.0, 1.5]) and plan['duration_s'] == pytest.approx(11.0)
+    assert len(plan['durations_s']) == 4
+    assert plan['duration_s'] == pytest.approx(sum(plan['durations_s']) + plan['hold_s'])
+    assert plan['checks']['min_arm_pipe_clearance_m'] >= 0.03 and plan['checks']['max_arm_position_error_m'] < 0.01
     names = {o['name']: o for o in plan['obstacles']}
     assert names['inspected_pipe']['inflated_radius'] == pytest.approx(0.1368 + 0.0375)
     assert plan['grid'] == {**plan['grid'], 'resolution': 0.05, 'connectivity': 4, 'shape': [40, 40]}
@@ -27,6 +29,15 @@ def test_plan_writes_json_and_potential_map(tmp_path, capsys):
     image = mpimg.imread(tmp_path / 'out' / 'potential_map.png')
     assert image.shape[0] > 300 and image.shape[1] > 300 and image[..., :3].std() > 0.05
     assert '3 waypoints' in capsys.readouterr().out
+
+
+def test_the_paper_s_given_timing_is_refused_naming_the_joint_speed(tmp_path, capsys):
+    """The paper's 1 s + 1 s through the gap needs joint speeds beyond the limits (docs/ARM_REFERENCE.md)."""
+    assert cli.main(['plan', str(SCENARIO), '--out', str(tmp_path / 'out'), '--set', 'timing.mode=given']) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith('piperack plan: case2_inspection.yaml: infeasible from ')
+    assert 'velocity limit of arm_joint_' in err and 'a slower plan' in err
+    assert not (tmp_path / 'out' / 'plan.json').exists()
 
 
 def test_plan_failure_exits_2_with_the_reason(tmp_path, capsys):

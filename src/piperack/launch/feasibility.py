@@ -84,7 +84,7 @@ def what_would_free(message: str, desc: Description) -> str:
         key = _LIMIT_KEYS.get(joint, 'arm.wrist_limit' if joint == n else 'arm.module_limit')
         remedies.append(f'a wider range of arm_joint_{joint} ({key})')
     if re.search(r'velocity limit of arm_joint_\d+', message):
-        remedies.append('a slower plan (planner_node timing.limits)')
+        remedies.append('a slower plan (planner_node timing: mode limits, or longer segments)')
     if f'- {INSPECTED}' in message:
         rack = desc.rack
         spacing = abs(rack.inspected.center[0] - rack.support.center[0])
