@@ -13,7 +13,7 @@ import struct
 import threading
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 1
@@ -30,13 +30,16 @@ class Received:
 
 
 class FoxgloveWsClient(threading.Thread):
-    """Connects to ws://127.0.0.1:``port`` once ``port`` is set, subscribes to every advertised channel
-    that ``wanted`` accepts, keeps every frame; ``stop`` ends it, ``error`` holds what ended it early."""
+    """Connects to ws://127.0.0.1:``port`` once ``port`` is set, asking for ``subprotocols``, subscribes to
+    every advertised channel that ``wanted`` accepts, keeps every frame; ``stop`` ends it, ``error`` holds
+    what ended it early."""
 
-    def __init__(self, port: int | None = None, wanted: Callable[[dict], bool] = lambda channel: True) -> None:
+    def __init__(self, port: int | None = None, wanted: Callable[[dict], bool] = lambda channel: True,
+                 subprotocols: Sequence[str] = SUBPROTOCOLS) -> None:
         super().__init__(daemon=True)
         self.port = port
         self.wanted = wanted
+        self.subprotocols = list(subprotocols)   # what the handshake asks for (older clients: the former name)
         self.stop = threading.Event()
         self.subscribed = threading.Event()   # set at the first subscribe sent
         self.server_info: dict = {}
@@ -55,7 +58,7 @@ class FoxgloveWsClient(threading.Thread):
         from tornado.websocket import websocket_connect
         while self.port is None and not self.stop.is_set():
             await asyncio.sleep(0.05)
-        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=SUBPROTOCOLS)
+        conn = await websocket_connect(f'ws://127.0.0.1:{self.port}', subprotocols=self.subprotocols)
         self.subprotocol = conn.selected_subprotocol
         subscriptions: dict[int, dict] = {}
         while not self.stop.is_set():
