@@ -32,7 +32,8 @@ from system_helpers import ROOT, Run, command, domain, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = '2.0'
-WANTED = ('/tf', '/plant/truth', '/robot_description', '/rack/markers', '/mpc/status')
+WANTED = ('/tf', '/plant/truth', '/robot_description', '/rack/markers', '/mpc/status', '/joint_states')
+LEGACY = ['foxglove.websocket.v1']   # what ws-protocol's clients ask for (docs/VIEWING.md)
 # Wall-time and CPU figures differ between any two runs; everything else of the summary must not.
 TIMING = {'real_time_factor', 'mpc_solve_ms', 'controller_step_ms', 'command_wait_ms', 'plant_step_ms',
           'wall_time_s', 'run_dir', 'cpu_ms_per_step'}
@@ -79,20 +80,25 @@ def served_port(run_dir: Path, proc: subprocess.Popen) -> int:
 
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
-    """(plain run, run with --foxglove, the client that watched the second)."""
+    """(plain run, run with --foxglove, the client that watched the second, a second one asking for the
+    protocol's former name only, subscribed to /joint_states)."""
     tmp = tmp_path_factory.mktemp('viewer')
     plain = finish(start(tmp / 'plain', 6), tmp / 'plain')
     client = FoxgloveWsClient(wanted=lambda channel: channel['topic'] in WANTED)
+    legacy = FoxgloveWsClient(wanted=lambda channel: channel['topic'] == '/joint_states', subprotocols=LEGACY)
     client.start()
+    legacy.start()
     proc = start(tmp / 'live', 7, '--foxglove', '0')
     try:
-        client.port = served_port(tmp / 'live', proc)
+        client.port = legacy.port = served_port(tmp / 'live', proc)
         live = finish(proc, tmp / 'live')
     finally:
-        client.stop.set()
+        for c in (client, legacy):
+            c.stop.set()
         proc.kill()
-        client.join(timeout=10)
-    return plain, live, client
+        for c in (client, legacy):
+            c.join(timeout=10)
+    return plain, live, client, legacy
 
 
 def bag_messages(run: Run, topics: list[str]) -> dict[str, list]:
@@ -125,7 +131,7 @@ def tip_in_world(tf) -> np.ndarray:
 
 
 def test_bag_tf_places_every_link_and_the_probe_tip_of_the_truth(runs):
-    plain, _, _ = runs
+    plain, *_ = runs
     assert plain.returncode == 0, plain.stdout
     bag = bag_messages(plain, ['/tf', '/plant/truth', '/joint_states', '/robot_description', '/tf_static'])
     links = set(RobotFrames().links)
@@ -147,7 +153,7 @@ def test_bag_tf_places_every_link_and_the_probe_tip_of_the_truth(runs):
 
 
 def test_the_layout_plots_fields_the_nodes_publish(runs):
-    plain, _, _ = runs
+    plain, *_ = runs
     bag = bag_messages(plain, [interface.resolve(t) for t in layout.FIELDS])
     for topic, fields in layout.FIELDS.items():
         published = bag[interface.resolve(topic)][-1].layout.dim[0].label.split(',')
@@ -161,7 +167,7 @@ def test_live_client_decodes_the_runs_transforms_and_theta(runs):
     depend on how fast this lockstep run steps on the machine (a bound of 20 per sim second failed
     whenever the stepping ran faster than 1.5x real time); piperack.bench.viewer_bench measures the
     rate per wall second."""
-    _, live, client = runs
+    _, live, client, _ = runs
     assert live.returncode == 0, live.stdout
     assert client.error is None, repr(client.error)
     assert client.subprotocol in SUBPROTOCOLS
@@ -190,8 +196,30 @@ def test_live_client_decodes_the_runs_transforms_and_theta(runs):
     assert any(m.ns == 'pipes' for a in decoded(client, '/rack/markers') for m in a.markers)
 
 
+def test_live_joint_states_are_the_runs_decimated_and_reach_a_client_of_the_former_name(runs):
+    """/joint_states is served for plots of the joint angles, to a client asking for the subprotocol
+    ``foxglove.websocket.v1`` only (which the SDK alone refuses): each one it gets is the bag's of
+    its stamp, in stamp order (the plant sends its first state again until its first commands come), and
+    fewer than the run's (the newest per tick, as /tf)."""
+    _, live, _, client = runs
+    assert client.error is None, repr(client.error)
+    assert client.subprotocol == LEGACY[0]
+    states = bag_messages(live, ['/joint_states'])['/joint_states']
+    bag = {stamp_s(m.header): m for m in states}
+    got = decoded(client, '/joint_states')
+    stamps = [stamp_s(m.header) for m in got]
+    assert 5 < len(got) < len(states) and np.all(np.diff(stamps) >= 0) and stamps[-1] > stamps[0]
+    for m, stamp in zip(got, stamps):
+        assert list(m.name) == list(bag[stamp].name)
+        assert np.array_equal(m.position, bag[stamp].position), stamp
+
+
+def stamp_s(header) -> float:
+    return round(header.stamp.sec + header.stamp.nanosec * 1e-9, 6)
+
+
 def test_the_live_view_leaves_the_run_unchanged(runs):
-    plain, live, _ = runs
+    plain, live, *_ = runs
     assert plain.returncode == live.returncode == 0, plain.stdout + live.stdout
     a, b = plain.summary, live.summary
     assert {k: v for k, v in a.items() if k not in TIMING} == {k: v for k, v in b.items() if k not in TIMING}

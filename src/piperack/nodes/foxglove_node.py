@@ -9,8 +9,10 @@ Parameters (ROS 2, ``foxglove_node: ros__parameters``):
 
 It serves, as ROS 2 messages (CDR, ``ros2msg`` schemas, the topic names of the bag; docs/VIEWING.md):
 the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``rack/markers``,
-``tf``, ``rack/probe_force``) and the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
-``diagnostics``.  Cheap by construction, so the control loop never waits for it:
+``tf``, ``rack/probe_force``), the time series ``plant/truth``, ``mpc/status``, ``arm/status`` with
+``diagnostics``, and ``joint_states`` (for plots of the joint angles).  The newest sample per tick of each
+(every diagnostics message), so a client gets at most ``rate_hz`` updates per second per channel.
+Cheap by construction, so the control loop never waits for it:
 
 - batched reception (piperack.nodes.executor) every 1/``rate_hz`` of wall time: a sample costs no
   wake-up of its own, and the subscriptions (raw CDR, no deserialisation) keep only the samples a tick
@@ -24,7 +26,10 @@ the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``,
   planned path) are sent again whenever a client subscribes to them, and ``rack/markers`` when the
   path comes.
 
-Read-only: the server offers no publishing, services or parameters to its clients.
+Read-only: the server offers no publishing, services or parameters to its clients.  Clients asking for
+the WebSocket subprotocol ``foxglove.sdk.v1`` (the Foxglove app) or its former name
+``foxglove.websocket.v1`` (ws-protocol's clients, older Lichtblick) are both served: the SDK's server
+listens on a loopback port behind a front on ``address``:``port`` (piperack.viz.ws_front).
 """
 from __future__ import annotations
 
@@ -44,12 +49,15 @@ from piperack.nodes.common import PiperackNode, main_for
 from piperack.nodes.executor import LeanExecutor
 from piperack.viz import messages as mx
 from piperack.viz import scene
+from piperack.viz.ws_front import WebSocketFront
 
 NAME = interface.FOXGLOVE
 # Contract topics forwarded as they are (their newest sample per tick; every /diagnostics message).
 SERIES = {interface.TRUTH: 'std_msgs/msg/Float64MultiArray', interface.MPC_STATUS: 'std_msgs/msg/Float64MultiArray',
           interface.ARM_STATUS: 'std_msgs/msg/Float64MultiArray',
           interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray'}
+# Forwarded too: the joint states (the newest per tick, like /tf), so a Plot panel of joint angles works live.
+FORWARDED = {**SERIES, scene.JOINT_STATES: scene.INPUTS[scene.JOINT_STATES]}
 PAIRING_DEPTH = 4  # joint states and odometry kept to pair by stamp (they arrive within one period)
 
 
@@ -90,18 +98,22 @@ class FoxgloveNode(PiperackNode):
         self._read_joints = mx.JointStateReader()
         self.fox_context = foxglove.Context()
         self.listener = _Subscribed()
+        # The SDK's server on a loopback port of its own, behind the front on the public address: the
+        # front also admits clients asking for the protocol's former name (piperack.viz.ws_front).
+        self.server = foxglove.start_server(name='piperack', host='127.0.0.1', port=0, context=self.fox_context,
+                                            capabilities=[], server_listener=self.listener)
         try:
-            self.server = foxglove.start_server(name='piperack', host=address, port=port, context=self.fox_context,
-                                                capabilities=[], server_listener=self.listener)
-        except RuntimeError as exc:
-            raise ConfigError(f'{NAME}: cannot serve on {address}:{port}: {exc} (choose another with --port)'
-                              ) from None
-        self.port = self.server.port
+            self.front = WebSocketFront(address, port, self.server.port)
+        except OSError as exc:
+            self.server.stop()
+            raise ConfigError(f'{NAME}: cannot serve on {address}:{port}: {exc.strerror or exc} '
+                              '(choose another with --port)') from None
+        self.port = self.front.port
         ns = self.get_namespace()
         self.channels = {name: foxglove.Channel(
             interface.resolve(name, ns), message_encoding='cdr', context=self.fox_context,
             schema=foxglove.Schema(name=msgtype, encoding='ros2msg', data=mx.schema(msgtype).encode()))
-            for name, msgtype in {**scene.OUTPUTS, **SERIES}.items()}
+            for name, msgtype in {**scene.OUTPUTS, **FORWARDED}.items()}
         self._joints: deque[bytes] = deque(maxlen=PAIRING_DEPTH)
         self._odom: deque[bytes] = deque(maxlen=PAIRING_DEPTH)
         self._newest: dict[str, bytes] = {}
@@ -125,6 +137,7 @@ class FoxgloveNode(PiperackNode):
         self._fresh = True
         if name == scene.JOINT_STATES:
             self._joints.append(data)
+            self._newest[name] = data
         elif name == scene.ODOM:
             self._odom.append(data)
         elif name == interface.DIAGNOSTICS:
@@ -160,7 +173,7 @@ class FoxgloveNode(PiperackNode):
                 for out, payload in self.stream.feed(name, data):  # the scene keeps the path for later
                     if out in wanted:
                         self._log(out, payload, now)
-        for name in SERIES:
+        for name in FORWARDED:
             data = self._newest.pop(name, None)
             if data is not None and name in wanted:
                 self._log(name, data, now)
@@ -195,8 +208,9 @@ class FoxgloveNode(PiperackNode):
                 if self._fresh or now >= self._next_tick:
                     self._fresh, self._next_tick = False, now + self._period
                     self.publish()
-        finally:
+        finally:   # the SDK first: it closes its clients' WebSockets properly, through the front
             self.server.stop()
+            self.front.stop()
 
 
 def main(args: list[str] | None = None) -> int:
