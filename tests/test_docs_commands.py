@@ -33,7 +33,8 @@ PATH = re.compile(r'(?<![\w./-])(?:config|docs|urdf|bags/samples)/[^\s`\'"(),;\]
 PLACEHOLDER = re.compile(r'[<>*{}]|\.\.\.')
 FENCE = re.compile(r'^\s*```')
 # Where a command starts: the program (a path before it allowed), not a word inside another one.
-START = re.compile(r'(?:(?<=^)|(?<=[\s(;&|]))(?:\S*/)?(?:piperack\s+[A-Za-z]|python3?\s+-m\s+piperack\b|make\s+[A-Za-z])')
+START = re.compile(r'(?:(?<=^)|(?<=[\s(;&|]))(?:\S*/)?'
+                   r'(?:piperack\s+[A-Za-z]|python3?\s+-m\s+piperack\b|make\s+[A-Za-z])')
 COMMENT = re.compile(r'(?:^|\s)#.*$')
 FLAG = re.compile(r'--[A-Za-z0-9][\w-]*')
 # After these the words are another program's (the ROS arguments of a node, the command of deploy exec).
