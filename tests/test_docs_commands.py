@@ -214,7 +214,7 @@ SYNTHETIC = """# A doc
 
 ```
 piperack run config/case2_inspection.yaml --duration 2 --foxglove 0   # a comment --not-a-flag
-.venv/bin/piperack bag augment bags/samples/case2_excerpt --out /tmp/x
+.venv/bin/piperack bag augment bags/samples/case2_excerpt --out out/x
 ROS_DOMAIN_ID=3 nice -n 19 python -m piperack.bench.viewer_bench --quick \\
     --ros-only
 make test
@@ -235,7 +235,7 @@ def test_commands_are_found_in_blocks_continuations_and_wrapped_inline_spans():
     found = commands('doc.md', SYNTHETIC)
     assert [c.text for c in found] == [
         'piperack run config/case2_inspection.yaml --duration 2 --foxglove 0',
-        '.venv/bin/piperack bag augment bags/samples/case2_excerpt --out /tmp/x',
+        '.venv/bin/piperack bag augment bags/samples/case2_excerpt --out out/x',
         'python -m piperack.bench.viewer_bench --quick --ros-only',
         'make test',
         'piperack foxglove --port 8765 --address 0.0.0.0',
