@@ -12,8 +12,9 @@ Per variant, from the run's own record (summary.json, series.npz) and its bag:
 - ``command_wait_ms``: state published -> both commands in, the plant's view (from step 1 on);
   each as min, median, p99, max and a histogram (bins in ms);
 - the paper's claims (fall, constraint violations, force RMSE per plateau, min arm-pipe distance);
-- completeness: samples the bag lost (the recorder's ``messages_lost`` and ``sequence_gaps``), the
-  bag's /plant/truth count against the steps, and the launcher's record against the steps;
+- completeness (``lost``): samples the bag lost (the recorder's ``messages_lost`` plus ``sequence_gaps``),
+  /plant/truth samples missing from the bag and from the launcher's record against the periods the
+  plant stepped;
 - CPU per period of each process.
 """
 from __future__ import annotations
@@ -37,6 +38,7 @@ SCENARIO = 'case2_inspection.yaml'
 DOMAIN = 93
 BINS_MS = (0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, float('inf'))
 HOG = 'while True: pass'
+PERIOD_S = 0.01   # the scenario's control period (mpc.sample_time)
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,10 @@ def run_variant(variant: Variant, duration: float, workdir: Path) -> dict:
     s = json.loads((run_dir / 'summary.json').read_text())
     truth = load_series(run_dir / 'series.npz')['truth']
     steps = s.get('steps') or 0
+    # The periods the plant stepped, from the newest truth sample's time: the record's own count misses
+    # what the launcher lost.
+    stepped = int(round(float(np.max(truth['t'])) / PERIOD_S)) + 1 if len(truth.get('t', ())) else 0
+    bag = bag_completeness(bag_dir)
     return {
         'exit': proc.returncode, 'steps': steps, 'deadline_misses': s.get('deadline_misses'),
         'miss_share': (s.get('deadline_misses') or 0) / steps if steps else None,
@@ -125,7 +131,10 @@ def run_variant(variant: Variant, duration: float, workdir: Path) -> dict:
         'fell': s.get('fell'), 'constraint_violations': s.get('constraint_violations'),
         'force_rmse_N': s.get('force_rmse_N'), 'min_obstacle_distance_m': s.get('min_obstacle_distance_m'),
         'theta_ss_error_rad': s.get('theta_ss_error_rad'), 'unplanned_contacts': s.get('unplanned_contacts'),
-        'launcher_record': s.get('samples'), 'bag': bag_completeness(bag_dir),
+        'launcher_record': s.get('samples'), 'stepped': stepped, 'bag': bag,
+        'lost': {'bag': bag.get('messages_lost', 0) + bag.get('sequence_gaps', 0) if 'error' not in bag else None,
+                 'bag_truth': stepped - (bag.get('truth_messages') or 0),
+                 'record_truth': stepped - len(truth.get('t', ()))},
         'cpu_ms_per_step': s.get('cpu_ms_per_step'), 'scheduling': s.get('scheduling'),
     }
 

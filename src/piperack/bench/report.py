@@ -391,6 +391,38 @@ def _system(results: Result) -> list[str]:
     return out
 
 
+def _latency_variants(results: Result) -> list[str]:
+    """The realtime latency benchmark (piperack.bench.latency_bench): one row per variant."""
+    out, r = _section(results, 'latency',
+                      'Realtime latency, cyclictest-style (Case 2 at 100 Hz, recorder and bridge on)')
+    if r is None:
+        return out
+    out += [f'`piperack bench latency`: the whole Case 2 ({r["duration_s"]:g} s) in realtime mode per variant, one '
+            'run each, one after another (the host drifts between them: compare a variant with its neighbours, '
+            'not with another day).  Lateness: how late a period\'s state went out against the wall clock '
+            '(the schedule stays anchored, so a run that falls behind stays late); wait: state published -> '
+            'both commands in.  Lost: samples the bag lost (the recorder\'s own counts) / truth steps missing '
+            'from the launcher\'s record, against the periods the plant stepped.  docs/SYSTEM.md, "Real-time scheduling".', '']
+    rows = []
+    for name, v in r['variants'].items():
+        if 'error' in v:
+            rows.append([name, v['error'][:80]] + [''] * 7)
+            continue
+        late, wait = v['period_late_ms'], v['command_wait_ms']
+        rmse = v.get('force_rmse_N') or {}
+        rows.append([name, f'{v["deadline_misses"]} / {v["steps"]} ({100 * v["miss_share"]:.2f} %)',
+                     f'{_fmt(late.get("median"))} / {_fmt(late.get("p99"))} / {_fmt(late.get("max"))}',
+                     f'{_fmt(wait.get("median"))} / {_fmt(wait.get("p99"))} / {_fmt(wait.get("max"))}',
+                     ' / '.join(_fmt(x, 3) for x in rmse.values()), v.get('constraint_violations'),
+                     _fmt(v.get('min_obstacle_distance_m'), 4),
+                     f'{v["lost"]["bag"]} / {v["lost"]["record_truth"]}',
+                     _fmt((v.get('cpu_ms_per_step') or {}).get('total'))])
+    out += _md_table(['variant', 'misses', 'lateness med / p99 / max [ms]', 'wait med / p99 / max [ms]',
+                      'force RMSE 3 / 6 / 9 N', 'violations', 'min arm-pipe [m]', 'lost (bag / record)',
+                      'CPU per period [ms]'], rows)
+    return out
+
+
 def _profiles(results: Result) -> list[str]:
     out, p = _section(results, 'profile', 'Profiles (cProfile: share of the profiled time)')
     if p is None:
@@ -446,7 +478,7 @@ def performance_md(suite: Result, source: str) -> str:
         out += ['### Missed targets: where the time goes, what would close the gap', '']
         out += [f'- **{r["figure"]}** ({r["ours"]}; target {r["target"]}): {f.gap or "see the profiles below."}'
                 for r, f in missed] + ['']
-    out += (_system(results) + _cpu_budget(results) + _scaling(results) + _physics(results)
+    out += (_system(results) + _latency_variants(results) + _cpu_budget(results) + _scaling(results) + _physics(results)
             + _optimisations(results) + _profiles(results))
     errors = suite.get('errors', {})
     if errors:
