@@ -402,7 +402,8 @@ def _latency_variants(results: Result) -> list[str]:
             'not with another day).  Lateness: how late a period\'s state went out against the wall clock '
             '(the schedule stays anchored, so a run that falls behind stays late); wait: state published -> '
             'both commands in.  Lost: samples the bag lost (the recorder\'s own counts) / truth steps missing '
-            'from the launcher\'s record, against the periods the plant stepped.  docs/SYSTEM.md, "Real-time scheduling".', '']
+            'from the launcher\'s record, against the periods the plant stepped.  docs/SYSTEM.md, '
+            '"Real-time scheduling".', '']
     rows = []
     for name, v in r['variants'].items():
         if 'error' in v:
