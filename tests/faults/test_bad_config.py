@@ -78,17 +78,17 @@ PLANNING_ERRORS = [
 
 @pytest.mark.slow
 @pytest.mark.parametrize('fault, args, message', PLANNING_ERRORS, ids=['goal_in_obstacle', 'unreachable_goal'])
-def test_planning_errors_stop_the_run_before_sim_time(tmp_path, reliability, fault, args, message):
+def test_planning_errors_refuse_the_run_before_any_node_starts(tmp_path, reliability, fault, args, message):
+    """The launcher plans the case itself before it starts a node (piperack.launch.feasibility): one line
+    naming the case and the cause, exit status 2, no node started, no summary."""
     result = run(CASE2, tmp_path / 'run', 8, '--duration', '1', *args)
-    named = 'node "planner_node" refused its configuration before the simulation started' in result.stderr
-    explained = 'PlanningError: ' in result.stderr and message in result.stderr and 'Traceback' not in result.stderr
-    left = [n for n, pid in result.nodes.items() if alive(pid['pid'])] if (tmp_path / 'run' / 'nodes.json').exists() \
-        else ['nodes.json missing']
-    s = result.summary
-    no_success = bool(s.get('error')) and 'steps' not in s
-    ok = result.returncode == 1 and named and explained and not left and no_success
-    reliability(GROUP, fault, 'clear error naming the node and the cause, non-zero exit, no partial run',
-                f'exit {result.returncode}; names planner_node before sim time: {named}; PlanningError '
-                f'"{message}": {explained}; nodes left running: {left or "none"}; summary: error set, no metrics: '
-                f'{no_success}', 'n/a (no sim step taken)', 'n/a', ok)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    explained = (len(lines) == 1 and 'infeasible' in lines[0] and message in lines[0]
+                 and 'Traceback' not in result.stdout + result.stderr)
+    started = (tmp_path / 'run' / 'logs').exists() or (tmp_path / 'run' / 'nodes.json').exists()
+    summary = (tmp_path / 'run' / 'summary.json').exists()
+    ok = result.returncode == 2 and explained and not started and not summary
+    reliability(GROUP, fault, 'refused before any node starts: one line naming the cause, exit status 2',
+                f'exit {result.returncode}; one line with "{message}": {explained}; a node started: {started}; '
+                f'summary written: {summary}', 'n/a (no sim step taken)', 'n/a', ok)
     assert ok, result.stdout + result.stderr
