@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from fault_helpers import alive, run
+from fault_helpers import run
 from system_helpers import scenario
 
 pytestmark = [pytest.mark.ros]
