@@ -20,6 +20,7 @@ publishers and tokens survive it.  Zenoh -> ROS happens only for the topics that
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 import threading
 import time
@@ -42,6 +43,7 @@ NODE_NAME = 'zenoh_bridge_node'
 SECTION = 'bridge'
 ZERO_HASH = 'RIHS01_' + '0' * 64
 RECEPTION_BATCH_S = 0.02
+FLUSH_S = 2.0   # at the stop, how long a lane may take to put what is queued
 CONNECTIVITY_PERIOD_S = 0.5
 PRIORITY = {name: getattr(zenoh.Priority, name.upper()) for name in PRIORITIES}
 
@@ -141,7 +143,8 @@ class Lane(threading.Thread):
         self._tokens: dict[str, zenoh.LivelinessToken] = {}
 
     def run(self) -> None:
-        while not self.stop_event.is_set():
+        # Stopped (close), it still puts what is queued: the last samples of a run reach the remote side.
+        while not (self.stop_event.is_set() and not len(self.queue)):
             control, data = self.queue.get(timeout=0.1)
             try:
                 if control is not None:
@@ -183,8 +186,10 @@ class Lane(threading.Thread):
             self._tokens.pop(route.topic).undeclare()
 
     def close(self) -> None:
+        """Stop once what is queued has been put, waiting at most FLUSH_S (a put may wait on a congested
+        link), then withdraw the routes' tokens."""
         self.stop_event.set()
-        self.join(timeout=2.0)
+        self.join(timeout=FLUSH_S)
         for token in self._tokens.values():
             token.undeclare()
 
@@ -414,12 +419,19 @@ def main(argv: list[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from piperack.nodes.common import join_domain, schedule_process
     from piperack.nodes.executor import LeanExecutor
     from piperack.runtime.parent import leave_within
 
-    if not join_domain(argv):
+    # SIGINT/SIGTERM only set a flag (before join_domain: it asks for SIGTERM at the launcher's exit): rclpy's
+    # own handlers would shut the context down at once, and the samples received but not yet taken (a
+    # reception batch) and those queued for Zenoh, a run's last ones among them, would be lost.
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    if not join_domain(argv, signal_handler_options=SignalHandlerOptions.NO):
         session.close()
         return 0
     node = None
@@ -430,7 +442,9 @@ def main(argv: list[str] | None = None) -> int:
                          node.report, node.get_logger(), node.fixed)
         executor = LeanExecutor(batch_period_s=RECEPTION_BATCH_S)
         executor.add_node(node)
-        executor.spin()
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        executor.drain()   # what arrived before the signal is forwarded too
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
