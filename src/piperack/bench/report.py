@@ -397,6 +397,10 @@ def _latency_variants(results: Result) -> list[str]:
                       'Realtime latency, cyclictest-style (Case 2 at 100 Hz, recorder and bridge on)')
     if r is None:
         return out
+    m = r.get('machine', {})
+    out += [f'Measured on {m.get("processor")}, {m.get("cpus")} CPUs, {m.get("system")} (load average '
+            f'{_fmt(m.get("load_average_1min"))} after the runs), which need not be the machine of the other '
+            'sections when the benchmark was run on its own (`piperack bench latency`).', '']
     out += [f'`piperack bench latency`: the whole Case 2 ({r["duration_s"]:g} s) in realtime mode per variant, one '
             'run each, one after another (the host drifts between them: compare a variant with its neighbours, '
             'not with another day).  Lateness: how late a period\'s state went out against the wall clock '
