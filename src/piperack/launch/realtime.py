@@ -35,7 +35,7 @@ def preflight(params: RunParams, say: Callable[[str], None]) -> None:
     refused = scheduling.rt_permitted(highest)
     if refused is not None:
         say(f'REAL-TIME SCHEDULING NOT GRANTED: {refused}; the run goes on best-effort (summary.json: '
-            f'scheduling). To {scheduling.GRANT_HINT}')
+            f'scheduling). {scheduling.GRANT_HINT[0].upper()}{scheduling.GRANT_HINT[1:]}')
     throttling = scheduling.rt_throttling()
     if throttling is not None:
         say(f'warning: {throttling}')

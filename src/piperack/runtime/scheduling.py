@@ -212,6 +212,7 @@ def apply_scheduling(params: RealtimeScheduling, node: str,
                 grant.granted += ' (autogroup too)'
         except OSError as exc:
             grant.refused['nice'] = reason(exc)
+            grant.granted = f'nice {os.getpriority(os.PRIO_PROCESS, 0)}'
         return grant
     try:
         # The time limit first: a real-time thread is never without it.
