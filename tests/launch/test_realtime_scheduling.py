@@ -73,6 +73,8 @@ def test_without_the_privilege_one_line_says_so_and_the_run_completes_best_effor
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = [line for line in proc.stdout.splitlines() if NOT_GRANTED in line]
     assert len(lines) == 1 and 'RLIMIT_RTPRIO is 0' in lines[0] and 'limits.conf' in lines[0], proc.stdout
+    assert 'RLIMIT_MEMLOCK is 64 KiB' in lines[0]
+    assert 'real-time scheduling not granted' not in proc.stdout   # the nodes leave it to that one line
     assert proc.stdout.index(NOT_GRANTED) < proc.stdout.index('run dir ')   # before any node starts
     s = summary(tmp_path / 'run')
     assert s['steps'] == 201 and s['fell'] is False   # t = 0 .. 2 s

@@ -214,3 +214,19 @@ print(len(signals))
 '''
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == '0', proc.stderr
+
+
+def test_the_refusals_a_run_will_meet_are_predicted_by_the_kernels_rules(monkeypatch):
+    limits = {resource.RLIMIT_RTPRIO: 0, resource.RLIMIT_MEMLOCK: 64 * 1024, resource.RLIMIT_NICE: 0}
+    monkeypatch.setattr(scheduling, '_has_capability', lambda bit: False)
+    monkeypatch.setattr(scheduling.resource, 'getrlimit', lambda which: (limits[which], limits[which]))
+    said = scheduling.refusals_expected(RealtimeScheduling(), 50)
+    assert [s.split()[0] for s in said] == ['no', 'no', 'RLIMIT_NICE']
+    assert 'RLIMIT_RTPRIO is 0' in said[0] and 'RLIMIT_MEMLOCK is 64 KiB' in said[1]
+    assert 'RLIMIT_NICE is 0 (nice -10 needs 30)' in said[2]
+    limits.update({resource.RLIMIT_RTPRIO: 99, resource.RLIMIT_MEMLOCK: resource.RLIM_INFINITY,
+                   resource.RLIMIT_NICE: 30})    # limits.conf's rtprio 99, memlock unlimited, nice -10
+    assert scheduling.refusals_expected(RealtimeScheduling(), 50) == []
+    monkeypatch.setattr(scheduling, '_has_capability', lambda bit: True)
+    limits.update({resource.RLIMIT_RTPRIO: 0, resource.RLIMIT_MEMLOCK: 64 * 1024, resource.RLIMIT_NICE: 0})
+    assert scheduling.refusals_expected(RealtimeScheduling(), 50) == []   # root: CAP_SYS_NICE, CAP_IPC_LOCK

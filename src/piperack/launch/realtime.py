@@ -32,10 +32,10 @@ def preflight(params: RunParams, say: Callable[[str], None]) -> None:
     if request is None:
         return
     highest = max(getattr(request.priorities, node) for node in interface.CONTROL_PATH)
-    refused = scheduling.rt_permitted(highest)
-    if refused is not None:
-        say(f'REAL-TIME SCHEDULING NOT GRANTED: {refused}; the run goes on best-effort (summary.json: '
-            f'scheduling). {scheduling.GRANT_HINT[0].upper()}{scheduling.GRANT_HINT[1:]}')
+    refused = scheduling.refusals_expected(request, highest)
+    if refused:
+        say(f'REAL-TIME SCHEDULING NOT GRANTED: {"; ".join(refused)}; the run goes on best-effort '
+            f'(summary.json: scheduling). {scheduling.GRANT_HINT[0].upper()}{scheduling.GRANT_HINT[1:]}')
     throttling = scheduling.rt_throttling()
     if throttling is not None:
         say(f'warning: {throttling}')

@@ -8,6 +8,7 @@ exception leaves the node with an ERROR on /diagnostics, the traceback in its lo
 """
 from __future__ import annotations
 
+import os
 import sys
 import traceback
 from typing import Any, Callable, Mapping, TypeVar
@@ -28,7 +29,7 @@ from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
 from piperack.runtime import scheduling
 from piperack.runtime.dds import use_discovery_profile
-from piperack.runtime.parent import end_with_launcher, leave_within, wait_for_start
+from piperack.runtime.parent import LAUNCHER_PID_ENV, end_with_launcher, leave_within, wait_for_start
 
 T = TypeVar('T')
 
@@ -257,6 +258,8 @@ def schedule_process(name: str, run_tree: Any, where: str, report: Callable[[str
     fields.update(grant.fields())
     if grant.complete:
         logger.info(f'scheduling: {grant.granted}, memory locked {grant.memory_locked}, gc frozen {grant.gc_frozen}')
+    elif LAUNCHER_PID_ENV in os.environ:   # its launcher said so in one line before the start
+        logger.warning(f'scheduling: {grant.granted}, not granted: {grant.fields()["scheduling_refused"]}')
     else:
         report('WARN', f'real-time scheduling not granted ({grant.fields()["scheduling_refused"]}): running '
                f'{grant.granted}; {scheduling.GRANT_HINT}')

@@ -40,7 +40,7 @@ from piperack.interface import RealtimeScheduling
 
 POLICIES = {'fifo': os.SCHED_FIFO, 'rr': os.SCHED_RR}
 _MCL_CURRENT, _MCL_FUTURE = 1, 2          # sys/mman.h
-_CAP_SYS_NICE = 23                         # linux/capability.h
+_CAP_IPC_LOCK, _CAP_SYS_NICE = 14, 23       # linux/capability.h
 RT_RUNTIME = '/proc/sys/kernel/sched_rt_runtime_us'
 RT_PERIOD = '/proc/sys/kernel/sched_rt_period_us'
 AUTOGROUP = '/proc/self/autogroup'
@@ -111,12 +111,7 @@ def permission_text() -> str:
 def may_raise_priority() -> bool:
     """Whether this process holds CAP_SYS_NICE (root has it), the privilege behind real-time policies,
     negative nice values and RLIMIT_RTPRIO above the hard limit."""
-    try:
-        with open('/proc/self/status') as f:
-            caps = next(line for line in f if line.startswith('CapEff:'))
-    except (OSError, StopIteration):
-        return os.geteuid() == 0
-    return bool(int(caps.split()[1], 16) >> _CAP_SYS_NICE & 1)
+    return _has_capability(_CAP_SYS_NICE)
 
 
 def rt_permitted(priority: int) -> str | None:
@@ -128,6 +123,35 @@ def rt_permitted(priority: int) -> str | None:
     if soft != resource.RLIM_INFINITY and soft < priority:
         return f'no CAP_SYS_NICE (uid {os.geteuid()}) and RLIMIT_RTPRIO is {soft} (< {priority})'
     return None
+
+
+def _has_capability(bit: int) -> bool:
+    try:
+        with open('/proc/self/status') as f:
+            caps = next(line for line in f if line.startswith('CapEff:'))
+    except (OSError, StopIteration):
+        return os.geteuid() == 0
+    return bool(int(caps.split()[1], 16) >> bit & 1)
+
+
+def refusals_expected(params: RealtimeScheduling, priority: int) -> list[str]:
+    """What the kernel will refuse a realtime run's processes here, by its rules, before they ask: the
+    priority (CAP_SYS_NICE or RLIMIT_RTPRIO), locked memory (CAP_IPC_LOCK or an unlimited
+    RLIMIT_MEMLOCK: a node locks some hundred MB) and the observers' negative nice (CAP_SYS_NICE or
+    RLIMIT_NICE >= 20 - nice)."""
+    out = []
+    refused = rt_permitted(priority)
+    if refused is not None:
+        out.append(refused)
+    memlock, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+    if params.lock_memory and not _has_capability(_CAP_IPC_LOCK) and memlock != resource.RLIM_INFINITY:
+        out.append(f'no CAP_IPC_LOCK and RLIMIT_MEMLOCK is {memlock // 1024} KiB: memory not locked')
+    nice, _ = resource.getrlimit(resource.RLIMIT_NICE)
+    if (params.observer_nice < 0 and not may_raise_priority() and nice != resource.RLIM_INFINITY
+            and 20 - nice > params.observer_nice):
+        out.append(f'RLIMIT_NICE is {nice} (nice {params.observer_nice} needs {20 - params.observer_nice}): the '
+                   f'observers keep their nice value')
+    return out
 
 
 def rt_throttling() -> str | None:
