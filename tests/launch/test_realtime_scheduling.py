@@ -3,8 +3,8 @@ policy each node was granted in summary.json, the one line at start when it is n
 launcher stopping a control-path node that spins at real-time priority."""
 from __future__ import annotations
 
+import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,16 +12,18 @@ from pathlib import Path
 import pytest
 import yaml
 
+from piperack.interface import CONTROL_PATH
 from piperack.launch.supervisor import Supervisor, isolated_env
 from piperack.runtime import scheduling
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'system'))
-from system_helpers import ROOT, command, scenario  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'runtime'))
+from scheduling_helpers import no_rtprio, unprivileged, wait_until  # noqa: E402
+
+from system_helpers import ROOT, command, scenario  # noqa: E402   (tests/launch/conftest.py)
 
 # exclusive: realtime runs and a spinning real-time process must not share the machine with other tests.
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.exclusive]
 PRIVILEGED = scheduling.may_raise_priority()
-CONTROL_PATH = ('plant_node', 'mpc_node', 'arm_controller_node')
 NOT_GRANTED = 'REAL-TIME SCHEDULING NOT GRANTED'
 
 
@@ -32,7 +34,6 @@ def realtime_run(run_dir: Path, slot: int, prefix: list[str] = (), preexec=None)
 
 
 def summary(run_dir: Path) -> dict:
-    import json
     return json.loads((run_dir / 'summary.json').read_text())
 
 
@@ -60,16 +61,7 @@ def test_without_the_privilege_one_line_says_so_and_the_run_completes_best_effor
     """A user without rtprio (here: no CAP_SYS_NICE, RLIMIT_RTPRIO 0, as in a container without
     --cap-add=sys_nice): one line before the start, the run completes, the summary says what was not
     granted to whom."""
-    setpriv = shutil.which('setpriv')
-    if setpriv is None:
-        pytest.skip('setpriv (util-linux) is not installed')
-    import resource
-
-    def no_rtprio() -> None:
-        resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
-        resource.setrlimit(resource.RLIMIT_MEMLOCK, (64 * 1024, 64 * 1024))
-    proc = realtime_run(tmp_path / 'run', 29, [setpriv, '--inh-caps=-sys_nice,-ipc_lock',
-                                               '--bounding-set=-sys_nice,-ipc_lock', '--'], no_rtprio)
+    proc = realtime_run(tmp_path / 'run', 29, unprivileged(), no_rtprio)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = [line for line in proc.stdout.splitlines() if NOT_GRANTED in line]
     assert len(lines) == 1 and 'RLIMIT_RTPRIO is 0' in lines[0] and 'limits.conf' in lines[0], proc.stdout
@@ -111,13 +103,3 @@ def test_the_launcher_stops_a_control_path_node_spinning_at_real_time_priority(t
     assert codes['mpc_node'] is not None
     log = node.log_path.read_text()
     assert 'scheduling: fifo 50' in log and 'real-time overrun' in log, log
-
-
-def wait_until(predicate, timeout_s: float) -> bool:
-    import time
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return predicate()

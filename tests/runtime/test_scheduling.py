@@ -10,13 +10,12 @@ from __future__ import annotations
 import json
 import os
 import resource
-import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
+from scheduling_helpers import no_rtprio, unprivileged, wait_until
 
 from piperack.interface import RealtimeScheduling
 from piperack.runtime import scheduling
@@ -54,19 +53,6 @@ if len(sys.argv) > 3:                         # then spin: a control loop that n
     while True:
         pass
 '''
-
-
-def unprivileged() -> list[str]:
-    """A command prefix without CAP_SYS_NICE and CAP_IPC_LOCK (a container without them, or a user)."""
-    setpriv = shutil.which('setpriv')
-    if setpriv is None:
-        pytest.skip('setpriv (util-linux) is not installed')
-    return [setpriv, '--inh-caps=-sys_nice,-ipc_lock', '--bounding-set=-sys_nice,-ipc_lock', '--']
-
-
-def no_rtprio() -> None:
-    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
-    resource.setrlimit(resource.RLIMIT_MEMLOCK, (64 * 1024, 64 * 1024))
 
 
 def child(params: dict, node: str, *extra: str, prefix: list[str] = (), preexec=None,
@@ -145,15 +131,6 @@ def test_rt_priority_is_permitted_with_rtprio_alone(monkeypatch):
         assert permitted or f'RLIMIT_RTPRIO is {soft} (< 50)' in refusal
 
 
-def wait_for(predicate, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.02)
-    return predicate()
-
-
 @needs_privilege
 def test_a_spinning_real_time_process_is_demoted_at_its_rt_time_limit():
     """SIGXCPU at RLIMIT_RTTIME: the process drops to normal scheduling by itself and says so."""
@@ -162,7 +139,7 @@ def test_a_spinning_real_time_process_is_demoted_at_its_rt_time_limit():
         first = json.loads(proc.stdout.readline())
         assert first['policies'] == [os.SCHED_FIFO]
         assert proc.stdout.readline().strip() == 'DEMOTED'
-        assert wait_for(lambda: {os.sched_getscheduler(t) for t in scheduling.threads(proc.pid)}
+        assert wait_until(lambda: {os.sched_getscheduler(t) for t in scheduling.threads(proc.pid)}
                         == {os.SCHED_OTHER}, 5.0)
         assert proc.poll() is None            # it spins on, harmless at normal priority
     finally:
