@@ -217,10 +217,18 @@ def test_watch_json_lines(router):
 
     publisher = threading.Thread(target=publish)
     publisher.start()
+    # The watch below lasts 1.5 s of wall time: the route robot -> router -> this session must exist
+    # before it starts, or a loaded machine leaves the whole watch without a sample (rows 'stale', t
+    # None: it happened in a parallel suite run).  A subscriber of this session waits for the first
+    # sample (bounded) and stays declared, so the watch's own subscriber joins an established route.
+    arrived = threading.Event()
+    probe = session.declare_subscriber('rover7/plant/truth', lambda sample: arrived.set())
     try:
+        assert arrived.wait(20.0), 'no rover7 truth sample reached the monitoring session through the router'
         assert fleet.watch(lambda on_event, on_truth: fleet.FleetMonitor(session, 0.5, on_event, on_truth), 'json',
                            timeout=1.5, out=out, refresh=0.1) == 0
     finally:
+        probe.undeclare()
         stop.set()
         publisher.join()
         robot.close()
