@@ -170,6 +170,9 @@ class RunParams:
     (:class:`RealtimeScheduling`; unused in lockstep).  ``world_dir``: the run's world, filled in by the
     launcher (RUN_DIR/world: the scenario's description and the URDFs generated from it, the cached
     whole-arm reference; piperack.resources.world_files); empty: the package's config/robot.yaml and urdf/.
+    ``changes``: live parameter changes scheduled at sim times, ``T:section.key=VALUE`` each
+    (piperack.core.parameters; ``piperack run --set-at`` appends to it): each node applies those of its
+    own parameters at the first step at or after T.
     """
 
     duration: float
@@ -180,6 +183,7 @@ class RunParams:
     command_delay_periods: int = 1
     realtime: RealtimeScheduling = RealtimeScheduling()
     world_dir: str = ''
+    changes: tuple[str, ...] = ()
 
     def validate(self) -> None:
         if self.duration <= 0.0:

@@ -17,6 +17,9 @@ def parser() -> argparse.ArgumentParser:
                     'config/case2_inspection.yaml')
     ap.add_argument('--set', dest='overrides', action='append', default=[], metavar='KEY=VALUE',
                     help='override a scenario value, e.g. --set mpc.use_arm_force=false (repeatable)')
+    ap.add_argument('--set-at', dest='changes', action='append', default=[], metavar='T:KEY=VALUE',
+                    help='change a live parameter at sim time T [s], e.g. --set-at '
+                    '30:scenario.force_reference.levels_N=[3.0,7.0,9.0] (repeatable; docs/INTERFACES.md "Parameters")')
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), help='time mode (default: the scenario\'s, '
                     'lockstep unless it says otherwise)')
     ap.add_argument('--duration', type=float, help='simulated duration [s] (default: the scenario\'s)')
@@ -42,7 +45,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    options = RunOptions(scenario=args.scenario, overrides=args.overrides, mode=args.mode,
+    options = RunOptions(scenario=args.scenario, overrides=args.overrides, changes=args.changes, mode=args.mode,
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
                          restart=tuple(args.restart), namespace=args.namespace, foxglove=args.foxglove,

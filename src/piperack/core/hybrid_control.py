@@ -162,6 +162,20 @@ class HybridController:
             self.params.avoidance, d_start=self.params.posture_avoidance_start))
         self.posture = posture
 
+    LIVE_FIELDS = frozenset({'k_p', 'k_d', 'k_pf', 'k_if', 'posture_k_p', 'null_damping', 'friction_compensation'})
+
+    def retune(self, params: HybridParams) -> None:
+        """New gains from the next step on (the live parameters, piperack.core.parameters).
+
+        Only :data:`LIVE_FIELDS` may differ: the avoidance skeleton, the torque limits and the rover
+        task are built with the controller.  The force integral (:class:`HybridState`) carries over,
+        so the commanded force does not step.
+        """
+        if dataclasses.replace(params, **{f: getattr(self.params, f) for f in self.LIVE_FIELDS}) != self.params:
+            raise ValueError(f'only {", ".join(sorted(self.LIVE_FIELDS))} may change while the controller runs')
+        params.validate()
+        self.params = params
+
     def _relative_to_posture(self, request: StabilizationRequest, t: float, am: ArmMoment, pipe_center: np.ndarray,
                              offset: float) -> StabilizationRequest:
         """The rover task around the posture reference, as the request M'* of the priority-2 task.

@@ -15,6 +15,7 @@ the previous solution shifted by one step.  docs/MPC.md has the derivations and 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -132,11 +133,7 @@ class MpcController:
         v[s['one']], v[s['minus_one']], v[s['-inf']], v[s['+inf']] = 1.0, -1.0, -INF, INF
         v[s['minus_Ts']] = -Ts
         v[s['theta_max']] = params.theta_limit
-        self._u_hi = np.array([params.arm_force_limit if params.use_arm_force else 0.0,
-                               params.wheel_torque_limit, params.wheel_torque_limit])
-        self._u_target_hi = self._u_hi * np.array([1.0, params.target_wheel_share, params.target_wheel_share])
-        for j in range(NU):
-            v[s[f'u_lo{j}']], v[s[f'u_hi{j}']] = -self._u_hi[j], self._u_hi[j]
+        self._set_input_bounds(params)
         ang = 2.0 * math.pi / params.terminal_facets * np.arange(params.terminal_facets)
         self._facets = np.column_stack([np.cos(ang), np.sin(ang)])
         v[s['T_hi']] = math.sqrt(params.delta) * math.cos(math.pi / params.terminal_facets)
@@ -184,6 +181,32 @@ class MpcController:
         # (theta, theta_dot, alpha, beta, u, L) of the previous step: the observer's prediction from it
         self._prev: tuple[float, float, float, tuple[float, ...], tuple[float, ...], float] | None = None
         self._statuses_ok = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+    def _set_input_bounds(self, params: MpcParams) -> None:
+        """The input box of eq. (9) (u1 = F_p, tau_1, tau_2) and the offset-free target's share of it."""
+        s, v = self._s, self._v
+        self._u_hi = np.array([params.arm_force_limit if params.use_arm_force else 0.0,
+                               params.wheel_torque_limit, params.wheel_torque_limit])
+        self._u_target_hi = self._u_hi * np.array([1.0, params.target_wheel_share, params.target_wheel_share])
+        for j in range(NU):
+            v[s[f'u_lo{j}']], v[s[f'u_hi{j}']] = -self._u_hi[j], self._u_hi[j]
+
+    LIVE_FIELDS = frozenset({'wheel_torque_limit', 'disturbance_filter', 'theta_filter'})
+
+    def retune(self, params: MpcParams) -> None:
+        """New parameters from the next step on (the live parameters, piperack.core.parameters).
+
+        Only :data:`LIVE_FIELDS` may differ: the horizon, the weights and the model shape the QP and
+        its terminal ingredients, built once.  The wheel bound is a bound of the QP (eq. 9), so the
+        warm start stays valid.
+        """
+        changed = {f for f in self.LIVE_FIELDS if getattr(params, f) != getattr(self.params, f)}
+        if dataclasses.replace(params, **{f: getattr(self.params, f) for f in self.LIVE_FIELDS}) != self.params:
+            raise ValueError(f'only {", ".join(sorted(self.LIVE_FIELDS))} may change while the MPC runs')
+        params.validate()
+        self.params = params
+        if 'wheel_torque_limit' in changed:
+            self._set_input_bounds(params)
 
     @staticmethod
     def _index(M: sp.csc_matrix, r: int, c: int) -> int:

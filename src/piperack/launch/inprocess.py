@@ -44,6 +44,7 @@ from piperack.core.arm_reference import desired_position_in_world, hold_referenc
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.core.case2 import plan_case2
 from piperack.core.com_state import com_state
+from piperack.core.config import ConfigError
 from piperack.core.hybrid_control import HybridController, HybridState
 from piperack.core.mpc import MpcController
 from piperack.core.params import load_description
@@ -91,6 +92,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     process, in lockstep, as the nodes would.  ``time_limit_s``: wall time [s] after which the run stops
     with a TimeoutError (checked once per control period; None: no limit)."""
     effective, built = effective_scenario(scenario, overrides, duration)
+    if effective.run_params().changes:
+        raise ConfigError(f'{scenario}: run.changes: scheduled parameter changes need the node processes '
+                          '(piperack run)')
     plant_params = built[interface.PLANT]['plant']
     mpc_params = built[interface.MPC]['mpc']
     arm = built[interface.ARM]

@@ -44,6 +44,16 @@ def received_monotonic(info: dict) -> float:
     return time.monotonic() - max(0.0, age_s)
 
 
+APPLIED_T = 'applied_t'
+
+
+def parameter_change(node: str, values: dict[str, str]) -> dict[str, object]:
+    """One row of summary.json's ``parameter_changes``: sim time [s] of the step that applied it, node,
+    name, old and new value (as the node said them on /diagnostics)."""
+    return {'t': float(values[APPLIED_T]), 'node': node, 'name': values.get('parameter', ''),
+            'old': values.get('old', ''), 'new': values.get('new', '')}
+
+
 class Monitor(Node):
     """The launcher's node.  ``bridge_forwards(full_name)``: whether the run's Zenoh bridge forwards a
     topic (its allow/deny lists), None when the run has no bridge."""
@@ -60,6 +70,8 @@ class Monitor(Node):
         self.status: dict[str, DiagnosticEvent] = {}
         self.events: list[DiagnosticEvent] = []
         self.finished: DiagnosticEvent | None = None
+        # Every live parameter change a node applied (piperack.nodes.parameters), in arrival order.
+        self.parameter_changes: list[dict[str, object]] = []
         self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics, SERIES)
         self.series_subs = {key: self.create_subscription(Float64MultiArray, topic,
                                                           lambda m, info, k=key: self._on_series(k, m, info),
@@ -109,6 +121,8 @@ class Monitor(Node):
                 previous = self.status.get(st.name)
                 if previous is None or (previous.level, previous.message) != (level, st.message):
                     self.events.append(event)
+                    if APPLIED_T in values:
+                        self.parameter_changes.append(parameter_change(st.name, values))
                 self.status[st.name] = event
                 if st.name == interface.PLANT and values.get(FINISHED) == 'true':
                     self.finished = event

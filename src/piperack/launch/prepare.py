@@ -12,10 +12,10 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from piperack import interface
-from piperack.core import config
+from piperack.core import config, parameters
 from piperack.core.config import ConfigError
 from piperack.deploy.spec import Deployment, load_deployment
 from piperack.launch import scenario as scn
@@ -25,6 +25,7 @@ from piperack.launch import scenario as scn
 class RunOptions:
     scenario: Path
     overrides: list[str] = field(default_factory=list)
+    changes: list[str] = field(default_factory=list)   # live parameter changes at sim times (--set-at)
     mode: str | None = None
     duration: float | None = None
     bag_dir: Path | None = None
@@ -73,8 +74,13 @@ def prepare(options: RunOptions) -> scn.Scenario:
     described = shared.get('scenario', {})
     if isinstance(described, dict) and isinstance(described.get('description_file'), str):
         described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
-    shared.setdefault(scn.RUN_SECTION, {})['nodes'] = scenario.nodes + [interface.LAUNCHER]
-    _check_agreement(scenario, scn.validate(scenario))
+    run = shared.setdefault(scn.RUN_SECTION, {})
+    run['nodes'] = scenario.nodes + [interface.LAUNCHER]
+    if options.changes:
+        run['changes'] = [*run.get('changes', []), *options.changes]
+    built = scn.validate(scenario)
+    _check_agreement(scenario, built)
+    _check_changes(scenario, built)
     resolve_deployment(options, scenario.nodes)   # a bad --deployment or --host, too, before any directory
     return scenario
 
@@ -89,16 +95,40 @@ AGREEMENT = (
 
 def _check_agreement(scenario: scn.Scenario, built: dict) -> None:
     """A ConfigError when a value duplicated in two sections differs (e.g. --set of only one)."""
-    def value(node: str, section: str, path: str):
-        obj = built[node][section]
-        for part in path.split('.'):
-            obj = getattr(obj, part)
-        return obj
     for a, b in AGREEMENT:
-        va, vb = value(*a), value(*b)
+        va, vb = _attribute(built, a[0], f'{a[1]}.{a[2]}'), _attribute(built, b[0], f'{b[1]}.{b[2]}')
         if va != vb:
             raise ConfigError(f'{scenario.path}: {a[1]}.{a[2]} = {va!r} but {b[1]}.{b[2]} = {vb!r}: they must '
                               f'agree (set both)')
+
+
+def _attribute(built: dict, node: str, name: str) -> Any:
+    """The value of ``section.key.path`` in node ``node``'s built sections."""
+    section, path = name.split('.', 1)
+    obj = built[node][section]
+    for part in path.split('.'):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _check_changes(scenario: scn.Scenario, built: dict) -> None:
+    """The scheduled parameter changes (``run.changes``, ``--set-at``): each one of a live parameter of
+    a node that runs, its value checked as the node will check it (piperack.core.parameters)."""
+    texts = scenario.run_params().changes
+    where = f'{scenario.path}: run.changes (--set-at)'
+    current: dict[str, Any] = {}
+    bounds: dict[str, float] = {}
+    for text in texts:
+        change = parameters.parse_change(text, where)
+        spec = parameters.live_parameter(change.name)
+        assert spec is not None
+        if spec.owner not in built:
+            raise ConfigError(f'{where} {text!r}: {spec.name} is live on {spec.owner}, which this run does not start')
+        current[spec.name] = _attribute(built, spec.owner, spec.name)
+        if spec.bound:
+            node, name = spec.bound.split(':')
+            bounds[spec.bound] = float(_attribute(built, node, name)) if node in built else spec.high
+    parameters.check_changes(texts, current, bounds, where)
 
 
 def default_domain() -> int:

@@ -141,12 +141,14 @@ def run(options: RunOptions) -> RunResult:
                 wall = monitor.last_clock_wall - monitor.first_clock_wall if monitor.first_clock_wall else None
                 rows = monitor.snapshot_rows()
                 granted = realtime.grants(monitor.status_values(), launcher_grant)
+                changes = sorted(monitor.parameter_changes, key=lambda c: (c['t'], c['node'], c['name']))
                 print_events(monitor, say)
             finally:
                 monitor.stop()
     summary = _summary(scenario, rows, wall, run_dir, message, time.monotonic() - wall0, restarter.events)
     if granted:
         summary['scheduling'] = granted
+    summary['parameter_changes'] = changes
     stepping = cpu_marks.get('stepping', {})
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)

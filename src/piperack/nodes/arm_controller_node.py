@@ -60,20 +60,18 @@ from piperack.runtime.watchdog import Freshness, held_period_answered
 
 WATCHDOG_PERIODS = 5
 JOINTS, ODOM, WRENCH = 'joints', 'odom', 'wrench'
+LEVELS = 'scenario.force_reference.levels_N'
 
 
 class ArmControllerNode(common.PiperackNode):
     deferred_scheduling = True   # the whole-arm reference is built at the first step
     def __init__(self) -> None:
         super().__init__(interface.ARM)
-        params = common.load_section(self, HybridParams, 'arm_controller', required=False)
-        mpc = common.load_section(self, MpcParams, 'mpc', required=False)
+        params, mpc = self._hybrid_params()
         self.scenario = common.load_section(self, ScenarioConfig, 'scenario', required=False)
+        self.force = self.scenario.force_reference.schedule()
         self.reference_params = common.load_section(self, ArmReferenceParams, 'arm_reference', required=False)
         run = common.load_section(self, RunParams, 'run')
-        if not mpc.use_arm_force:
-            params = dataclasses.replace(params, stabilization=dataclasses.replace(params.stabilization,
-                                                                                   enabled=False))
         self.params = params
         self.mpc_params = mpc
         self.with_planner = interface.PLANNER in run.nodes
@@ -116,6 +114,28 @@ class ArmControllerNode(common.PiperackNode):
                                  common.LATCHED)
         self.on_sim_time(self._on_time)
         self.diagnostics.report('OK', 'waiting for state' + (' and the plan' if self.with_planner else ''))
+
+    def _hybrid_params(self) -> tuple[HybridParams, MpcParams]:
+        """The controller's sections as the parameters now hold them; priority 2 off when the MPC may
+        not use the arm (``mpc.use_arm_force``)."""
+        params = common.load_section(self, HybridParams, 'arm_controller', required=False)
+        mpc = common.load_section(self, MpcParams, 'mpc', required=False)
+        if not mpc.use_arm_force:
+            params = dataclasses.replace(params, stabilization=dataclasses.replace(params.stabilization,
+                                                                                   enabled=False))
+        return params, mpc
+
+    def _apply_parameters(self, t: float) -> None:
+        """The live parameters changed since the last step (piperack.core.parameters): new gains, the
+        MPC's wheel limit (followed), new force levels as a ramp from f_des(t) (ForceSchedule.retarget)."""
+        changes = self.parameter_changes(t)
+        if not changes:
+            return
+        self.params, self.mpc_params = self._hybrid_params()
+        self.controller.retune(self.params)
+        for change in changes:
+            if change.name == LEVELS:
+                self.force = self.force.retarget(t, tuple(change.new))
 
     # -- inputs ------------------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
@@ -237,8 +257,9 @@ class ArmControllerNode(common.PiperackNode):
         n = len(self.arm_names)
         q, dq = j.position[:n], j.velocity[:n]
         t = cv.ns_to_seconds(ns)
+        self._apply_parameters(t)
         ref = self._reference(t, q, o.roll)
-        f_des = self.scenario.force_reference.value(t) if self.with_planner else 0.0
+        f_des = self.force.value(t) if self.with_planner else 0.0
         request = self._request(ns)
         t0 = time.perf_counter()
         out = self.controller.step(self.state, q, dq, o.roll, o.roll_dot, ref, f_des, request, wrench)

@@ -15,6 +15,7 @@ from typing import Any, Callable, Mapping, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
@@ -27,6 +28,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
+from piperack.nodes.parameters import IMPLICIT_PARAMETERS, AppliedChange, ParameterGuard, plain
 from piperack.runtime import scheduling
 from piperack.runtime.dds import use_discovery_profile
 from piperack.runtime.parent import LAUNCHER_PID_ENV, end_with_launcher, leave_within, wait_for_start
@@ -49,9 +51,6 @@ REQUESTS = qos_profile(interface.REQUESTS)
 STATE = qos_profile(interface.STATE)
 SERIES = qos_profile(interface.SERIES)
 
-# Parameters rclpy declares on every node by itself: not part of any scenario section.
-IMPLICIT_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
-
 EXIT_CONFIG_ERROR = 2
 RUN_SECTION = 'run'
 
@@ -67,11 +66,14 @@ def parameter_tree(node: Node) -> dict[str, Any]:
     """The node's parameters (from the scenario file) as a nested tree, ROS' own ones removed."""
     flat = {}
     for name, param in node.get_parameters_by_prefix('').items():
-        if name in IMPLICIT_PARAMETERS:
-            continue
-        value = param.value
-        flat[name] = list(value) if hasattr(value, 'tolist') or isinstance(value, (list, tuple)) else value
+        if name not in IMPLICIT_PARAMETERS:
+            flat[name] = parameter_value(param)
     return config.unflatten(flat)
+
+
+def parameter_value(param: Parameter) -> Any:
+    """A parameter's value as plain Python (an array as a list)."""
+    return plain(param.value)
 
 
 def load_section(node: Node, cls: type[T], section: str, required: bool = True) -> T:
@@ -146,10 +148,37 @@ class PiperackNode(Node):
     deferred_scheduling = False
 
     def __init__(self, name: str) -> None:
-        super().__init__(name, automatically_declare_parameters_from_overrides=True,
-                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        super().__init__(name, parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.diagnostics = Diagnostics(self)
+        # Every parameter of the scenario file, declared with its descriptor (piperack.nodes.parameters):
+        # rclpy's overrides are the file's values as rclpy parsed them (its own names and wildcards).
+        self.parameter_guard = ParameterGuard(self, dict(self._parameter_overrides), params_file())
         self._scheduled = False
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's set (the parameter services call it), screened first (piperack.nodes.parameters): a
+        refused set answers with the reason and changes nothing; an accepted one waits for the node's
+        next period boundary (:meth:`parameter_changes`)."""
+        screened, reason = self.parameter_guard.screen(list(parameter_list))
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        old = {p.name: parameter_value(self.get_parameter(p.name)) for p in screened if self.has_parameter(p.name)}
+        result = self.store_parameters(screened)
+        if result.successful:
+            self.parameter_guard.accepted(screened, old)
+        return result
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        return [self.set_parameters_atomically([p]) for p in parameter_list]
+
+    def store_parameters(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's own set, unscreened: for values already checked (a follower taking its owner's)."""
+        return super().set_parameters_atomically(parameter_list)
+
+    def parameter_changes(self, t: float) -> list[AppliedChange]:
+        """The parameter changes to apply at this period boundary (sim time ``t`` [s]): the scheduled
+        ones now due, and those accepted since the last boundary."""
+        return self.parameter_guard.take_pending(t)
 
     def ready(self) -> None:
         """The node's start-up work is done: its run's scheduling applies from now on (once)."""

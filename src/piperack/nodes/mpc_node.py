@@ -100,6 +100,10 @@ class MpcNode(common.PiperackNode):
     def _step(self, j: cv.JointVector, o: cv.RoverState) -> None:
         n = len(self.arm_names)
         q, dq = j.position[:n], j.velocity[:n]
+        if self.parameter_changes(cv.ns_to_seconds(j.stamp_ns)):   # live ones (piperack.core.parameters)
+            self.params = common.load_section(self, MpcParams, 'mpc', required=False)
+            if self.controller is not None:
+                self.controller.retune(self.params)
         if self.controller is None:
             self.controller = MpcController(
                 self.params, rover_model_from_urdf(self.model, self.rover, self.pipe, q))

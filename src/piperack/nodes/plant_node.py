@@ -269,6 +269,7 @@ class PlantNode(common.PiperackNode):
             late = self._await_realtime(executor, due) if realtime else self._await_lockstep(executor)
             # Wall-time observability (not physics): state out -> both commands in, and the physics step.
             self.timing['command_wait_ms'] = 1e3 * (time.monotonic() - self.published_at)
+            self._apply_parameters()
             t_step = time.monotonic()
             self.measurement = self.plant.step(self._command())
             self.timing['plant_step_ms'] = 1e3 * (time.monotonic() - t_step)
@@ -283,6 +284,13 @@ class PlantNode(common.PiperackNode):
         self.diagnostics.report('OK', f'finished: {reason} at t = {self.measurement.t:.2f} s', finished='true',
                                 reason=reason, steps=self.k, **self.counters)
         executor.spin()
+
+    def _apply_parameters(self) -> None:
+        """The live noise levels changed since the last step (piperack.core.parameters), from the
+        measurement this step ends with."""
+        if self.parameter_changes(self.k * self.params.control_period):
+            self.params = common.load_section(self, PlantParams, 'plant', required=False)
+            self.plant.set_noise(self.params.noise)
 
     def _start_writer(self) -> str:
         """Where the launcher's start is stuck, as this plant sees it: its writer not discovered (DDS

@@ -16,17 +16,23 @@ class MeasurementNoise:
     """Adds noise to the rover pose/twist, joint states and probe wrench of one measurement."""
 
     def __init__(self, params: NoiseParams, n_joints: int):
-        self.params = params
         self.n_joints = n_joints
-        p = params
+        self.set_sigmas(params)
+        self.reset(params.seed)
+
+    def set_sigmas(self, params: NoiseParams) -> None:
+        """The standard deviations of ``params`` from the next sample on (the seed is the reset's):
+        the generator's stream goes on unchanged, so a run stays reproducible."""
+        params.validate()
+        self.params = p = params
+        n = self.n_joints
         # Per-sample sigmas in draw order: rover pose (y, z, roll), twist (y', z', roll'),
         # joint positions, joint velocities, wrench force, wrench torque.
         self._sigma = np.concatenate([
             [p.rover_position, p.rover_position, p.theta],
             [p.rover_velocity, p.rover_velocity, p.theta_dot],
-            np.full(n_joints, p.joint_position), np.full(n_joints, p.joint_velocity),
+            np.full(n, p.joint_position), np.full(n, p.joint_velocity),
             np.full(3, p.wrench_force), np.full(3, p.wrench_torque)])
-        self.reset(p.seed)
 
     def reset(self, seed: int) -> None:
         self._rng = np.random.default_rng(seed)

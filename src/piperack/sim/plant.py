@@ -7,6 +7,7 @@ clipped to the torque limits and the clipping is reported.  Free of ROS; determi
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,7 @@ from piperack.core.params import Description, load_description
 from piperack.sim import sensors
 from piperack.sim import world as sim_world
 from piperack.sim.noise import MeasurementNoise
-from piperack.sim.params import PlantParams, initial_arm_position
+from piperack.sim.params import NoiseParams, PlantParams, initial_arm_position
 from piperack.sim.sensors import ContactPoint, WheelTruth
 
 # Episode-end reasons (Measurement.reason; '' while running).
@@ -189,6 +190,12 @@ class Plant:
         """Noise-free (q, v) of Pinocchio's whole-robot model ``model.full`` (wheels as cos/sin)."""
         q, v = self._com.to_pinocchio(sensors.read_joints(self.world))
         return q.copy(), v.copy()
+
+    def set_noise(self, noise: NoiseParams) -> None:
+        """New measurement noise levels from the next measurement on (the live noise parameters; the
+        generator's stream goes on, so a run with a change stays reproducible)."""
+        self._noise.set_sigmas(noise)
+        self.params = dataclasses.replace(self.params, noise=noise)
 
     # -- stepping ----------------------------------------------------------------------------------
     def measure(self) -> Measurement:
