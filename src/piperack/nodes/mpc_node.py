@@ -139,6 +139,7 @@ class MpcNode(common.PiperackNode):
             'u_fp': u1, 'u_tau1': tau1, 'u_tau2': tau2,
             'F_n1': F[0], 'F_n2': F[1], 'F_n3': F[2], 'F_n4': F[3],
             'tau1_bound': cmd.tau_bound[0], 'tau2_bound': cmd.tau_bound[1],
+            'wheel_limit': self.params.wheel_torque_limit,
             'solve_ms': 1e3 * cmd.solve_time_s, 'status': cmd.status_code,
             'slack_max': cmd.slack_max, 'iterations': float(cmd.iterations), 'L': L,
             'hold': 0.0}))

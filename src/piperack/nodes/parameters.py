@@ -78,7 +78,7 @@ class ParameterGuard:
         self.bounds: dict[str, float] = {}
         values = {name: param.value for name, param in overrides.items() if name not in IMPLICIT_PARAMETERS}
         values.update({name: v for name, v in self._section_defaults(values).items() if name not in values})
-        for name, value in sorted(values.items()):
+        for name, value in values.items():   # the file's order: a node's own key may shadow a shared section
             spec = live.live_parameter(name)
             if spec is not None:   # a live number is a float, whatever the file wrote (270 or 270.0)
                 value = [float(v) for v in value] if spec.array else float(value)
