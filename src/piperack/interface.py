@@ -33,6 +33,8 @@ NODE_MODULES: dict[str, str] = {
     PLANT: 'piperack.nodes.plant_node',
 }
 REQUIRED_NODES = (PLANT, MPC, ARM)
+# The nodes whose ROS 2 parameters the live view offers (``--allow-parameters``, docs/VIEWING.md).
+PARAMETER_NODES = (PLANNER, MPC, ARM, PLANT)
 # The nodes whose periods are the control loop: real-time scheduled in a realtime run.
 CONTROL_PATH = (PLANT, MPC, ARM)
 
@@ -51,6 +53,9 @@ EE_TRAJECTORY = 'planner/ee_trajectory'
 PLANNER_PATH = 'planner/path'
 START = 'launcher/start'
 DIAGNOSTICS = 'diagnostics'
+# rcl's parameter events (rcl_interfaces/msg/ParameterEvent): an ABSOLUTE name, the same topic in every
+# namespace, published by every node (docs/INTERFACES.md, below the table).
+PARAMETER_EVENTS = '/parameter_events'
 
 
 @dataclass(frozen=True)

@@ -4,18 +4,25 @@ Reads with rosbags' AnyReader (message definitions come from the bag).  The labe
 become columns (``piperack.labels``); their time column ``t`` is the message's own ``t`` field when it
 has one, otherwise the bag's receive stamp (sim time).  Metrics are ``piperack.metrics.summarize`` of
 those columns — the same function the launcher's summary.json uses.
+
+Parameter changes: every ``changed_parameters`` entry of ``/parameter_events`` (not the declarations,
+``new_parameters``, which only give the values known before a change) is a :class:`ParameterChange`
+at the event's own stamp (sim time), drawn as a vertical line labelled ``node: name old->new`` on the
+time-series figures (Fig. 7/8 and Fig. 9), listed in report.md and written to parameter_changes.json.
+The old value is the one of the parameter's previous event in the bag (a declaration or a change);
+a change of a parameter with no earlier event shows the new value alone.
 """
 from __future__ import annotations
 
 import json
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
 
-from piperack import labels, metrics
+from piperack import interface, labels, metrics
 from piperack.bag.recorder import TYPESTORE
 from piperack.core import config
 from piperack.core.config import ConfigError
@@ -23,6 +30,8 @@ from piperack.core.geometry import roll_from_quaternion
 
 TRUTH, MPC, ARM = '/plant/truth', '/mpc/status', '/arm/status'
 JOINT_STATES, ODOM, PATH = '/joint_states', '/rover/odom', '/planner/path'
+PARAMETER_EVENTS = interface.PARAMETER_EVENTS   # absolute: not under the run's namespace
+CHANGES_FILE = 'parameter_changes.json'
 LABELLED = (TRUTH, MPC, ARM)
 FIGURES = ('fig7_8_mpc.png', 'fig9_force.png', 'ee_path.png', 'arm_snapshots.png')
 # The paper's reported numbers (REFERENCE.md) and issue 7's acceptance targets, for the report table.
@@ -32,6 +41,58 @@ TARGETS = {'theta_ss_error_rad': '≤ 0.0269', 'ee_pose_reached_error_m': '< 0.0
            'force_rmse_N': '< 0.3 per plateau', 'force_overshoot_N': '< 10 % of the plateau',
            'min_obstacle_distance_m': '≥ 0.03', 'unplanned_contacts': '0', 'constraint_violations': '0',
            'fell': 'false'}
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """One parameter set on a node: sim time [s] of the event, the node's name (without namespace), the
+    parameter's name, its value before (None: unknown) and after."""
+
+    t: float
+    node: str
+    name: str
+    old: object
+    new: object
+
+    @property
+    def label(self) -> str:
+        """``node: name old->new`` (``node: name = new`` when the old value is unknown)."""
+        return (f'{self.node}: {self.name} {_short(self.old)}->{_short(self.new)}' if self.old is not None
+                else f'{self.node}: {self.name} = {_short(self.new)}')
+
+
+def _short(value: object) -> str:
+    return f'{value:.6g}' if isinstance(value, float) else str(value)
+
+
+def parameter_value(value: Any) -> object:
+    """The Python value of an rcl_interfaces/msg/ParameterValue as rosbags decodes it (None: not set)."""
+    fields = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value', 5: 'byte_array_value',
+              6: 'bool_array_value', 7: 'integer_array_value', 8: 'double_array_value', 9: 'string_array_value'}
+    if value.type not in fields:
+        return None
+    out = getattr(value, fields[value.type])
+    return out.tolist() if isinstance(out, np.ndarray) else list(out) if isinstance(out, (list, tuple)) else out
+
+
+class ParameterHistory:
+    """Folds /parameter_events in bag order into the changes (:class:`ParameterChange`), remembering
+    each parameter's last value (from its declaration or its last change) as the next change's old one."""
+
+    def __init__(self) -> None:
+        self.known: dict[tuple[str, str], object] = {}
+        self.changes: list[ParameterChange] = []
+
+    def feed(self, event: Any, t_rx: float) -> None:
+        """One ParameterEvent; ``t_rx``: its receive stamp [s], used when the event has no stamp."""
+        t = event.stamp.sec + event.stamp.nanosec * 1e-9 or t_rx
+        node = event.node.rsplit('/', 1)[-1]
+        for p in event.new_parameters:
+            self.known[(node, p.name)] = parameter_value(p.value)
+        for p in event.changed_parameters:
+            new = parameter_value(p.value)
+            self.changes.append(ParameterChange(t, node, p.name, self.known.get((node, p.name)), new))
+            self.known[(node, p.name)] = new
 
 
 @dataclass
@@ -48,6 +109,7 @@ class BagData:
     counts: dict[str, int] = field(default_factory=dict)
     custom: dict[str, str] = field(default_factory=dict)
     namespace: str = ''   # the run's namespace ('' or '/robot1'); the series are keyed by contract name
+    parameter_changes: list[ParameterChange] = field(default_factory=list)
 
 
 def bag_namespace(topics: list[str]) -> str:
@@ -101,6 +163,8 @@ def read_bag(bag_dir: str | Path) -> BagData:
         ns = bag_namespace([c.topic for c in reader.connections])
         out.namespace = ns
         contract = {ns + t: t for t in (*LABELLED, JOINT_STATES, ODOM, PATH)}
+        contract[PARAMETER_EVENTS] = PARAMETER_EVENTS
+        history = ParameterHistory()
         wanted = [c for c in reader.connections if c.topic in contract]
         for conn, stamp, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -113,6 +177,8 @@ def read_bag(bag_dir: str | Path) -> BagData:
             elif topic == JOINT_STATES:
                 joints.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                                list(msg.name), list(msg.position)))
+            elif topic == PARAMETER_EVENTS:
+                history.feed(msg, t_rx)
             elif topic == ODOM:
                 p = msg.pose.pose
                 o = p.orientation
@@ -120,6 +186,7 @@ def read_bag(bag_dir: str | Path) -> BagData:
                              p.position.y, p.position.z, roll_from_quaternion(o.x, o.y, o.z, o.w)))
             else:
                 out.path_yz = np.array([[ps.pose.position.y, ps.pose.position.z] for ps in msg.poses])
+    out.parameter_changes = history.changes
     out.custom = dict(bag_info(Path(bag_dir)).get('custom_data') or {})
     out.series = {t: metrics.columns(r) for t, r in rows.items()}
     if joints:
@@ -153,6 +220,16 @@ def _pipes():
     return [(rack.support, 'pipe 1 (support)'), (rack.inspected, 'pipe 2 (inspected)')]
 
 
+def mark_changes(axes, changes: list[ParameterChange]) -> None:
+    """A vertical line at each parameter change's time on every axis of ``axes``, its label on the first."""
+    for k, change in enumerate(changes):
+        for i, a in enumerate(axes):
+            a.axvline(change.t, color='m', ls='-.', lw=0.8)
+            if i == 0:
+                a.annotate(change.label, (change.t, 1.0 - 0.08 * (k % 8)), xycoords=('data', 'axes fraction'),
+                           rotation=0, fontsize=7, color='m', ha='left', va='top')
+
+
 def plot_mpc(data: BagData, path: Path) -> None:
     """Fig. 7/8: (a) theta, theta_dot; (b) u = F_p, tau1, tau2 with bounds; (c-f) F_n1..F_n4 vs 0."""
     import matplotlib.pyplot as plt
@@ -182,6 +259,7 @@ def plot_mpc(data: BagData, path: Path) -> None:
         a.set_title(f'({"cdef"[i]}) f_n{k} {">" if k == 1 else "<"} 0')
     for a in ax[-1]:
         a.set_xlabel('t [s]')
+    mark_changes(ax.flat, data.parameter_changes)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -198,6 +276,7 @@ def plot_force(data: BagData, path: Path) -> None:
     ax.set_ylabel('force along z of B [N]')
     ax.set_title('Force tracking (Fig. 9)')
     ax.legend()
+    mark_changes([ax], data.parameter_changes)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -331,6 +410,9 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
             else '; no plan.json came with the bag, so the path is shown alone.'),
         'arm_snapshots.png': 'The arm at evenly spaced times, from /joint_states and /rover/odom through '
                              'the robot model\'s forward kinematics.'}
+    lines += ['', '## Parameter changes', '']
+    lines += ([f'- t = {c.t:.3f} s: {c.label}' for c in data.parameter_changes] or
+              ['None in the bag (/parameter_events: changes of the nodes\' parameters during the run).'])
     lines += ['', '## Figures', '']
     for name in FIGURES:
         lines += [f'![{name}]({name})', '', captions[name], '']
@@ -339,8 +421,10 @@ def write_report(data: BagData, result: dict, out: Path, has_plan: bool) -> Path
     return path
 
 
-def analyze(bag_dir: str | Path, out_dir: str | Path, plan_path: str | Path | None = None) -> dict[str, object]:
-    """metrics.json, the figures and report.md for one bag; returns the metrics.  ``plan_path``: the
+def analyze(bag_dir: str | Path, out_dir: str | Path, plan_path: str | Path | None = None
+            ) -> tuple[dict[str, object], list[ParameterChange]]:
+    """metrics.json, parameter_changes.json, the figures and report.md for one bag; returns the metrics
+    and the parameter changes.  ``plan_path``: the
     planner's plan.json when it is not in or beside the bag directory.  ConfigError (nothing written)
     for a path that is not a run's bag or a plan."""
     import matplotlib
@@ -354,9 +438,10 @@ def analyze(bag_dir: str | Path, out_dir: str | Path, plan_path: str | Path | No
     plan = read_plan(Path(plan_path)) if plan_path is not None else load_plan(bag_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'metrics.json').write_text(json.dumps(result, indent=2, sort_keys=True))
+    (out / CHANGES_FILE).write_text(json.dumps([asdict(c) for c in data.parameter_changes], indent=2))
     plot_mpc(data, out / FIGURES[0])
     plot_force(data, out / FIGURES[1])
     plot_path(data, plan, out / FIGURES[2])
     plot_snapshots(data, out / FIGURES[3])
     write_report(data, result, out, plan is not None)
-    return result
+    return result, data.parameter_changes

@@ -1,6 +1,7 @@
 """`piperack analyze BAG_DIR [--out DIR] [--plan PLAN.json]`: metrics.json, the paper's figures and report.md.
 
-All from one bag.
+All from one bag; the parameter changes of its /parameter_events are marked on the time-series figures,
+listed in report.md and parameter_changes.json, and printed one line each.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def main(argv: list[str]) -> int:
     from piperack.core.config import check_output_dir
     bag_info(args.bag)   # the bag first: the default --out is named after it
     out = check_output_dir(args.out or args.bag.parent / f'analysis_{args.bag.name}', '--out')
-    result = analyze(args.bag, out, args.plan)
+    result, changes = analyze(args.bag, out, args.plan)
     if args.video:
         from piperack.bag.video import write_video
         try:
@@ -32,5 +33,7 @@ def main(argv: list[str]) -> int:
         except ValueError as exc:
             return refuse('piperack analyze', exc)
     print(json.dumps(result, indent=2, sort_keys=True))
+    for change in changes:
+        print(f'parameter change at t = {change.t:.3f} s: {change.label}')
     print(f'report: {out / "report.md"}')
     return 0

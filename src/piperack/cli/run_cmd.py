@@ -26,6 +26,9 @@ def parser() -> argparse.ArgumentParser:
                     'config/zenoh_bridge.yaml; --set zenoh_bridge_node.bridge.KEY=... adjusts it)')
     ap.add_argument('--foxglove', type=int, nargs='?', const=8765, metavar='PORT',
                     help='also serve the run live to Foxglove on ws://127.0.0.1:PORT (default 8765; docs/VIEWING.md)')
+    ap.add_argument('--allow-parameters', action='store_true',
+                    help='with --foxglove: offer the control nodes\' ROS 2 parameters to Foxglove\'s Parameters '
+                    'panel, to read and set (default: the live view is read-only)')
     ap.add_argument('--run-dir', type=Path, help='output directory (default: runs/<scenario>-<time>)')
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID of the run (default: 90..101 from the process id)')
     ap.add_argument('--deployment', type=Path, help='multi-host run: the deployment file placing nodes on hosts '
@@ -46,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
                          duration=args.duration, bag_dir=args.bag_dir, bridge=args.bridge, run_dir=args.run_dir,
                          domain_id=args.domain_id, deployment=args.deployment, host=args.host,
                          restart=tuple(args.restart), namespace=args.namespace, foxglove=args.foxglove,
+                         allow_parameters=args.allow_parameters,
                          progress=None if args.quiet else progress_printer(sys.stdout),
                          say=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     return execute(options, 'piperack run')

@@ -38,6 +38,7 @@ class RunOptions:
     restart: tuple[str, ...] = ()                 # nodes restarted when they die mid-run (--restart)
     namespace: str = ''                           # every topic of the run under /<namespace>/ (--namespace)
     foxglove: int | None = None                   # the Foxglove live view's WebSocket port (--foxglove)
+    allow_parameters: bool = False                # the live view offers the nodes' parameters (--allow-parameters)
 
 
 def prepare(options: RunOptions) -> scn.Scenario:
@@ -66,8 +67,11 @@ def prepare(options: RunOptions) -> scn.Scenario:
             'bag_path': str((Path(options.bag_dir) / run_name(options.scenario)).resolve()),
             'scenario': scenario.path.name, 'overrides': json.dumps(scenario.overrides),
             'seed': int(plant.get('noise', {}).get('seed', 0))}
+    if options.allow_parameters and options.foxglove is None:
+        raise ConfigError('--allow-parameters needs --foxglove (the parameters are offered by the live view)')
     if options.foxglove is not None:
-        scenario.blocks[interface.FOXGLOVE] = {**scenario.blocks.get(interface.FOXGLOVE, {}), 'port': options.foxglove}
+        scenario.blocks[interface.FOXGLOVE] = {**scenario.blocks.get(interface.FOXGLOVE, {}), 'port': options.foxglove,
+                                               'allow_parameters': options.allow_parameters}
     shared = scenario.blocks.setdefault(scn.SHARED_NODE, {})
     # The effective scenario lives in RUN_DIR: keep file references relative to the original file.
     described = shared.get('scenario', {})

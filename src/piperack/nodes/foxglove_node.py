@@ -1,4 +1,4 @@
-"""foxglove_node: the run live in Foxglove, a read-only Foxglove WebSocket server (the foxglove-sdk package).
+"""foxglove_node: the run live in Foxglove, a Foxglove WebSocket server (the foxglove-sdk package).
 
 Parameters (ROS 2, ``foxglove_node: ros__parameters``):
   ``port`` (int, 8765): the WebSocket port (0: any free one, logged); a port in use is a configuration
@@ -6,6 +6,9 @@ Parameters (ROS 2, ``foxglove_node: ros__parameters``):
   ``address`` (str, ``127.0.0.1``): the interface to listen on (``0.0.0.0`` for another computer).
   ``rate_hz`` (float, 30): at most this many updates per second of wall time per channel.
   ``urdf`` (str): the robot's URDF (default: the one the plant loads).
+  ``allow_parameters`` (bool, false): offer the control nodes' ROS 2 parameters to the clients (the
+  protocol's ``parameters`` capability: Foxglove's Parameters panel; ``piperack run --foxglove
+  --allow-parameters``, ``piperack foxglove --allow-parameters``), piperack.nodes.parameter_bridge.
 
 It serves, as ROS 2 messages (CDR, ``ros2msg`` schemas, the topic names of the bag; docs/VIEWING.md):
 the viewer's topics of piperack.viz.scene (``robot_description``, ``tf_static``, ``rack/markers``,
@@ -26,7 +29,12 @@ Cheap by construction, so the control loop never waits for it:
   planned path) are sent again whenever a client subscribes to them, and ``rack/markers`` when the
   path comes.
 
-Read-only: the server offers no publishing, services or parameters to its clients.  Clients asking for
+Read-only unless ``allow_parameters``: the server offers no publishing or services to its clients, and
+parameters only when allowed (the names ``/mpc_node.mpc.horizon``, as foxglove_bridge's; a get or set
+is forwarded to the node's parameter services on a thread of its own, never the ticks'; what a node
+refuses, or a node that does not answer, reaches every client as an error status naming it, with the
+request's id as the status's id).  Without it, a parameter request is refused by a status saying to
+restart with ``--allow-parameters`` (:data:`PARAMETERS_OFF`).  Clients asking for
 the WebSocket subprotocol ``foxglove.sdk.v1`` (the Foxglove app) or its former name
 ``foxglove.websocket.v1`` (ws-protocol's clients, older Lichtblick) are both served: the SDK's server
 listens on a loopback port behind a front on ``address``:``port`` (piperack.viz.ws_front).
@@ -38,6 +46,7 @@ import time
 from collections import deque
 
 import foxglove
+from foxglove.websocket import Capability, StatusLevel, WebSocketServer
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from piperack import interface
@@ -47,6 +56,7 @@ from piperack.core.config import ConfigError
 from piperack.nodes import common
 from piperack.nodes.common import PiperackNode, main_for
 from piperack.nodes.executor import LeanExecutor
+from piperack.nodes.parameter_bridge import Answer, ParameterBridge
 from piperack.viz import messages as mx
 from piperack.viz import scene
 from piperack.viz.ws_front import WebSocketFront
@@ -59,6 +69,12 @@ SERIES = {interface.TRUTH: 'std_msgs/msg/Float64MultiArray', interface.MPC_STATU
 # Forwarded too: the joint states (the newest per tick, like /tf), so a Plot panel of joint angles works live.
 FORWARDED = {**SERIES, scene.JOINT_STATES: scene.INPUTS[scene.JOINT_STATES]}
 PAIRING_DEPTH = 4  # joint states and odometry kept to pair by stamp (they arrive within one period)
+PARAMETERS_OFF = ('parameters are off in this live view: restart with --allow-parameters '
+                  '(piperack run ... --foxglove --allow-parameters, or piperack foxglove --allow-parameters)')
+# The SDK's refusals of parameter requests when the server does not offer them, said in our words by the
+# front (piperack.viz.ws_front.StatusRewriter).
+SDK_REFUSALS = {'Server does not support parameters capability': PARAMETERS_OFF,
+                'Server does not support parametersSubscribe capability': PARAMETERS_OFF}
 
 
 def _newest(depth: int) -> QoSProfile:
@@ -68,16 +84,34 @@ def _newest(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
-class _Subscribed(foxglove.ServerListener):
-    """Server listener: a client subscribed to a channel (called on the SDK's thread)."""
+class _Listener(foxglove.ServerListener):
+    """Server listener (called on the SDK's threads): a client subscribed to a channel; the parameter
+    requests, answered by ``parameters`` (only called when the server offers them)."""
 
     def __init__(self) -> None:
         self.topics: set[str] = set()
         self.lock = threading.Lock()
+        self.parameters: ParameterBridge | None = None
+        self.server: WebSocketServer | None = None
 
     def on_subscribe(self, client, channel) -> None:
         with self.lock:
             self.topics.add(channel.topic)
+
+    def _answer(self, answer: Answer, request_id: str | None) -> list[foxglove.Parameter]:
+        if answer.errors and self.server is not None:
+            self.server.publish_status('; '.join(answer.errors), StatusLevel.Error, id=request_id)
+        return answer.parameters
+
+    def on_get_parameters(self, client, param_names: list[str], request_id: str | None = None
+                          ) -> list[foxglove.Parameter]:
+        assert self.parameters is not None   # the SDK calls it only with the capability
+        return self._answer(self.parameters.get(param_names), request_id)
+
+    def on_set_parameters(self, client, parameters: list[foxglove.Parameter], request_id: str | None = None
+                          ) -> list[foxglove.Parameter]:
+        assert self.parameters is not None
+        return self._answer(self.parameters.set(parameters), request_id)
 
     def take(self) -> set[str]:
         with self.lock:
@@ -96,20 +130,27 @@ class FoxgloveNode(PiperackNode):
         self.reception_batch_s = 1.0 / rate
         self.stream = viewer_stream(params.get('urdf') or None)
         self._read_joints = mx.JointStateReader()
+        allow = params.get('allow_parameters', False)
+        if not isinstance(allow, bool):
+            raise ConfigError(f'{common.params_file()}: {NAME}.allow_parameters: must be true or false, got {allow!r}')
         self.fox_context = foxglove.Context()
-        self.listener = _Subscribed()
+        self.listener = _Listener()
         # The SDK's server on a loopback port of its own, behind the front on the public address: the
         # front also admits clients asking for the protocol's former name (piperack.viz.ws_front).
         self.server = foxglove.start_server(name='piperack', host='127.0.0.1', port=0, context=self.fox_context,
-                                            capabilities=[], server_listener=self.listener)
+                                            capabilities=[Capability.Parameters] if allow else [],
+                                            server_listener=self.listener)
+        self.listener.server = self.server
         try:
-            self.front = WebSocketFront(address, port, self.server.port)
+            self.front = WebSocketFront(address, port, self.server.port, refusals=None if allow else SDK_REFUSALS)
         except OSError as exc:
             self.server.stop()
             raise ConfigError(f'{NAME}: cannot serve on {address}:{port}: {exc.strerror or exc} '
                               '(choose another with --port)') from None
         self.port = self.front.port
         ns = self.get_namespace()
+        if allow:
+            self.listener.parameters = ParameterBridge(self.context, ns, self.server.publish_parameter_values)
         self.channels = {name: foxglove.Channel(
             interface.resolve(name, ns), message_encoding='cdr', context=self.fox_context,
             schema=foxglove.Schema(name=msgtype, encoding='ros2msg', data=mx.schema(msgtype).encode()))
@@ -130,7 +171,8 @@ class FoxgloveNode(PiperackNode):
         self._period = 1.0 / rate
         self._fresh = False
         self._next_tick = 0.0
-        self.get_logger().info(f'Foxglove WebSocket server on ws://{address}:{self.port} ({rate:g} Hz, read-only)')
+        offered = f'parameters of {", ".join(interface.PARAMETER_NODES)}' if allow else 'read-only'
+        self.get_logger().info(f'Foxglove WebSocket server on ws://{address}:{self.port} ({rate:g} Hz, {offered})')
         self.diagnostics.report('OK', 'serving', url=f'ws://{address}:{self.port}')
 
     def _keep(self, name: str, data: bytes) -> None:
@@ -211,6 +253,8 @@ class FoxgloveNode(PiperackNode):
         finally:   # the SDK first: it closes its clients' WebSockets properly, through the front
             self.server.stop()
             self.front.stop()
+            if self.listener.parameters is not None:
+                self.listener.parameters.close()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,7 +4,9 @@ Parameters (ROS 2, ``recorder_node: ros__parameters``):
   ``bag_path`` (str, required): the bag directory to create; an existing path is refused.
   ``topics`` (str): regular expression of the topic names to record, relative to the node's namespace
   (``re.fullmatch`` on ``joint_states`` for ``/robot1/joint_states`` in ``/robot1``); default every
-  contract topic of docs/INTERFACES.md, clock and diagnostics.
+  contract topic of docs/INTERFACES.md, clock, diagnostics and ``parameter_events``: rcl's
+  ``/parameter_events``, absolute (the same topic in every namespace), matched as ``parameter_events``;
+  under a namespace only the events of its nodes are kept.
   ``discovery_period_s`` (float, 0.5): how often the graph is searched for new topics (wall time).
   ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
   ``viewer`` (bool, true): also write what a 3D viewer needs (``robot_description``, ``tf_static``, ``tf``,
@@ -19,6 +21,11 @@ Drops are counted two ways, shown on /diagnostics and stored in the bag's custom
 message-lost events of the middleware (``messages_lost``) and gaps in the publication sequence
 numbers of single-publisher topics (``sequence_gaps``, piperack.bag.recorder.SequenceGaps: a reliable
 writer overwriting unacknowledged samples raises no event).  SIGINT/SIGTERM close the bag.
+
+``/parameter_events``: every event of the run's nodes is recorded, the declarations of their start-up
+(``new_parameters``) included, when they come after the recorder matched the node (a node declaring
+before is not in the bag: the topic is volatile); ``piperack analyze`` takes the declarations as the
+values known before a change and marks only the changes (``changed_parameters``).
 """
 from __future__ import annotations
 
@@ -28,9 +35,11 @@ import signal
 import threading
 
 import rclpy
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from piperack import interface
@@ -42,7 +51,8 @@ from piperack.nodes.executor import LeanExecutor
 
 # Every contract topic, plus any topic added later under the contract's namespaces.
 # Contract names, relative to the recorder's namespace (a run under /robot1 records /robot1/...).
-DEFAULT_TOPICS = r'(clock|diagnostics|joint_states|(rover|probe|plant|mpc|arm|planner)/.+)'
+DEFAULT_TOPICS = r'(clock|diagnostics|joint_states|parameter_events|(rover|probe|plant|mpc|arm|planner)/.+)'
+EVENTS_NAME = 'parameter_events'   # how the topic list names the absolute /parameter_events
 SUBSCRIPTION_DEPTH = 1000
 # Batched reception (piperack.nodes.executor): the samples of 50 ms taken at once, in the order they
 # arrived, so each keeps the sim time of the /clock received before it.
@@ -90,13 +100,23 @@ class RecorderNode(PiperackNode):
                     for i in infos]
         return infos, profiles
 
+    def _name(self, topic: str) -> str | None:
+        """The name the allow-list matches: the contract name in the namespace; ``parameter_events`` for
+        the absolute /parameter_events; None for a topic outside the namespace."""
+        return EVENTS_NAME if topic == interface.PARAMETER_EVENTS else interface.relative(topic, self.get_namespace())
+
+    def _of_this_run(self, data: bytes) -> bool:
+        """Whether a /parameter_events sample is of a node in the recorder's namespace (every one at the root)."""
+        ns = interface.check_namespace(self.get_namespace())
+        return not ns or deserialize_message(data, ParameterEvent).node.startswith(ns + '/')
+
     def discover(self) -> None:
         """Subscribe to every newly published topic matching the allow-list."""
         for topic, types in self.get_topic_names_and_types():
             if topic in self._single_publisher and self.count_publishers(topic) > 1:
                 self._single_publisher.discard(topic)
                 self.gaps.forget(topic)
-            name = interface.relative(topic, self.get_namespace())
+            name = self._name(topic)
             if topic in self._recorded or name is None or not self._pattern.fullmatch(name):
                 continue
             infos, offered = self._offered(topic)
@@ -118,6 +138,8 @@ class RecorderNode(PiperackNode):
             self.get_logger().info(f'recording {topic} [{msgtype}]')
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        if topic == interface.PARAMETER_EVENTS and not self._of_this_run(data):
+            return
         self.recorder.write(topic, data)
         if self.viewer is not None:
             try:

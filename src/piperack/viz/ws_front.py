@@ -12,11 +12,20 @@ included; so is one asking for neither name, which gets the SDK's own answer (HT
 
 Back-pressure is TCP's: a direction is read only once its last chunk was written, so a slow client
 fills the SDK's own per-client queue (which drops the oldest data as it does without the front).
+
+Refusals in our words (``refusals``): the SDK answers a request for a capability the server does not
+offer with a status message of its own (``Server does not support parameters capability``); given a
+mapping of such messages to ours, the front reads the SDK's side of a connection as WebSocket frames
+(after the handshake: frame headers only, every binary frame's payload passed on unread) and replaces
+the message of a status it maps (:class:`StatusRewriter`).  Without one, nothing after the handshake
+is read.
 """
 from __future__ import annotations
 
 import asyncio
+import json
 import socket
+import struct
 import threading
 
 SDK_SUBPROTOCOL = 'foxglove.sdk.v1'
@@ -25,6 +34,8 @@ _PROTOCOL_HEADER = b'sec-websocket-protocol'
 _END_OF_HEAD = b'\r\n\r\n'
 _CHUNK = 1 << 16
 _HEAD_LIMIT = 1 << 16   # an HTTP head longer than this is no WebSocket handshake: the connection is closed
+_TEXT_LIMIT = 1 << 22   # a text frame of the SDK's longer than this is passed on unread (no status is)
+_OP_TEXT = 0x1
 
 
 def _header_name(line: bytes) -> bytes:
@@ -63,11 +74,77 @@ def answer_for_client(head: bytes) -> bytes:
     return _with_protocol(head, LEGACY_SUBPROTOCOL) if offered_subprotocols(head) else head
 
 
-async def _copy(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-    """Copy until end of stream or an error, then close ``writer`` (which ends the opposite copy too)."""
+def _frame(first_byte: int, payload: bytes) -> bytes:
+    """An unmasked WebSocket frame (a server's) with first byte ``first_byte`` and ``payload``."""
+    n = len(payload)
+    if n < 126:
+        return bytes([first_byte, n]) + payload
+    if n < 1 << 16:
+        return bytes([first_byte, 126]) + struct.pack('>H', n) + payload
+    return bytes([first_byte, 127]) + struct.pack('>Q', n) + payload
+
+
+class StatusRewriter:
+    """Reads the server's side of a WebSocket connection (after its handshake) frame by frame and
+    replaces the ``message`` of each status whose message is a key of ``refusals`` by its value; every
+    other frame is passed on as it came (binary payloads unread).  :meth:`feed` takes bytes as they
+    arrive and returns the bytes to send on."""
+
+    def __init__(self, refusals: dict[str, str]) -> None:
+        self.refusals = refusals
+        self._buffer = b''
+        self._passing = 0   # payload bytes of the current frame still to pass on unread
+
+    def _status(self, payload: bytes) -> bytes:
+        try:
+            msg = json.loads(payload)
+        except ValueError:
+            return payload
+        if not isinstance(msg, dict) or msg.get('op') != 'status' or msg.get('message') not in self.refusals:
+            return payload
+        return json.dumps({**msg, 'message': self.refusals[msg['message']]}, separators=(',', ':')).encode()
+
+    def feed(self, data: bytes) -> bytes:
+        buf, out = self._buffer + data, []
+        while buf:
+            if self._passing:
+                n = min(self._passing, len(buf))
+                out.append(buf[:n])
+                buf, self._passing = buf[n:], self._passing - n
+                continue
+            if len(buf) < 2:
+                break
+            size, start = buf[1] & 0x7F, 2
+            if size >= 126:
+                start = 4 if size == 126 else 10
+                if len(buf) < start:
+                    break
+                size = struct.unpack('>H' if start == 4 else '>Q', buf[2:start])[0]
+            start += 4 if buf[1] & 0x80 else 0   # a server's frames are not masked; passed on if one is
+            fin_text = (buf[0] & 0x8F) == (0x80 | _OP_TEXT) and not (buf[0] & 0x70) and not (buf[1] & 0x80)
+            if fin_text and size <= _TEXT_LIMIT:
+                if len(buf) < start + size:
+                    break
+                payload = buf[start:start + size]
+                rewritten = self._status(payload)
+                out.append(buf[:start + size] if rewritten is payload else _frame(buf[0], rewritten))
+                buf = buf[start + size:]
+            else:
+                if len(buf) < start:
+                    break
+                out.append(buf[:start])
+                buf, self._passing = buf[start:], size
+        self._buffer = buf
+        return b''.join(out)
+
+
+async def _copy(reader: asyncio.StreamReader, writer: asyncio.StreamWriter,
+                rewrite: StatusRewriter | None = None) -> None:
+    """Copy (through ``rewrite`` if given) until end of stream or an error, then close ``writer`` (which
+    ends the opposite copy too)."""
     try:
         while data := await reader.read(_CHUNK):
-            writer.write(data)
+            writer.write(rewrite.feed(data) if rewrite is not None else data)
             await writer.drain()
     except OSError:
         pass
@@ -78,9 +155,12 @@ async def _copy(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> N
 class WebSocketFront:
     """Listens on (``host``, ``port``) at construction (OSError if it cannot: the caller names it) and
     relays each connection to the SDK's server on 127.0.0.1:``upstream_port``, on a thread of its own;
-    :meth:`stop` closes the listener and every connection."""
+    ``refusals``: the SDK's status messages to say in other words (:class:`StatusRewriter`; None: the
+    SDK's side is copied unread after the handshake).  :meth:`stop` closes the listener and every
+    connection."""
 
-    def __init__(self, host: str, port: int, upstream_port: int) -> None:
+    def __init__(self, host: str, port: int, upstream_port: int, refusals: dict[str, str] | None = None) -> None:
+        self._refusals = refusals
         self._socket = socket.create_server((host, port))
         self.port: int = self._socket.getsockname()[1]
         self._upstream_port = upstream_port
@@ -116,9 +196,11 @@ class WebSocketFront:
         self._writers.add(sdk_writer)
         try:
             sdk_writer.write(request_for_sdk(head) if rename else head)
-            if rename:
-                client_writer.write(answer_for_client(await sdk_reader.readuntil(_END_OF_HEAD)))
-            await asyncio.gather(_copy(client_reader, sdk_writer), _copy(sdk_reader, client_writer))
+            answer = await sdk_reader.readuntil(_END_OF_HEAD)
+            client_writer.write(answer_for_client(answer) if rename else answer)
+            upgraded = answer.split(b' ', 2)[1:2] == [b'101']
+            rewrite = StatusRewriter(self._refusals) if self._refusals and upgraded else None
+            await asyncio.gather(_copy(client_reader, sdk_writer), _copy(sdk_reader, client_writer, rewrite))
         except (OSError, asyncio.IncompleteReadError, asyncio.LimitOverrunError):
             pass
         finally:
