@@ -2,9 +2,9 @@
 
 Starts foxglove_node (piperack.nodes.foxglove_node) in this ROS domain (`--rate HZ`: its updates per
 second): a Foxglove WebSocket server of the robot, its transforms, the scene and the time series
-(docs/VIEWING.md), read-only unless --allow-parameters (the running control nodes' ROS 2 parameters, to read and set: the graph is live, so
-they are the nodes' own; a bag is opened in Foxglove itself, without this server).  `piperack run
---foxglove [PORT] [--allow-parameters]` starts the same node with a run.
+(docs/VIEWING.md), read-only unless --allow-parameters: the running control nodes' ROS 2 parameters, to
+read and set (the graph is live, so they are the nodes' own; a bag is opened in Foxglove itself, without
+this server).  `piperack run --foxglove [PORT] [--allow-parameters]` starts the same node with a run.
 """
 from __future__ import annotations
 

@@ -209,38 +209,53 @@ class ParameterBridge:
             out.setdefault(node, []).append(param)
         return out
 
-    def _values(self, wanted: dict[str, list[str]], answer: Answer) -> dict[str, dict[str, ParameterValue]]:
-        """node -> parameter name -> value, by each node's get_parameters (in parallel)."""
+    def _get(self, wanted: dict[str, list[str]], answer: Answer) -> dict[str, list[ParameterValue] | None]:
+        """node -> the values of its names in ``wanted`` (each node's get_parameters, in parallel); None for a
+        node that named fewer (rclpy answers none at all when one name is not declared)."""
         responses = _calls({node: (self.nodes[node].get, GetParameters.Request(names=names))
-                            for node, names in wanted.items()}, self.timeout_s)
-        out: dict[str, dict[str, ParameterValue]] = {}
+                            for node, names in wanted.items() if names}, self.timeout_s)
+        out: dict[str, list[ParameterValue] | None] = {}
         for node, response in responses.items():
             if response is None:
                 answer.errors.append(self._unanswered(node, 'get_parameters'))
             else:
-                out[node] = dict(zip(wanted[node], response.values))
+                out[node] = list(response.values) if len(response.values) == len(wanted[node]) else None
         return out
 
-    def _all_names(self, answer: Answer) -> dict[str, list[str]]:
-        """Every parameter of every control node whose services are up (a node of another case, such as
-        the planner in Case 1, is not: it is left out)."""
-        up = {node: (c.list, ListParameters.Request(prefixes=[], depth=ListParameters.Request.DEPTH_RECURSIVE))
-              for node, c in self.nodes.items() if c.list.service_is_ready()}
+    def _list(self, nodes: list[str], answer: Answer) -> dict[str, list[str]]:
+        """node -> every parameter it declares (its list_parameters, in parallel)."""
+        request = ListParameters.Request(prefixes=[], depth=ListParameters.Request.DEPTH_RECURSIVE)
         out = {}
-        for node, response in _calls(up, self.timeout_s).items():
+        for node, response in _calls({n: (self.nodes[n].list, request) for n in nodes}, self.timeout_s).items():
             if response is None:
                 answer.errors.append(self._unanswered(node, 'list_parameters'))
             else:
                 out[node] = sorted(response.result.names)
         return out
 
+    def _values(self, wanted: dict[str, list[str]], answer: Answer) -> dict[str, dict[str, ParameterValue]]:
+        """node -> parameter name -> value of the names in ``wanted``; a name its node does not declare is
+        an error."""
+        got = self._get(wanted, answer)
+        short = [node for node, values in got.items() if values is None]
+        if short:   # which names are not declared: the node's list, then the others again
+            declared = self._list(short, answer)
+            for node in short:
+                known = set(declared.get(node, ()))
+                answer.errors += [f'{full_name(node, n)}: {node} has no such parameter'
+                                  for n in wanted[node] if node in declared and n not in known]
+                wanted = {**wanted, node: [n for n in wanted[node] if n in known]}
+            got.update(self._get({node: wanted[node] for node in short}, answer))
+        return {node: dict(zip(wanted[node], values)) for node, values in got.items() if values is not None}
+
+    def _all_names(self, answer: Answer) -> dict[str, list[str]]:
+        """Every parameter of every control node whose services are up (a node of another case, such as
+        the planner in Case 1, is not: it is left out)."""
+        return self._list([node for node, c in self.nodes.items() if c.list.service_is_ready()], answer)
+
     def _answer_values(self, values: dict[str, dict[str, ParameterValue]], answer: Answer) -> None:
-        for node, by_name in values.items():
-            for name, value in by_name.items():
-                if value.type == ParameterType.PARAMETER_NOT_SET:
-                    answer.errors.append(f'{full_name(node, name)}: {node} has no such parameter')
-                else:
-                    answer.parameters.append(to_foxglove(full_name(node, name), value))
+        answer.parameters += [to_foxglove(full_name(node, name), value)
+                              for node, by_name in values.items() for name, value in by_name.items()]
 
     def get(self, names: list[str]) -> Answer:
         """The values of ``names`` (Foxglove names; empty: every parameter of every control node)."""
@@ -261,9 +276,6 @@ class ParameterBridge:
             msgs = []
             for name, value in names.items():
                 p = given[full_name(node, name)]
-                if value.type == ParameterType.PARAMETER_NOT_SET:
-                    answer.errors.append(f'{p.name}: {node} has no such parameter')
-                    continue
                 try:
                     msgs.append(to_ros(name, p.get_value(), p.type, value.type))
                 except ValueError as exc:

@@ -2,13 +2,16 @@
 the live view's test and the viewer benchmark read foxglove_node's server with it.
 
 Protocol: JSON ``serverInfo`` and ``advertise`` from the server, a JSON ``subscribe`` from the client,
-binary MESSAGE_DATA frames (opcode 1, subscription id u32, log time u64 [ns], payload; little endian).
+binary MESSAGE_DATA frames (opcode 1, subscription id u32, log time u64 [ns], payload; little endian);
+requests of the caller's (:meth:`FoxgloveWsClient.send`: ``getParameters``, ``setParameters``, ...) and
+the server's JSON answers to them (``parameterValues``, ``status``).
 foxglove-sdk 0.30 serves it under the subprotocol ``foxglove.sdk.v1``; the Foxglove app asks for both.
 """
 from __future__ import annotations
 
 import asyncio
 import json
+import queue
 import struct
 import threading
 import time
@@ -17,6 +20,7 @@ from typing import Callable, Sequence
 
 SUBPROTOCOLS = ['foxglove.sdk.v1', 'foxglove.websocket.v1']
 MESSAGE_DATA = 1
+ANSWERS = ('parameterValues', 'status')   # the server's JSON messages kept in FoxgloveWsClient.answers
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,23 @@ class FoxgloveWsClient(threading.Thread):
         self.channels: dict[int, dict] = {}   # every advertised channel by id
         self.subprotocol: str | None = None
         self.received: list[Received] = []
+        self.answers: list[dict] = []   # the server's parameterValues and status messages, in order
         self.error: BaseException | None = None
+        self._outbox: queue.Queue[dict] = queue.Queue()
+
+    def send(self, message: dict) -> None:
+        """Send a JSON message (e.g. ``{'op': 'getParameters', 'parameterNames': [], 'id': 'a'}``) once
+        connected (within 0.2 s of it); the answers arrive in :attr:`answers`."""
+        self._outbox.put(message)
+
+    def answer(self, predicate: Callable[[dict], bool], timeout_s: float) -> dict | None:
+        """The first of :attr:`answers` ``predicate`` accepts, waiting up to ``timeout_s`` of wall time."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            found = next((a for a in list(self.answers) if predicate(a)), None)
+            if found is not None or time.monotonic() > deadline or not self.is_alive():
+                return found
+            time.sleep(0.05)
 
     def run(self) -> None:
         try:
@@ -62,6 +82,8 @@ class FoxgloveWsClient(threading.Thread):
         self.subprotocol = conn.selected_subprotocol
         subscriptions: dict[int, dict] = {}
         while not self.stop.is_set():
+            while not self._outbox.empty():
+                await conn.write_message(json.dumps(self._outbox.get()))
             try:
                 frame = await asyncio.wait_for(conn.read_message(), 0.2)
             except asyncio.TimeoutError:
@@ -72,6 +94,8 @@ class FoxgloveWsClient(threading.Thread):
                 msg = json.loads(frame)
                 if msg['op'] == 'serverInfo':
                     self.server_info = msg
+                elif msg['op'] in ANSWERS:
+                    self.answers.append(msg)
                 elif msg['op'] == 'advertise':
                     new = []
                     for ch in msg['channels']:
