@@ -108,3 +108,37 @@ def test_sample_script_excerpts_a_source_bag(tmp_path):
     got.pop('scenario'), want.pop('scenario')
     assert_close(got, want)
     assert json.loads((out / 'plan.json').read_text()) == json.loads((SAMPLE / 'plan.json').read_text())
+
+
+def test_parameter_changes_are_marked_with_their_old_and_new_values(tmp_path, capsys):
+    """A declaration gives the old value, each change is listed (the declaration is not), in the JSON
+    file, the report and the command's output; a change with no earlier event shows the new value alone."""
+    run = synthetic.synthetic_run(duration_s=4.0, seed=3)
+    events = [synthetic.parameter_event(0, '/mpc_node', new={'mpc.mass_scale': 1.0}),
+              synthetic.parameter_event(1_500_000_000, '/mpc_node', changed={'mpc.mass_scale': 1.25}),
+              synthetic.parameter_event(2_000_000_000, '/robot1/plant_node', changed={'plant.gain': 3.0}),
+              synthetic.parameter_event(2_500_000_000, '/mpc_node', changed={'mpc.mass_scale': 1.5})]
+    _record(synthetic.SyntheticRun(run.messages + events, run.series, run.rates_hz), tmp_path / 'bag')
+    assert cli.main(['analyze', str(tmp_path / 'bag'), '--out', str(tmp_path / 'out')]) == 0
+    printed = capsys.readouterr().out
+    changes = json.loads((tmp_path / 'out' / analyze.CHANGES_FILE).read_text())
+    assert changes == [{'t': 1.5, 'node': 'mpc_node', 'name': 'mpc.mass_scale', 'old': 1.0, 'new': 1.25},
+                       {'t': 2.0, 'node': 'plant_node', 'name': 'plant.gain', 'old': None, 'new': 3.0},
+                       {'t': 2.5, 'node': 'mpc_node', 'name': 'mpc.mass_scale', 'old': 1.25, 'new': 1.5}]
+    report = (tmp_path / 'out' / 'report.md').read_text()
+    for t, label in (('1.500', 'mpc_node: mpc.mass_scale 1->1.25'), ('2.000', 'plant_node: plant.gain = 3'),
+                     ('2.500', 'mpc_node: mpc.mass_scale 1.25->1.5')):
+        assert f'- t = {t} s: {label}' in report
+        assert f'parameter change at t = {t} s: {label}' in printed
+
+
+def test_the_figures_carry_a_line_per_change(tmp_path):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    change = analyze.ParameterChange(1.5, 'mpc_node', 'mpc.horizon', 10, 12)
+    fig, ax = plt.subplots(2)
+    analyze.mark_changes(ax, [change])
+    assert [line.get_xdata()[0] for a in ax for line in a.get_lines()] == [1.5, 1.5]
+    assert [t.get_text() for t in ax[0].texts] == ['mpc_node: mpc.horizon 10->12'] and not ax[1].texts
+    plt.close(fig)

@@ -108,3 +108,41 @@ def test_stop_closes_the_clients_connections(served):
     front.stop()
     client.join(timeout=10)
     assert not client.is_alive()
+
+
+def server_frame(opcode: int, payload: bytes) -> bytes:
+    return ws_front._frame(0x80 | opcode, payload)
+
+
+REFUSAL = b'{"op":"status","level":2,"message":"Server does not support parameters capability"}'
+OURS = {'Server does not support parameters capability': 'restart with --allow-parameters'}
+
+
+def test_the_rewriter_replaces_a_mapped_status_and_passes_every_other_frame_as_it_came():
+    other = server_frame(1, b'{"op":"status","level":2,"message":"other"}')
+    binary = server_frame(2, bytes(70_000))   # a 64-bit length
+    advertise = server_frame(1, b'{"op":"advertise","channels":[]}' + b' ' * 300)   # a 16-bit length
+    stream = other + binary + server_frame(1, REFUSAL) + advertise
+    for chunk in (1, 7, 1 << 16, len(stream)):   # however TCP cuts it
+        rewriter = ws_front.StatusRewriter(OURS)
+        out = b''.join(rewriter.feed(stream[i:i + chunk]) for i in range(0, len(stream), chunk))
+        expected = server_frame(1, b'{"op":"status","level":2,"message":"restart with --allow-parameters"}')
+        assert out == other + binary + expected + advertise, chunk
+
+
+def test_the_front_says_the_sdks_refusal_in_its_own_words():
+    context = foxglove.Context()
+    server = foxglove.start_server(name='front-test', host='127.0.0.1', port=0, context=context, capabilities=[])
+    front = ws_front.WebSocketFront('127.0.0.1', 0, server.port, refusals=OURS)
+    try:
+        for subprotocols in (['foxglove.sdk.v1'], ['foxglove.websocket.v1']):
+            client = FoxgloveWsClient(front.port, subprotocols=subprotocols)
+            client.start()
+            client.send({'op': 'getParameters', 'parameterNames': [], 'id': 'a'})
+            status = client.answer(lambda a: a['op'] == 'status', 20)
+            client.stop.set()
+            client.join(timeout=10)
+            assert status == {'op': 'status', 'level': 2, 'message': 'restart with --allow-parameters'}, client.error
+    finally:
+        front.stop()
+        server.stop()

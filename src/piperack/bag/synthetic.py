@@ -192,3 +192,21 @@ def synthetic_run(duration_s: float = 8.0, seed: int = 7, rate_hz: float = 100.0
 def serialized(run: SyntheticRun) -> list[tuple[int, str, str, bytes]]:
     """The run's messages as CDR bytes (what a raw ROS subscription delivers)."""
     return [(t, topic, typ, bytes(TYPESTORE.serialize_cdr(msg, typ))) for t, topic, typ, msg in run.messages]
+
+
+PARAMETER_EVENT = 'rcl_interfaces/msg/ParameterEvent'
+
+
+def parameter_event(t_ns: int, node: str, new: dict[str, float] | None = None,
+                    changed: dict[str, float] | None = None) -> tuple[int, str, str, object]:
+    """A /parameter_events message of ``node`` (fully qualified) at sim time ``t_ns`` [ns]: double
+    parameters declared (``new``) or set (``changed``), as a message of :attr:`SyntheticRun.messages`."""
+    def params(values: dict[str, float] | None) -> list:
+        return [T['rcl_interfaces/msg/Parameter'](name=name, value=T['rcl_interfaces/msg/ParameterValue'](
+            type=3, bool_value=False, integer_value=0, double_value=float(v), string_value='',
+            byte_array_value=np.zeros(0, np.uint8), bool_array_value=np.zeros(0, bool),
+            integer_array_value=np.zeros(0, np.int64), double_array_value=np.zeros(0), string_array_value=[]))
+            for name, v in (values or {}).items()]
+    msg = T[PARAMETER_EVENT](stamp=_stamp(t_ns), node=node, new_parameters=params(new),
+                             changed_parameters=params(changed), deleted_parameters=[])
+    return t_ns, '/parameter_events', PARAMETER_EVENT, msg
