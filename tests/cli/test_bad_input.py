@@ -103,6 +103,8 @@ CASES = [
     ('run --deployment missing', ['run', str(CASE1), '--run-dir', 'r', '--deployment', '{missing}', '--host', 'a'],
      '{missing}'),
     ('run --set not YAML', ['run', str(CASE1), '--run-dir', 'r', '--set', 'mpc.horizon=[1'], '--set'),
+    ('run --allow-parameters without --foxglove', ['run', str(CASE1), '--run-dir', 'r', '--allow-parameters'],
+     '--allow-parameters needs --foxglove'),
     ('main --run-dir a file', ['main', '--run-dir', '{plain_txt}'], '--run-dir {plain_txt}'),
     ('deploy missing deployment', ['deploy', 'env', '{missing}', 'host'], '{missing}'),
     ('deploy deployment not YAML', ['deploy', 'env', '{bad_yaml}', 'host'], '{bad_yaml}'),
