@@ -94,3 +94,9 @@ def test_a_scheduled_value_out_of_range_is_refused_before_the_run():
                                           r"is outside"):
         live.check_changes(['5:mpc.wheel_torque_limit=2.0'], {'mpc.wheel_torque_limit': 1.0},
                            {'plant_node:plant.wheel_torque_limit': 1.0})
+
+
+def test_interfaces_md_carries_the_generated_parameter_table():
+    from pathlib import Path
+    doc = Path(__file__).resolve().parents[2] / 'docs' / 'INTERFACES.md'
+    assert live.parameter_table() in doc.read_text()

@@ -134,6 +134,7 @@ class Live:
     set_answer: dict
     set_status: dict | None
     node_value: float
+    fixed: tuple[dict | None, dict | None]   # the answer and the status of a set of a fixed parameter
 
 
 @pytest.fixture(scope='module')
@@ -153,6 +154,8 @@ def live(tmp_path_factory) -> Live:
         name, old, new = settable_double(caller, mpc)
         set_answer, set_status = request(client, 'setParameters', 'parameters',
                                          [{'name': f'/mpc_node.{name}', 'value': new}], 'set')
+        fixed = request(client, 'setParameters', 'parameters', [{'name': '/mpc_node.mpc.horizon', 'value': 3}],
+                        'fixed')
         got = caller.call(GetParameters, '/mpc_node/get_parameters', GetParameters.Request(names=[name]))
         node_value = parameter_value_to_python(got.values[0])
         assert proc.poll() is None, 'the run ended before the parameter was set: the test saw nothing of it live'
@@ -163,7 +166,7 @@ def live(tmp_path_factory) -> Live:
         proc.kill()
     assert set_answer is not None, client.answers
     return Live(Run(proc.returncode, out, '', run_dir), listed, listed_status,
-                client.server_info['capabilities'], name, old, new, set_answer, set_status, node_value)
+                client.server_info['capabilities'], name, old, new, set_answer, set_status, node_value, fixed)
 
 
 def test_the_client_lists_the_running_control_nodes_parameters(live):
@@ -185,6 +188,13 @@ def test_a_set_reaches_the_node_and_the_client_sees_the_nodes_value(live):
     assert live.node_value == pytest.approx(live.new) and live.new != live.old
     assert live.set_answer['parameters'] == [{'name': f'/mpc_node.{live.name}', 'type': 'float64',
                                               'value': pytest.approx(live.new)}]
+
+
+def test_a_fixed_parameter_is_refused_like_the_service_refuses_it(live):
+    answer, status = live.fixed
+    assert status is not None and status['level'] == 2, status
+    assert 'mpc.horizon is fixed at start: restart the run with --set mpc.horizon=VALUE' in status['message']
+    assert answer is not None and answer['parameters'] == [{'name': '/mpc_node.mpc.horizon', 'value': 10}]
 
 
 def test_the_bag_holds_the_change_and_analyze_marks_it(live, tmp_path):

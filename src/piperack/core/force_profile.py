@@ -9,7 +9,7 @@ magnitude along the probe's z axis (the force-controlled direction of eq. 11), i
 A running arm controller may be given new levels (a live parameter, piperack.core.parameters):
 :meth:`ForceSchedule.retarget` ramps from the reference's value at that moment to the new level of
 the plateau it is on, with the same quintic and duration, and the later ramps start from the new
-levels; the reference never steps (docs/HYBRID_CONTROL.md "Force reference").
+levels; the reference never steps (docs/INTERFACES.md "Parameters").
 """
 from __future__ import annotations
 

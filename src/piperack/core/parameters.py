@@ -70,8 +70,8 @@ LIVE: tuple[LiveParameter, ...] = (
     LiveParameter(ARM, 'arm_controller.k_p', 'eq. (13): E-E position/orientation stiffness K_P = k_p I6',
                   '1/s^2', 0.0, 1000.0, low_open=True),
     LiveParameter(ARM, 'arm_controller.k_d', 'eq. (13): E-E damping K_D = k_d I6', '1/s', 0.0, 100.0, low_open=True),
-    LiveParameter(ARM, 'arm_controller.k_pf', 'eq. (14): force error gain K_Pf', '1/kg', 0.0, 5.0),
-    LiveParameter(ARM, 'arm_controller.k_if', 'eq. (14): integral force gain K_If', '1/(kg s)', 0.0, 20.0),
+    LiveParameter(ARM, 'arm_controller.k_pf', 'eq. (12): force error gain K_Pf', '1/kg', 0.0, 5.0),
+    LiveParameter(ARM, 'arm_controller.k_if', 'eq. (12): integral force gain K_If', '1/(kg s)', 0.0, 20.0),
     LiveParameter(ARM, 'arm_controller.posture_k_p', 'posture task stiffness toward q_ref', '1/s^2', 0.0, 500.0),
     LiveParameter(ARM, 'arm_controller.null_damping', 'joint damping of the self-motion at priority 3', '1/s',
                   0.0, 100.0),
@@ -222,3 +222,14 @@ def check_changes(texts: Sequence[str], current: dict[str, Any], bounds: dict[st
             raise ConfigError(f'{where} {text!r}: {reason}')
         out.append(change)
     return tuple(sorted(out, key=lambda c: c.t))
+
+
+def parameter_table() -> str:
+    """The live parameters as the markdown table of docs/INTERFACES.md "Parameters"."""
+    rows = ['| node | parameter | range | unit | what it is | followed by |', '|---|---|---|---|---|---|']
+    for p in LIVE:
+        what = p.description + (' (each plateau; as many as the scenario has)' if p.array else '')
+        rows.append(f'| {p.owner} | `{p.name}` | {p.range_text} | {p.unit} | {what} | '
+                    f'{", ".join(p.followers) or "-"} |')
+    return '\n'.join(rows) + '\n'
+

@@ -23,6 +23,11 @@ arm stays folded and the CoM fixed in S).  Priority 2 (the arm
 helping the rover) is on when ``arm_controller.stabilization.enabled`` and the MPC may use the arm
 (``mpc.use_arm_force``, read from the shared block): one switch disables F_p end to end.
 
+Live parameters (piperack.core.parameters; docs/INTERFACES.md "Parameters"): the gains of eqs. (12),
+(13) and the posture task, and the force levels ``scenario.force_reference.levels_N`` (a new level is
+reached by a quintic ramp from the reference's value: ForceSchedule.retarget); applied at the next
+step.  It follows mpc_node's ``mpc.wheel_torque_limit`` (from /parameter_events).
+
 A repeated stamp gets the cached answer again.  Watchdog (on sim time, no /clock subscription of its
 own: PiperackNode.on_sim_time): without a valid state
 for more than 5 control periods it holds tau = g(q) of the last valid state (gravity compensation,

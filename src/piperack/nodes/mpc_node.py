@@ -7,6 +7,10 @@ piperack.core.com_state, u = MpcController.step(x, geometry).  Outputs, stamped 
 /rover/wheel_torques (tau_w1, tau_w2), /mpc/stabilizing_force (F_p in W: u1 along t_0 at the CoM, and
 its moment L u1 about the pipe axis) and /mpc/status.
 
+Live parameters (piperack.core.parameters; docs/INTERFACES.md "Parameters"): ``mpc.wheel_torque_limit``
+(at most the plant's), ``mpc.disturbance_filter``, ``mpc.theta_filter``; applied at the next step
+(MpcController.retune).  Every other parameter is fixed at start.
+
 A repeated stamp (the plant re-sends step 0 until the graph answers) gets the cached answer again, so
 the controller state advances once per step.  Watchdog (on sim time, no /clock subscription of its
 own: PiperackNode.on_sim_time): without a valid state

@@ -26,6 +26,9 @@ each stamped with the state it answers).
   (piperack.runtime.schedule; default 1: control and physics overlap).
 - ``state_faults`` (piperack.sim.state_faults, off by default): the fault suite's dropped, delayed or
   reordered state messages to the controllers, counted in ``state_faults_injected``.
+- live parameters (piperack.core.parameters; docs/INTERFACES.md "Parameters"): the noise levels
+  ``plant.noise.*`` (not the seed), from the measurement the next step ends with.  Everything else,
+  the hard torque limits included, is fixed at start.
 
 Start: the plant waits until every subscription of the contract (piperack.interface) for the
 run's nodes (``run.nodes``) is matched and, when a launcher runs, for its /launcher/start (it has seen
