@@ -16,7 +16,7 @@ from piperack.core.arm_reference import (
     balanced_rover,
     build_arm_reference,
     build_for_balanced_rover,
-    constraint_names,
+    constraint_rows,
     contact_travel,
 )
 from piperack.core.avoidance import AvoidanceParams, build_skeleton, clearances
@@ -249,9 +249,10 @@ def test_a_start_inside_a_clearance_is_rejected(robot, plan):
 
 def test_constraint_names_cover_every_row(robot):
     sk = build_skeleton(robot.arm, AvoidanceParams())
-    names = constraint_names(robot, sk)
-    assert len(names) == robot.n + 2 * len(sk.seg_joint) + len(sk.pair_a)
-    assert names[robot.n] == 'clearance arm_link_2 - support_pipe'
+    rows = constraint_rows(robot, sk)
+    assert len(rows) == robot.n + 2 * len(sk.seg_joint) + len(sk.pair_a)
+    assert str(rows[robot.n]) == 'clearance arm_link_2 - support_pipe'
+    assert rows[robot.n].pair == ('arm_link_2', 'support_pipe') and str(rows[0]) == robot.joint_names[0]
 
 
 # ---------------------------------------------------------------- the whole plan in closed loop

@@ -53,8 +53,37 @@ from piperack.core.trajectory import TrajectorySample
 PIPE_NAMES = ('support_pipe', 'inspected_pipe')
 
 
+@dataclass(frozen=True)
+class Binding:
+    """A constraint that binds the whole-arm reference: a limit of a joint, or a clearance of a pair.
+
+    ``kind``: 'position', 'velocity' or 'acceleration' (of ``joint``, its ``upper`` or lower bound),
+    'clearance' (of ``pair``, ``(link, link or pipe)``), or 'joint' (a joint's row of the IK, before
+    it is known which of its bounds binds).
+    """
+
+    kind: str
+    joint: str = ''
+    upper: bool = False
+    pair: tuple[str, str] = ('', '')
+
+    def __str__(self) -> str:
+        if self.kind == 'clearance':
+            return f'clearance {self.pair[0]} - {self.pair[1]}'
+        if self.kind == 'joint':
+            return self.joint
+        return f'{self.kind} limit of {self.joint} ({"upper" if self.upper else "lower"})'
+
+
 class ArmReferenceError(InfeasibleError):
-    """The plan cannot be followed by the arm within its limits and clearances."""
+    """The plan cannot be followed by the arm within its limits and clearances.
+
+    ``binding``: the constraints that bound it where it failed (what would free it), as data.
+    """
+
+    def __init__(self, message: str, binding: tuple[Binding, ...] = ()) -> None:
+        super().__init__(message)
+        self.binding = binding
 
 
 class PoseSampler(Protocol):
@@ -261,13 +290,13 @@ def _pose_error(T: pin.SE3, T_d: pin.SE3) -> tuple[float, float]:
             float(np.linalg.norm(pin.log3(T.rotation.T @ T_d.rotation))))
 
 
-def constraint_names(robot: RobotModel, skeleton: Skeleton) -> list[str]:
-    """Names of the QP's rows: joints, then link-pipe pairs (segment-major), then link-link pairs."""
+def constraint_rows(robot: RobotModel, skeleton: Skeleton) -> list[Binding]:
+    """The QP's rows: joints, then link-pipe pairs (segment-major), then link-link pairs."""
     links = [f'arm_link_{j}' for j in skeleton.seg_joint]
-    names = list(robot.joint_names)
-    names += [f'clearance {links[s]} - {PIPE_NAMES[k]}' for s in range(len(links)) for k in range(2)]
-    names += [f'clearance {links[a]} - {links[b]}' for a, b in zip(skeleton.pair_a, skeleton.pair_b)]
-    return names
+    rows = [Binding('joint', joint=name) for name in robot.joint_names]
+    rows += [Binding('clearance', pair=(links[s], PIPE_NAMES[k])) for s in range(len(links)) for k in range(2)]
+    rows += [Binding('clearance', pair=(links[a], links[b])) for a, b in zip(skeleton.pair_a, skeleton.pair_b)]
+    return rows
 
 
 def _joint_box(q: np.ndarray, dq_prev: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, v_max: np.ndarray,
@@ -285,18 +314,18 @@ def _joint_box(q: np.ndarray, dq_prev: np.ndarray, q_lo: np.ndarray, q_hi: np.nd
     return np.array([np.where(ok, acc_lo, lo), np.where(ok, acc_hi, hi)])
 
 
-def _bound_name(name: str, row: int, upper: bool, v_max: np.ndarray, dq_prev: np.ndarray, a_max: float,
-                x: float, dt: float) -> str:
+def _binding(row: Binding, index: int, upper: bool, v_max: np.ndarray, dq_prev: np.ndarray, a_max: float,
+             x: float, dt: float) -> Binding:
     """What a binding row is: a clearance, or which of a joint's speed, acceleration or position bounds."""
-    if row >= len(v_max):
-        return name
-    if abs(abs(x) - v_max[row]) < 1e-6:
+    if index >= len(v_max):
+        return row
+    if abs(abs(x) - v_max[index]) < 1e-6:
         kind = 'velocity'
-    elif math.isfinite(a_max) and abs(abs(x - dq_prev[row]) - a_max * dt) < 1e-6:
+    elif math.isfinite(a_max) and abs(abs(x - dq_prev[index]) - a_max * dt) < 1e-6:
         kind = 'acceleration'
     else:
         kind = 'position'
-    return f'{kind} limit of {name} ({"upper" if upper else "lower"})'
+    return Binding(kind, joint=row.joint, upper=upper)
 
 
 def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[pin.SE3, RoverPlacement],
@@ -331,7 +360,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     skeleton = build_skeleton(robot.arm, avoidance)
     placement = rover_pose if callable(rover_pose) else (lambda t, q: rover_pose)
     kin = _Kinematics(robot, skeleton, np.zeros((2, 2)), np.array([rack.support.radius, rack.inspected.radius]))
-    names = constraint_names(robot, skeleton)
+    names = constraint_rows(robot, skeleton)
     v_max = (np.full(n, params.velocity_limit) if params.velocity_limit > 0.0
              else np.array(robot.velocity_limit, dtype=float))
     q_lo, q_hi = robot.lower + params.limit_margin, robot.upper - params.limit_margin
@@ -360,7 +389,7 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
     upper = _upper_pattern(n)   # P's stored entries: OSQP takes the upper triangle
     min_pipe = min_self = math.inf
     worst_p = worst_r = 0.0
-    binding: list[str] = []
+    binding: list[Binding] = []
     for k in range(steps + 1):
         t = start_time + k * dt
         T_ws, T_sw = place(t, q)
@@ -374,14 +403,16 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
         if np.min(d) < avoidance.d0:
             i = int(np.argmin(d))
             raise ArmReferenceError(f't = {t:.3f} s: {names[n + i]} is {d[i]:.4f} m, below d0 = '
-                                    f'{avoidance.d0} m' + (' at the initial configuration' if k == 0 else ''))
+                                    f'{avoidance.d0} m' + (' at the initial configuration' if k == 0 else ''),
+                                    (names[n + i],))
         e_p, e_r = _pose_error(T, in_s(t, T_sw))
         worst_p, worst_r = max(worst_p, e_p), max(worst_r, e_r)
         if e_p > params.position_tolerance or e_r > params.orientation_tolerance:
             raise ArmReferenceError(
                 f't = {t:.3f} s: the arm cannot follow the plan: E-E error {e_p:.4f} m / {e_r:.4f} rad '
                 f'(tolerance {params.position_tolerance} m / {params.orientation_tolerance} rad); binding at '
-                f'{t - dt:.3f} s: {", ".join(binding) or "none (kinematic limit of the arm)"}')
+                f'{t - dt:.3f} s: {", ".join(map(str, binding)) or "none (kinematic limit of the arm)"}',
+                tuple(binding))
         qs[k] = q
         ee_p[k], ee_R[k] = T.translation, T.rotation
         T_w = T_ws * T
@@ -424,17 +455,18 @@ def build_arm_reference(robot: RobotModel, rack: RackParams, rover_pose: Union[p
             if res.info.status == 'solved':
                 break
         else:
-            needed = [f'{row_names[i]} ({d[order[i - n]]:.4f} m)' for i in np.flatnonzero(lo > 0.0) if i >= n]
+            needed = [i for i in np.flatnonzero(lo > 0.0) if i >= n]
+            text = [f'{row_names[i]} ({d[order[i - n]]:.4f} m)' for i in needed]
             raise ArmReferenceError(f't = {t:.3f} s: the IK step has no solution (OSQP: {res.info.status}): the '
                                     f'joint speed and position limits cannot restore '
-                                    f'{", ".join(needed) or "the clearances"} to their safe distance '
+                                    f'{", ".join(text) or "the clearances"} to their safe distance '
                                     f'({params.safe_distance} m, {params.contact_safe_distance} m to the inspected '
-                                    f'pipe in the contact stage)')
+                                    f'pipe in the contact stage)', tuple(row_names[i] for i in needed))
         # the box is met exactly (ADMM meets it to its tolerance only, which would creep past a limit)
         x = np.clip(np.asarray(res.x, dtype=float), lo[:n] / dt, hi[:n] / dt)
         ax = G[:n + len(order)] @ x
         slack = 10.0 * params.tolerance
-        binding = [_bound_name(row_names[i], int(i), hi[i] - ax[i] < slack, v_max, dq_prev, a_max, ax[i] / dt, dt)
+        binding = [_binding(row_names[i], int(i), hi[i] - ax[i] < slack, v_max, dq_prev, a_max, ax[i] / dt, dt)
                    for i in np.flatnonzero((ax - lo[:len(ax)] < slack) | (hi[:len(ax)] - ax < slack))]
         dqs[k] = x
         V_b = J @ x

@@ -14,12 +14,11 @@ controller (piperack.runtime.reference_cache).
 """
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from piperack import interface, resources
-from piperack.core.arm_reference import ArmReference, ArmReferenceError
-from piperack.core.case2 import INSPECTED, ScenarioConfig, plan_case2
+from piperack.core.arm_reference import ArmReference, ArmReferenceError, Binding
+from piperack.core.case2 import INSPECTED, SUPPORT, ScenarioConfig, plan_case2
 from piperack.core.config import SHARED_NODE, ConfigError
 from piperack.core.model import load_robot_model
 from piperack.core.params import Description
@@ -72,24 +71,25 @@ def check_feasible(scenario: scn.Scenario, params_file: Path, world: resources.W
                       initial_arm_position(plant, model), arm['arm_reference'], arm['arm_controller'].avoidance)
     except ArmReferenceError as exc:
         raise ConfigError(f'{where}: whole-arm reference: {exc}'
-                          f'{what_would_free(str(exc), desc)}') from None
+                          f'{what_would_free(exc.binding, desc)}') from None
     return reference
 
 
-def what_would_free(message: str, desc: Description) -> str:
-    """Cheap remedies of the constraints an ArmReferenceError names (empty if it names none)."""
+def what_would_free(binding: tuple[Binding, ...], desc: Description) -> str:
+    """Cheap remedies of the constraints that bind the whole-arm reference (empty if none binds)."""
     remedies = []
-    for joint in sorted({int(j) for j in re.findall(r'position limit of arm_joint_(\d+)', message)}):
-        n = desc.robot.arm.n_joints
+    n = desc.robot.arm.n_joints
+    for joint in sorted({int(b.joint.rsplit('_', 1)[1]) for b in binding if b.kind == 'position'}):
         key = _LIMIT_KEYS.get(joint, 'arm.wrist_limit' if joint == n else 'arm.module_limit')
         remedies.append(f'a wider range of arm_joint_{joint} ({key})')
-    if re.search(r'velocity limit of arm_joint_\d+', message):
+    if any(b.kind == 'velocity' for b in binding):
         remedies.append('a slower plan (planner_node timing: mode limits, or longer segments)')
-    if f'- {INSPECTED}' in message:
+    pipes = {b.pair[1] for b in binding if b.kind == 'clearance'}
+    if INSPECTED in pipes:
         rack = desc.rack
         spacing = abs(rack.inspected.center[0] - rack.support.center[0])
         gap = spacing - rack.inspected.radius - rack.support.radius
         remedies.append(f'a wider gap between the pipes (now {spacing:.3f} m apart, {gap:.3f} m free)')
-    if re.search(r'- support_pipe', message):
+    if SUPPORT in pipes:
         remedies.append('another start angle (scenario.initial_theta and plant.initial_theta)')
     return f'; it may be freed by: {"; or ".join(remedies)}' if remedies else ''
