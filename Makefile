@@ -10,7 +10,7 @@ PY := $(VENV)/bin/python
 SCENARIO ?= config/case2_inspection.yaml
 PYTEST_ARGS ?=
 
-.PHONY: setup run test test-fast lint bench clean
+.PHONY: setup run test test-fast lint bench figures clean
 
 setup:
 	@bash scripts/setup_env.sh
@@ -47,6 +47,15 @@ lint: setup
 
 bench: setup
 	@$(VENV)/bin/piperack bench --out bench/results/full.json --doc docs/PERFORMANCE.md
+
+# The README's pictures, docs/img/*.png: a full lockstep Case-2 run recorded to a bag (a few minutes),
+# then `piperack analyze BAG --png` draws the pressing frame and Fig. 9 from it.
+FIGURES_RUN ?= runs/figures
+figures: setup
+	@rm -rf $(FIGURES_RUN) && \
+	$(VENV)/bin/piperack run config/case2_inspection.yaml --mode lockstep --quiet \
+	    --run-dir $(FIGURES_RUN) --bag-dir $(FIGURES_RUN)/bags && \
+	$(VENV)/bin/piperack analyze $(FIGURES_RUN)/bags/case2_inspection-* --png docs/img
 
 clean:
 	rm -rf $(VENV) build install log

@@ -39,6 +39,8 @@ def inputs(where: Path) -> dict[str, str]:
     (where / 'bad.yaml').write_text('a: [1, 2\n')
     (where / 'binary.yaml').write_bytes(b'\xff\xfe\x00\x81')
     (where / 'bad.json').write_text('{not json')
+    (where / 'list.json').write_text('[1, 2]\n')
+    (where / 'suite.json').write_text('{"schema": 1, "machine": {}, "errors": {}}\n')
     (where / 'emptydir').mkdir()
     (where / 'notbag').mkdir()
     (where / 'notbag' / 'data.txt').write_text('x\n')
@@ -48,8 +50,8 @@ def inputs(where: Path) -> dict[str, str]:
     (where / 'otherbag' / 'metadata.yaml').write_text('something: else\n')
     (where / 'locked.yaml').write_text('a: 1\n')
     (where / 'locked.yaml').chmod(0)
-    names = ('plain.txt', 'bad.yaml', 'binary.yaml', 'bad.json', 'emptydir', 'notbag', 'badbag', 'otherbag',
-             'locked.yaml', 'missing')
+    names = ('plain.txt', 'bad.yaml', 'binary.yaml', 'bad.json', 'list.json', 'suite.json', 'emptydir', 'notbag',
+             'badbag', 'otherbag', 'locked.yaml', 'missing')
     return {n.replace('.', '_'): str(where / n) for n in names} | {'port': str(free_port())}
 
 
@@ -93,6 +95,15 @@ CASES = [
     ('sweep spec not YAML', ['sweep', '{bad_yaml}', '--out', 'out'], '{bad_yaml}'),
     ('sweep --out a file', ['sweep', str(SPEC), '--out', '{plain_txt}'], '--out {plain_txt}'),
     ('sweep --workers 0', ['sweep', str(SPEC), '--out', 'out', '--workers', '0'], '--workers'),
+    ('sweep --address no scheduler', ['sweep', str(SPEC), '--out', 'out', '--address', 'tcp://127.0.0.1:{port}'],
+     '--address tcp://127.0.0.1:{port}'),
+    ('sweep --address malformed', ['sweep', str(SPEC), '--out', 'out', '--address', 'nowhere'], '--address nowhere'),
+    ('bench --from-json missing', ['bench', '--from-json', '{missing}'], '--from-json {missing}'),
+    ('bench --from-json a directory', ['bench', '--from-json', '{emptydir}'], '--from-json {emptydir}'),
+    ('bench --from-json not JSON', ['bench', '--from-json', '{bad_json}'], '--from-json {bad_json}'),
+    ('bench --from-json not a suite', ['bench', '--from-json', '{list_json}'], '--from-json {list_json}'),
+    ('bench --from-json suite lacking results', ['bench', '--from-json', '{suite_json}', '--doc', 'P.md'],
+     '--from-json {suite_json}'),
     ('run missing scenario', ['run', '{missing}'], '{missing}'),
     ('run scenario a directory', ['run', '{emptydir}'], '{emptydir}'),
     ('run scenario not YAML', ['run', '{bad_yaml}'], '{bad_yaml}'),

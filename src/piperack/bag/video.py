@@ -8,6 +8,8 @@ force of ``/arm/status`` with a cursor at the frame's time; the scenario and the
 Frame k shows the newest samples at t_start + k / fps (piperack.viz.sagittal.frame_times), so the video
 lasts as long as the run.  Encoded as H.264 MP4 with PyAV (``av``, its own FFmpeg: no system encoder
 needed), else as an animated GIF with Pillow; written to a temporary name and renamed once complete.
+:func:`write_still` writes one such frame as a PNG: by default the middle of the highest desired-force
+plateau, the probe pressing hardest on pipe 2 (the README's picture, ``piperack analyze BAG --png DIR``).
 """
 from __future__ import annotations
 
@@ -37,18 +39,9 @@ def write_video(bag_dir: str | Path, out_dir: str | Path, fps: float = FPS, data
 
     ValueError (nothing written) when the bag lacks what a frame needs."""
     data = read_bag(bag_dir) if data is None else data
-    if not data.joint_t.size:
-        raise ValueError(f'{bag_dir}: no /joint_states messages: the arm cannot be drawn')
-    if not data.odom_t.size:
-        raise ValueError(f'{bag_dir}: no /rover/odom messages: the rover cannot be placed')
-    truth, arm = data.series.get(TRUTH) or {}, data.series.get(ARM) or {}
-    for series, name, fields in ((truth, TRUTH, ('t', 'theta', 'probe_force_z_N')),
-                                 (arm, ARM, ('t', 'f_meas_N', 'f_des_N'))):
-        missing = [f for f in fields if f not in series]
-        if missing:
-            raise ValueError(f'{bag_dir}: {name} lacks the fields {missing} a frame shows')
+    check_drawable(data, bag_dir)
     times = frame_times(float(data.joint_t[0]), float(data.joint_t[-1]), fps)
-    frames = _Frames(data, times, str(data.custom.get('scenario') or Path(bag_dir).name))
+    frames = _Frames(data, times, _title(data, bag_dir))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / ('run.mp4' if _encoder_available() else 'run.gif')
@@ -59,6 +52,54 @@ def write_video(bag_dir: str | Path, out_dir: str | Path, fps: float = FPS, data
     finally:
         partial.unlink(missing_ok=True)
     return path
+
+
+def pressing_time(data: BagData, bag_dir: str | Path) -> float:
+    """The middle of the last stretch of ``/arm/status`` at its highest desired force (the probe pressing
+    hardest); ValueError naming ``bag_dir`` when the run never asks for a force."""
+    arm = data.series.get(ARM) or {}
+    f_des = np.asarray(arm.get('f_des_N', ()), dtype=float)
+    if not f_des.size or f_des.max() <= 0.0:
+        raise ValueError(f'{bag_dir}: no desired force in {ARM}: the probe never presses')
+    top = np.flatnonzero(f_des >= f_des.max() - 1e-6)
+    breaks = np.flatnonzero(np.diff(top) > 1)
+    first = top[breaks[-1] + 1] if breaks.size else top[0]
+    return float(0.5 * (arm['t'][first] + arm['t'][top[-1]]))
+
+
+def write_still(bag_dir: str | Path, path: str | Path, t: float | None = None, data: BagData | None = None) -> Path:
+    """One frame of the video at sim time ``t`` (default :func:`pressing_time`) as the PNG ``path``.
+
+    ValueError (nothing written) when the bag lacks what a frame needs."""
+    from PIL import Image
+    data = read_bag(bag_dir) if data is None else data
+    check_drawable(data, bag_dir)
+    at = pressing_time(data, bag_dir) if t is None else t
+    frames = _Frames(data, np.array([at]), _title(data, bag_dir))
+    image = Image.fromarray(frames.frame(0))
+    frames.close()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    image.save(path, format='PNG', optimize=True)
+    return path
+
+
+def _title(data: BagData, bag_dir: str | Path) -> str:
+    return str(data.custom.get('scenario') or Path(bag_dir).name)
+
+
+def check_drawable(data: BagData, bag_dir: str | Path) -> None:
+    """ValueError naming ``bag_dir`` when its bag lacks what a frame needs."""
+    if not data.joint_t.size:
+        raise ValueError(f'{bag_dir}: no /joint_states messages: the arm cannot be drawn')
+    if not data.odom_t.size:
+        raise ValueError(f'{bag_dir}: no /rover/odom messages: the rover cannot be placed')
+    truth, arm = data.series.get(TRUTH) or {}, data.series.get(ARM) or {}
+    for series, name, fields in ((truth, TRUTH, ('t', 'theta', 'probe_force_z_N')),
+                                 (arm, ARM, ('t', 'f_meas_N', 'f_des_N'))):
+        missing = [f for f in fields if f not in series]
+        if missing:
+            raise ValueError(f'{bag_dir}: {name} lacks the fields {missing} a frame shows')
 
 
 class _Frames:

@@ -21,6 +21,7 @@ from typing import Any
 
 from piperack.bench import report
 from piperack.bench.timing import machine
+from piperack.core.config import ConfigError, check_input_file
 
 BENCHMARKS: dict[str, str] = {
     'model': 'piperack.bench.model_bench',
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f'unknown benchmark(s) {unknown}; known: {sorted(BENCHMARKS)}')
     if args.from_json is not None:
-        suite = json.loads(args.from_json.read_text())
+        suite = read_suite(args.from_json)
         suite['figures'] = report.figure_rows(suite)
         source = args.from_json
     else:
@@ -88,6 +89,23 @@ def main(argv: list[str] | None = None) -> int:
         args.doc.write_text(report.performance_md(suite, shown))
         print(f'wrote {args.doc}', file=sys.stderr)
     return 1 if suite.get('errors') else 0
+
+
+def read_suite(path: Path) -> dict[str, Any]:
+    """The suite JSON at ``path`` (``--from-json``); ConfigError naming it, in one line, when it is not a
+    readable JSON file or not a suite document (an object of this :data:`report.SCHEMA` with its
+    ``machine``, ``results`` and ``errors`` objects)."""
+    try:
+        suite = json.loads(check_input_file(path, '--from-json').read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f'--from-json {path}: not a benchmark suite (JSON): {exc}') from exc
+    if not isinstance(suite, dict) or suite.get('schema') != report.SCHEMA:
+        raise ConfigError(f'--from-json {path}: not a benchmark suite of schema {report.SCHEMA} '
+                          '(`piperack bench --out FILE` writes one)')
+    wrong = [key for key in ('machine', 'results', 'errors') if not isinstance(suite.get(key), dict)]
+    if wrong:
+        raise ConfigError(f'--from-json {path}: not a benchmark suite: {", ".join(wrong)} not a JSON object')
+    return suite
 
 
 def _relative(path: Path) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+import socket
 import sys
 import time
 from dataclasses import dataclass, field
@@ -19,7 +20,9 @@ from typing import Any, Callable, Iterable, TextIO
 
 import dask
 from distributed import Client, LocalCluster, as_completed
+from distributed.comm import get_address_host_port
 
+from piperack.core.config import ConfigError
 from piperack.sweep.case import STATUS_OK, CaseTask, lost_row, run_case
 
 Row = dict[str, Any]
@@ -81,10 +84,21 @@ def local_cluster(workers: int) -> LocalCluster:
                             dashboard_address=None, silence_logs=logging.ERROR)
 
 
+def scheduler_client(address: str) -> Client:
+    """A client of the Dask scheduler at ``address``; ConfigError naming ``--address`` when no scheduler
+    answers there.  A closed port is refused at once: a Client alone retries for its whole timeout."""
+    try:
+        host, port = get_address_host_port(address)
+        socket.create_connection((host, port), timeout=5.0).close()
+        return Client(address, timeout='30s')
+    except (ValueError, OSError) as exc:
+        raise ConfigError(f'--address {address}: no Dask scheduler answers there ({exc})') from exc
+
+
 def connect(workers: int, address: str | None) -> tuple[Client, LocalCluster | None]:
     """A client of the scheduler at ``address``, else of a new local cluster (also returned, to close)."""
     if address is not None:
-        return Client(address, timeout='30s'), None
+        return scheduler_client(address), None
     cluster = local_cluster(workers)
     return Client(cluster), cluster
 
@@ -103,13 +117,17 @@ def run_on(client: Client, tasks: Iterable[CaseTask], on_row: Callable[[Row], No
         future.release()
 
 
-def run_tasks(tasks: Iterable[CaseTask], workers: int, address: str | None,
+def run_tasks(tasks: Iterable[CaseTask], workers: int, client: Client | None,
               on_row: Callable[[Row], None]) -> None:
-    """Run every task on a local cluster of ``workers`` processes, or on the scheduler at ``address``."""
+    """Run every task through ``client`` (a scheduler's, left open), else on a new local cluster of
+    ``workers`` processes, closed at the end."""
     tasks = list(tasks)
     if not tasks:
         return
-    client, cluster = connect(workers, address)
+    if client is not None:
+        run_on(client, tasks, on_row)
+        return
+    client, cluster = connect(workers, None)
     try:
         run_on(client, tasks, on_row)
     finally:

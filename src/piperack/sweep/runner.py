@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TextIO
 
 import pyarrow as pa
+from distributed import Client
 
 from piperack.sweep import engine, report
 from piperack.sweep.case import CaseTask
@@ -32,8 +33,20 @@ def tasks(spec: SweepSpec, skip: set[str] = frozenset()) -> list[CaseTask]:
 
 def run_sweep(spec: SweepSpec, out: Path, workers: int = 2, address: str | None = None,
               resume: bool = False, csv: bool = False, stream: TextIO = sys.stderr) -> SweepResult:
-    """Run the cases of ``spec`` not yet in ``out`` and write results.parquet and report.md there."""
-    out = Path(out)
+    """Run the cases of ``spec`` not yet in ``out`` and write results.parquet and report.md there.
+
+    With ``address``, the scheduler is reached first: ConfigError, before anything is written, when none
+    answers there."""
+    client = engine.scheduler_client(address) if address is not None else None
+    try:
+        return _run(spec, Path(out), workers, address, client, resume, csv, stream)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(spec: SweepSpec, out: Path, workers: int, address: str | None, client: Client | None,
+         resume: bool, csv: bool, stream: TextIO) -> SweepResult:
     out.mkdir(parents=True, exist_ok=True)
     store = ResultStore(out)
     store.open(spec.fingerprint(), str(spec.path), resume)
@@ -50,7 +63,7 @@ def run_sweep(spec: SweepSpec, out: Path, workers: int = 2, address: str | None 
         store.append(row)
         progress.update(row)
 
-    engine.run_tasks(todo, workers, address, on_row)
+    engine.run_tasks(todo, workers, client, on_row)
     if todo:
         progress.show(final=True)
     table = store.consolidate(csv=csv)
