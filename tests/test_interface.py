@@ -1,4 +1,5 @@
-"""The interface table is one table: docs/INTERFACES.md and the README carry interface.interface_table()."""
+"""The interface table is one table: docs/INTERFACES.md carries interface.interface_table() (the README
+links to it)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,10 +9,10 @@ from piperack import interface
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_interfaces_md_and_readme_carry_the_generated_table():
+def test_interfaces_md_carries_the_generated_table_and_the_readme_links_to_it():
     table = interface.interface_table()
     assert table in (ROOT / 'docs' / 'INTERFACES.md').read_text()
-    assert table in (ROOT / 'README.md').read_text()
+    assert '](docs/INTERFACES.md)' in (ROOT / 'README.md').read_text()
 
 
 def test_every_topic_has_a_known_publisher_and_subscribers():

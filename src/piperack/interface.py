@@ -3,8 +3,8 @@
 The bottom layer every other one imports (nodes, launcher, bag tools, bridge, benchmarks), pure: no
 rclpy.  Topic names are RELATIVE (``joint_states``): a node resolves them in its namespace, so a run
 started with ``--namespace robot1`` has every topic under ``/robot1/`` and a run without one under
-``/``.  :data:`TOPICS` is the single source of the interface table: docs/INTERFACES.md and the README
-carry :func:`interface_table` verbatim (a test checks it), the launcher checks the running graph
+``/``.  :data:`TOPICS` is the single source of the interface table: docs/INTERFACES.md carries
+:func:`interface_table` verbatim (a test checks it), the launcher checks the running graph
 against it, and the plant waits for the subscriptions it lists before its first step.  QoS profiles
 are :class:`QosSpec` values here; ``piperack.nodes.common`` turns them into rclpy profiles.
 """
@@ -276,7 +276,7 @@ def expected_edges(running: set[str]) -> list[tuple[str, str, str]]:
 
 
 def interface_table() -> str:
-    """The Markdown interface table of docs/INTERFACES.md and the README."""
+    """The Markdown interface table of docs/INTERFACES.md."""
     lines = ['| topic | type | publisher | subscribers | rate | QoS | content |',
              '|---|---|---|---|---|---|---|']
     for t in TOPICS:
