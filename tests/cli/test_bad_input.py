@@ -22,7 +22,10 @@ BAG = ROOT / 'bags' / 'samples' / 'case2_excerpt'
 CASE1 = resources.config_path('case1_stabilization.yaml')
 SPEC = resources.config_path('sweeps/case1_region.yaml')
 DEPLOYMENT = resources.config_path('deployment_netns.yaml')
-BANNER = 'pybullet build time:'   # printed by pybullet itself as it loads, before any argument is read
+BANNER = 'pybullet build time:'
+# This tree's piperack, whatever is installed and whatever relative PYTHONPATH the session has (the
+# command runs in another working directory).
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / 'src'), os.environ.get('PYTHONPATH', '')]))   # printed by pybullet itself as it loads, before any argument is read
 
 
 def free_port() -> int:
@@ -156,7 +159,7 @@ def piperack(tmp_path: Path, template: list[str]) -> tuple[subprocess.CompletedP
     work = tmp_path / 'work'
     work.mkdir()
     proc = subprocess.run([sys.executable, '-m', 'piperack.cli.main', *(a.format(**given) for a in template)],
-                          cwd=work, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+                          cwd=work, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL, env=ENV)
     work.rmdir()   # fails if the command left anything in its working directory
     assert tree(tmp_path) == before
     return proc, [line for line in proc.stderr.splitlines() if line.strip() and not line.startswith(BANNER)], given

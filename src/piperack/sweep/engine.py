@@ -85,8 +85,9 @@ def local_cluster(workers: int) -> LocalCluster:
 
 
 def scheduler_client(address: str) -> Client:
-    """A client of the Dask scheduler at ``address``; ConfigError naming ``--address`` when no scheduler
-    answers there.  A closed port is refused at once: a Client alone retries for its whole timeout."""
+    """A client of the Dask scheduler at ``address``; ConfigError naming ``--address`` when the address is
+    not one, nothing listens there (refused at once: a Client alone retries for its whole timeout) or the
+    Client fails within its timeout.  A port that accepts and never answers keeps the Client waiting."""
     try:
         host, port = get_address_host_port(address)
         socket.create_connection((host, port), timeout=5.0).close()
