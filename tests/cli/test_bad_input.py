@@ -22,10 +22,10 @@ BAG = ROOT / 'bags' / 'samples' / 'case2_excerpt'
 CASE1 = resources.config_path('case1_stabilization.yaml')
 SPEC = resources.config_path('sweeps/case1_region.yaml')
 DEPLOYMENT = resources.config_path('deployment_netns.yaml')
-BANNER = 'pybullet build time:'
+BANNER = 'pybullet build time:'   # printed by pybullet itself as it loads, before any argument is read
 # This tree's piperack, whatever is installed and whatever relative PYTHONPATH the session has (the
 # command runs in another working directory).
-ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / 'src'), os.environ.get('PYTHONPATH', '')]))   # printed by pybullet itself as it loads, before any argument is read
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / 'src'), os.environ.get('PYTHONPATH', '')]))
 
 
 def free_port() -> int:
