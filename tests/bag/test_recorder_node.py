@@ -85,6 +85,12 @@ def bag_counts(bag: Path, viewer: bool = False) -> Counter:
     return counts
 
 
+def parameter_events(bag: Path) -> list:
+    with AnyReader([bag]) as reader:
+        connections = [c for c in reader.connections if c.topic == '/parameter_events']
+        return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections)] if connections else []
+
+
 def custom_data(bag: Path) -> dict:
     return yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['custom_data']
 
@@ -98,11 +104,17 @@ def test_records_every_message_at_contract_rates(procs, mcap_counts):
     time.sleep(0.5)
     recorder.send_signal(signal.SIGINT)
     assert recorder.wait(timeout=15) == 0, procs.log('recorder')
-    assert bag_counts(bag) == Counter(sent['counts'])
+    counts = bag_counts(bag)
+    # The publisher's declarations at its start (rcl's /parameter_events, volatile) are in the bag only
+    # when the recorder had matched it already: a discovery race, so they are checked apart.
+    events = counts.pop('/parameter_events', 0)
+    assert counts == Counter(sent['counts'])
+    assert events == len(parameter_events(bag)) and all(
+        e.node == '/synthetic_publisher' and not e.changed_parameters for e in parameter_events(bag))
     assert custom_data(bag)['messages_lost'] == '0'
     assert json.loads(custom_data(bag)['sequence_gaps']) == {}
     raw_counts = mcap_counts(bag / 'bag.mcap')
-    assert raw_counts - Counter({t: raw_counts[t] for t in ('/diagnostics', *VIEWER)}) == \
+    assert raw_counts - Counter({t: raw_counts[t] for t in ('/diagnostics', '/parameter_events', *VIEWER)}) == \
         Counter(sent['counts']) - Counter({'/diagnostics': sent['counts']['/diagnostics']})
     viewer = bag_counts(bag, viewer=True)
     assert viewer['/tf'] == sent['counts']['/joint_states']

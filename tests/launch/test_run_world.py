@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from piperack import interface, resources
+from piperack.bag.viewer import viewer_stream
 from piperack.core.params import load_description
 from piperack.launch.feasibility import write_run_world
 from piperack.launch.prepare import RunOptions, prepare
@@ -47,6 +48,9 @@ def test_a_copied_config_with_a_changed_rack_runs_that_rack_in_the_plant(copied_
         assert list(pipe[1:]) == pytest.approx(MOVED, abs=1e-6)   # PyBullet: float32
         assert list(plant.description.rack.inspected.center) == MOVED
         assert plant.model.urdf_path == world.robot_urdf
+    # The viewers (recorder, Foxglove) draw the run's rack and robot too, not the package's.
+    stream = viewer_stream(world_dir=run['world_dir'])
+    assert list(stream.rack.inspected.center) == MOVED and stream.frames.urdf_path == world.robot_urdf
     assert {path: path.read_text() for path in committed} == committed
 
 

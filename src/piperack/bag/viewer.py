@@ -25,10 +25,12 @@ LATCHED_QOS = qos_profile(history=1, depth=1, reliability=1, durability=1)
 STREAM_QOS = qos_profile(history=1, depth=10, reliability=1, durability=2)
 
 
-def viewer_stream(urdf: str | Path | None = None) -> scene.ViewerStream:
-    """The stream of the plant's robot (its URDF, or ``urdf``) and rack (config/robot.yaml)."""
+def viewer_stream(urdf: str | Path | None = None, world_dir: str | Path = '') -> scene.ViewerStream:
+    """The stream of the plant's robot and rack: those of the run's world (``run.world_dir``, the files
+    the plant loads; '' the package's config/robot.yaml and urdf/), the robot's URDF ``urdf`` if given."""
     from piperack import resources
-    return scene.ViewerStream(RobotFrames(urdf), load_description(resources.config_path('robot.yaml')).rack)
+    world = resources.world_files(world_dir)
+    return scene.ViewerStream(RobotFrames(urdf or world.robot_urdf), load_description(world.description).rack)
 
 
 class BagViewer:

@@ -5,7 +5,8 @@ Parameters (ROS 2, ``foxglove_node: ros__parameters``):
   error (exit status 2) naming it.
   ``address`` (str, ``127.0.0.1``): the interface to listen on (``0.0.0.0`` for another computer).
   ``rate_hz`` (float, 30): at most this many updates per second of wall time per channel.
-  ``urdf`` (str): the robot's URDF (default: the one the plant loads).
+  ``urdf`` (str): the robot's URDF (default: the one the plant loads, of the run's world ``run.world_dir``,
+  whose rack it draws too).
   ``allow_parameters`` (bool, false): offer the control nodes' ROS 2 parameters to the clients (the
   protocol's ``parameters`` capability: Foxglove's Parameters panel; ``piperack run --foxglove
   --allow-parameters``, ``piperack foxglove --allow-parameters``), piperack.nodes.parameter_bridge.
@@ -128,7 +129,7 @@ class FoxgloveNode(PiperackNode):
         if not rate > 0.0:
             raise ConfigError(f'{common.params_file()}: {NAME}.rate_hz: must be > 0, got {rate}')
         self.reception_batch_s = 1.0 / rate
-        self.stream = viewer_stream(params.get('urdf') or None)
+        self.stream = viewer_stream(params.get('urdf') or None, params.get('run.world_dir', ''))
         self._read_joints = mx.JointStateReader()
         allow = params.get('allow_parameters', False)
         if not isinstance(allow, bool):

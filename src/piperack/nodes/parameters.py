@@ -90,7 +90,7 @@ class ParameterGuard:
             if live.is_live(self.name, change.name) or live.follows(self.name, change.name):
                 self.schedule.append(change)
         self.schedule.sort(key=lambda c: c.t)
-        if any(live.follows(self.name, n) for n in overrides):
+        if any(live.follows(self.name, n) for n in values):
             node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
 
     # -- declaration -------------------------------------------------------------------------------

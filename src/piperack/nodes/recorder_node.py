@@ -11,7 +11,8 @@ Parameters (ROS 2, ``recorder_node: ros__parameters``):
   ``scenario``, ``overrides`` (JSON text), ``seed``: the run's identity, stored in the bag's custom data.
   ``viewer`` (bool, true): also write what a 3D viewer needs (``robot_description``, ``tf_static``, ``tf``,
   ``rack/markers``, ``rack/probe_force``: piperack.bag.viewer), made from the recorded joint states,
-  odometry, wrench and path; ``urdf`` (str): the robot's URDF for it (default: the one the plant loads).
+  odometry, wrench and path; ``urdf`` (str): the robot's URDF for it (default: the one the plant loads,
+  of the run's world ``run.world_dir``, whose rack it draws too).
 
 Subscriptions are ``raw=True`` (CDR bytes, no deserialisation) with the QoS the publishers offer
 (transient-local when every publisher is, so latched plans are caught; best-effort when any
@@ -77,8 +78,8 @@ class RecorderNode(PiperackNode):
         if 'overrides' in params:
             custom['overrides'] = json.dumps(json.loads(str(params['overrides'])))
         self.recorder = BagRecorder(bag_path, custom_data=custom)
-        self.viewer = (BagViewer(self.recorder, viewer_stream(params.get('urdf') or None), self.get_namespace())
-                       if params.get('viewer', True) else None)
+        stream = viewer_stream(params.get('urdf') or None, params.get('run.world_dir', ''))
+        self.viewer = BagViewer(self.recorder, stream, self.get_namespace()) if params.get('viewer', True) else None
         self.viewer_error = ''
         self.lost = 0
         self.gaps = SequenceGaps()
