@@ -206,6 +206,7 @@ def test_a_scheduled_change_gives_bit_identical_summaries(tmp_path):
         assert run.returncode == 0, run.stdout + run.stderr
     first, second = (behaviour(r.summary) for r in runs)
     assert first == second
+    assert '[plant_node] OK: parameter plant.noise.theta: 0 -> 0.02 at t=0.500 s' in runs[0].stdout   # as it happens
     assert [(c['t'], c['node'], c['name'], c['new']) for c in first['parameter_changes']] == [
         (0.5, interface.PLANT, 'plant.noise.theta', '0.02'),
         (1.0, interface.ARM, 'mpc.wheel_torque_limit', '0.7'), (1.0, interface.MPC, 'mpc.wheel_torque_limit', '0.7'),

@@ -21,6 +21,7 @@ import rclpy
 from piperack import interface
 from piperack.core.config import refusal_reason
 from piperack.interface import RunParams
+from piperack.launch.monitor import APPLIED_T
 from piperack.launch.restart import RESTART_LIMIT, Restarter
 from piperack.launch.supervisor import Supervisor, describe_exit
 from piperack.nodes.common import EXIT_CONFIG_ERROR
@@ -157,8 +158,9 @@ def check_alive(supervisor, monitor, restarter: Restarter | None = None) -> None
 
 
 def print_events(monitor, say) -> None:
+    """Every WARN and ERROR on /diagnostics since the last call, and every parameter change applied."""
     for ev in monitor.take_events():
-        if ev.level != 'OK':
+        if ev.level != 'OK' or APPLIED_T in ev.values:
             say(f'[{ev.node}] {ev.level}: {ev.message}')
 
 
