@@ -6,6 +6,7 @@ import json
 import pytest
 from rosbags.highlevel import AnyReader
 
+from piperack import interface
 from piperack.bag.analyze import bag_metrics, read_bag
 
 from system_helpers import piperack_run, scenario
@@ -31,8 +32,13 @@ def test_namespace_moves_every_topic_and_keeps_the_summary(tmp_path):
     (bag,) = [p for p in (tmp_path / 'bags').iterdir() if p.is_dir()]
     with AnyReader([bag]) as reader:
         topics = {c.topic for c in reader.connections}
+        events = [c for c in reader.connections if c.topic == interface.PARAMETER_EVENTS]
+        event_nodes = {reader.deserialize(raw, c.msgtype).node for c, _, raw in reader.messages(events)} \
+            if events else set()
     assert '/robot1/joint_states' in topics and '/robot1/plant/truth' in topics and '/robot1/clock' in topics
-    assert all(t.startswith('/robot1/') for t in topics), sorted(topics)
+    # rcl's /parameter_events is absolute in every namespace: only the events of the run's nodes are kept.
+    assert all(t.startswith('/robot1/') for t in topics - {interface.PARAMETER_EVENTS}), sorted(topics)
+    assert all(n.startswith('/robot1/') for n in event_nodes), event_nodes
     a, b = _summary(tmp_path / 'plain'), _summary(tmp_path / 'spaced')
     differing = {k for k in a.keys() | b.keys() if k not in RUN_SPECIFIC and a.get(k) != b.get(k)}
     assert not differing, {k: (a.get(k), b.get(k)) for k in differing}
