@@ -139,9 +139,9 @@ def test_case1_fixed_and_bad_values_refused_and_the_wheel_limit_lowered_live(tmp
         assert client.set(interface.MPC, 'mpc.wheel_torque_limit', 0.8).successful
         seen['after'] = client.sim_s
         assert client.get(interface.MPC, 'mpc.wheel_torque_limit') == 0.8
-        assert client.sim_s < 12.0, 'the run went on too far for the change to be seen'
+        assert client.sim_s < 8.0, 'the run went on too far for the change to be seen'
 
-    run = _run_with_client(CASE1_SLOT, tmp_path / 'run', scenario('case1_stabilization.yaml'), '--duration', '15',
+    run = _run_with_client(CASE1_SLOT, tmp_path / 'run', scenario('case1_stabilization.yaml'), '--duration', '10',
                            act=act)
     assert run.returncode == 0, run.stdout + run.stderr
     changes = run.summary['parameter_changes']
@@ -159,27 +159,27 @@ def test_case1_fixed_and_bad_values_refused_and_the_wheel_limit_lowered_live(tmp
 
 
 def test_case2_force_plateau_raised_live_is_ramped_tracked_recorded(tmp_path):
-    """The 6 N plateau held from 18 s (ramps at 13 and 16 s, the 9 N one late) raised to 7 N at t >= 18.5 s."""
+    """The 6 N plateau held from 17 s (ramps at 13 and 15 s, the 9 N one late) raised to 7 N at t >= 17.5 s."""
     seen: dict[str, float] = {}
 
     def act(client: ParameterClient) -> None:
-        client.wait_sim(18.5)
+        client.wait_sim(17.5)
         seen['at'] = client.sim_s
         assert client.set(interface.ARM, 'scenario.force_reference.levels_N', [3.0, 7.0, 9.0]).successful
-        assert client.sim_s < 24.0, 'the run went past the plateau before the set was answered'
+        assert client.sim_s < 21.0, 'the run went past the plateau before the set was answered'
         _assert_refused(client, interface.ARM, 'arm_reference.contact_s', 2.0, 'fixed at start')
         _assert_refused(client, interface.ARM, 'scenario.force_reference.levels_N', [3.0, 7.0], 'expected 3 values')
         _assert_refused(client, interface.ARM, 'scenario.force_reference.levels_N', [3.0, 13.0, 9.0], 'is outside')
 
-    run = _run_with_client(CASE2_SLOT, tmp_path / 'run', scenario('case2_inspection.yaml'), '--duration', '28',
-                           '--set', 'scenario.force_reference.ramp_start_s=[13.0,16.0,40.0]',
+    run = _run_with_client(CASE2_SLOT, tmp_path / 'run', scenario('case2_inspection.yaml'), '--duration', '24',
+                           '--set', 'scenario.force_reference.ramp_start_s=[13.0,15.0,40.0]',
                            '--bag-dir', str(tmp_path / 'bags'), act=act)
     assert run.returncode == 0, run.stdout + run.stderr
     s = run.summary
     (change,) = s['parameter_changes']
     assert (change['node'], change['name'], change['old'], change['new']) == (
         interface.ARM, 'scenario.force_reference.levels_N', '[3, 6, 9]', '[3, 7, 9]')
-    assert seen['at'] - 0.05 <= change['t'] <= 24.0
+    assert seen['at'] - 0.05 <= change['t'] <= 21.0
     arm = run.series['arm']
     f_des = arm['f_des_N']
     assert np.max(np.abs(np.diff(f_des))) < 0.03          # ramped (1.9 N/s at most), never a step
