@@ -28,6 +28,10 @@ pytest_configure below): UDP on loopback only, unicast discovery, and a short an
 Fast DDS's defaults a participant that joins after another sees it only at that one's next
 announcement, up to 3 s later; docs/SYSTEM.md, "Start-up").
 
+Whole-arm references: the session's runs share one directory (``PIPERACK_REFERENCE_CACHE``, made by
+pytest_configure below; piperack.runtime.reference_cache), so the reference of a scenario's inputs is
+computed by the first run of the session that needs it and loaded, bit-identical, by every later one.
+
 Numeric kernels: the pins of piperack.numerics are set in os.environ as this file loads, before NumPy,
 so the tests' in-process chains and sweeps compute with the kernels of the runs they are compared with.
 
@@ -70,9 +74,14 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 def pytest_configure(config: pytest.Config) -> None:
     from piperack.runtime.dds import local_dds_environment
+    from piperack.runtime.reference_cache import SHARED_CACHE_ENV
     workdir = Path(tempfile.mkdtemp(prefix='piperack-tests-dds-'))
     config.add_cleanup(lambda: shutil.rmtree(workdir, ignore_errors=True))
     os.environ.update(local_dds_environment(workdir))
+    if not os.environ.get(SHARED_CACHE_ENV):   # an xdist worker has its controller's (inherited)
+        references = Path(tempfile.mkdtemp(prefix='piperack-tests-references-'))
+        config.add_cleanup(lambda: shutil.rmtree(references, ignore_errors=True))
+        os.environ[SHARED_CACHE_ENV] = str(references)
 
 
 def _relative(item: pytest.Item) -> str:

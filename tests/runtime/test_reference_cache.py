@@ -74,6 +74,7 @@ def test_the_key_changes_with_every_input():
 
 
 def test_arm_reference_computes_once_then_loads(tmp_path, monkeypatch):
+    monkeypatch.delenv(rc.SHARED_CACHE_ENV, raising=False)
     calls = []
 
     def posture(*args):
@@ -93,3 +94,32 @@ def test_arm_reference_computes_once_then_loads(tmp_path, monkeypatch):
     _, cached = rc.arm_reference(None, *inputs)
     assert not cached and len(calls) == 3
 
+
+
+def test_runs_sharing_a_directory_compute_a_reference_once(tmp_path, monkeypatch):
+    """A second run (its own cache file) with the same inputs takes the reference from the shared
+    directory, bit-identical, and leaves it in its own cache file; other inputs are computed."""
+    calls = []
+
+    def posture(*args):
+        calls.append(args)
+        return fake_reference(len(calls))
+    monkeypatch.setattr(rc, 'plan_posture', posture)
+    monkeypatch.setenv(rc.SHARED_CACHE_ENV, str(tmp_path / 'shared'))
+    desc = load_description(resources.config_path('robot.yaml'))
+    inputs = (load_robot_model(), desc.robot.rover, desc.rack, Plan(), -0.1745, np.zeros(21), ArmReferenceParams(),
+              AvoidanceParams())
+    first, cached = rc.arm_reference(tmp_path / 'run1.npz', *inputs)
+    assert not cached and len(calls) == 1
+    again, cached = rc.arm_reference(tmp_path / 'run2.npz', *inputs)
+    assert cached and len(calls) == 1
+    for f in dataclasses.fields(ArmReference):
+        a, b = getattr(first, f.name), getattr(again, f.name)
+        if f.name == 'rover_pose':
+            a, b = a.homogeneous, b.homogeneous
+        assert np.asarray(a).tobytes() == np.asarray(b).tobytes(), f.name
+    key = rc.reference_key(inputs[0].urdf_path.read_text(), *inputs[1:])
+    assert rc.load_reference(tmp_path / 'run2.npz', key) is not None
+    assert [p.name for p in (tmp_path / 'shared').iterdir()] == [f'{key}.npz']
+    _, cached = rc.arm_reference(None, *inputs[:5], np.full(21, 0.1), *inputs[6:])
+    assert not cached and len(calls) == 2

@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,6 +74,14 @@ def piperack_run(scenario_path: Path, run_dir: Path, slot: int, *args: str, time
     proc = subprocess.run(command(scenario_path, run_dir, slot, *args), capture_output=True, text=True,
                           timeout=timeout, cwd=ROOT)
     return Run(proc.returncode, proc.stdout, proc.stderr, run_dir)
+
+
+def piperack_runs(runs: list[tuple], timeout: float = 400.0) -> list[Run]:
+    """Several `piperack run`s at once, each ``(scenario, run dir, slot, *arguments)`` in the domain of its
+    own slot: a lockstep run's steps pass one at a time along its chain of processes, which leaves a
+    core idle much of the time, so the runs of one test go together."""
+    with ThreadPoolExecutor(len(runs)) as pool:
+        return list(pool.map(lambda r: piperack_run(*r, timeout=timeout), runs))
 
 
 # summary.json entries measured on the wall clock or the CPU, or naming the run's directory: they differ

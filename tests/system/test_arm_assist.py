@@ -1,7 +1,7 @@
 """Arm assist, the paper's central claim, in the physics plant with real processes: with the wheels
 limited so that they cannot hold the rover against the probe's 9 N on pipe 2 (config/arm_assist.yaml),
-the run falls with F_p disabled (--set mpc.use_arm_force=false) and is held with it enabled.  Each run
-once (module fixtures), read by its claims and by the regression test of its summary."""
+the run falls with F_p disabled (--set mpc.use_arm_force=false) and is held with it enabled.  The two runs
+go once and together (module fixture), each read by its claims and by the regression test of its summary."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +9,7 @@ import pytest
 
 from piperack.core import config
 
-from system_helpers import piperack_run, scenario, summary_differences
+from system_helpers import piperack_runs, scenario, summary_differences
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -30,16 +30,23 @@ def test_arm_assist_is_case2_nominal_but_for_the_marked_values():
 
 
 @pytest.fixture(scope='module')
-def without_arm_force(tmp_path_factory):
-    run = piperack_run(scenario('arm_assist.yaml'), tmp_path_factory.mktemp('without') / 'run', 3,
-                       '--set', 'mpc.use_arm_force=false')
+def runs(tmp_path_factory):
+    """The run without F_p and the run with it, at once (slots 3 and 4)."""
+    return piperack_runs([(scenario('arm_assist.yaml'), tmp_path_factory.mktemp('without') / 'run', 3,
+                           '--set', 'mpc.use_arm_force=false'),
+                          (scenario('arm_assist.yaml'), tmp_path_factory.mktemp('with') / 'run', 4)])
+
+
+@pytest.fixture(scope='module')
+def without_arm_force(runs):
+    run = runs[0]
     assert run.returncode == 0, run.stdout + run.stderr
     return run
 
 
 @pytest.fixture(scope='module')
-def with_arm_force(tmp_path_factory):
-    run = piperack_run(scenario('arm_assist.yaml'), tmp_path_factory.mktemp('with') / 'run', 4)
+def with_arm_force(runs):
+    run = runs[1]
     assert run.returncode == 0, run.stdout + run.stderr
     return run
 

@@ -9,6 +9,10 @@ the controller takes the file only when its own inputs are those the launcher us
 computes the reference itself.  The file holds every array and number of the
 :class:`~piperack.core.arm_reference.ArmReference` as float64: a loaded reference is bit-identical to a
 computed one (docs/SYSTEM.md).
+
+Runs that share a directory named by ``PIPERACK_REFERENCE_CACHE`` (the test suite's sessions, repeated
+runs of one scenario) also keep each reference there as ``<key>.npz``: a later run with the same inputs
+takes it from there instead of computing it again (and copies it into its own cache file).
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ from piperack.core.params import RackParams, RoverParams
 from piperack.core.trajectory import TrajectorySample
 
 KEY_FIELD = 'key'
+SHARED_CACHE_ENV = 'PIPERACK_REFERENCE_CACHE'   # a directory shared by runs (unset or empty: none)
 _POSE_FIELDS = frozenset({'rover_pose'})
 
 
@@ -94,13 +99,29 @@ def arm_reference(cache: Path | None, model: RobotModel, rover: RoverParams, rac
                   plan: SampledPlan, initial_theta: float, q0: np.ndarray, params: ArmReferenceParams,
                   avoidance: AvoidanceParams) -> tuple[ArmReference, bool]:
     """plan_posture's reference of the plan from q0 [rad] and theta_0 [rad], and whether it came from
-    ``cache`` (None: no cache); a computed one is written there.  Raises ArmReferenceError when the plan
-    cannot be followed."""
+    ``cache`` (None: no cache) or the shared directory (``PIPERACK_REFERENCE_CACHE``); a computed one is
+    written to both.  Raises ArmReferenceError when the plan cannot be followed."""
     key = reference_key(model.urdf_path.read_text(), rover, rack, plan, initial_theta, q0, params, avoidance)
     cached = load_reference(cache, key) if cache is not None else None
     if cached is not None:
         return cached, True
+    shared = shared_cache_file(key)
+    cached = load_reference(shared, key) if shared is not None else None
+    if cached is not None:
+        if cache is not None:
+            save_reference(cache, key, cached)
+        return cached, True
     reference = plan_posture(model, rover, rack, plan, initial_theta, q0, params, avoidance)
-    if cache is not None:
-        save_reference(cache, key, reference)
+    for path in (cache, shared):
+        if path is not None:
+            save_reference(path, key, reference)
     return reference, False
+
+
+def shared_cache_file(key: str) -> Path | None:
+    """The file of ``key`` in the directory ``PIPERACK_REFERENCE_CACHE`` names (None when unset)."""
+    directory = os.environ.get(SHARED_CACHE_ENV, '')
+    if not directory:
+        return None
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    return Path(directory) / f'{key}.npz'
