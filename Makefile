@@ -21,13 +21,16 @@ run: setup
 # Two sessions (tests/conftest.py): every test not marked exclusive on PYTEST_WORKERS workers
 # (pytest-xdist), then the exclusive ones (realtime runs, runs under a CPU hog) alone on the machine.
 # Each session alone may select nothing (exit 5, e.g. PYTEST_ARGS=tests/core); both together may not.
+# The exclusive session takes the parallel session's Case-1 run (PIPERACK_CASE1_REFERENCE, tests/conftest.py)
+# as its undisturbed reference instead of running it again.
 # Lint runs beside the parallel session (its output shown once that session ends; a lint failure stops
 # `make test` before the exclusive session, which has the machine alone): mypy is one core for 10-15 s,
 # which the parallel session, waiting on DDS and processes starting, leaves partly idle.
 PYTEST_WORKERS ?= 2
 # The wall time of lint and both sessions (set-up excluded) is printed at the end, pass or fail.
 test: setup
-	@start=$$(date +%s); lint_out=$$(mktemp); \
+	@start=$$(date +%s); lint_out=$$(mktemp); shared=$$(mktemp -d); \
+	export PIPERACK_CASE1_REFERENCE=$$shared/case1; \
 	( ( $(LINT) ) >$$lint_out 2>&1 & lint=$$!; \
 	  $(PY) -m pytest -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder -m "not exclusive" $(PYTEST_ARGS); \
 	  rc1=$$?; wait $$lint; rc0=$$?; cat $$lint_out; rm -f $$lint_out; \
@@ -36,7 +39,7 @@ test: setup
 	  $(PY) -m pytest -m exclusive $(PYTEST_ARGS); rc2=$$?; \
 	  if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi; \
 	  if [ $$rc1 -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi ); \
-	rc=$$?; echo "make test: $$(( $$(date +%s) - start )) s of wall time (lint and tests, set-up excluded), exit $$rc"; \
+	rc=$$?; rm -rf $$shared; echo "make test: $$(( $$(date +%s) - start )) s of wall time (lint and tests, set-up excluded), exit $$rc"; \
 	exit $$rc
 
 # The inner loop: unit tests only (no ROS processes, nothing slow).

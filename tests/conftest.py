@@ -130,13 +130,27 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     items.sort(key=_rank)  # stable: collection order within a rank
 
 
+# A run directory for the session fixture case1_reference, shared by the sessions of one `make test`
+# (unset: each session runs its own): the first session's run is kept there with its output, and the
+# exclusive session reads it instead of running the same lockstep run again.
+CASE1_REFERENCE_ENV = 'PIPERACK_CASE1_REFERENCE'
+_OUTPUT = ('stdout.txt', 'stderr.txt')
+
+
 @pytest.fixture(scope='session')
 def case1_reference(tmp_path_factory):
     """Case 1 (config/case1_stabilization.yaml) as it is, lockstep, every node its own process: the claims of
     tests/system/test_case1.py and the undisturbed reference of the fault suite (system test slot 1)."""
     import sys
     sys.path.insert(0, str(TESTS / 'system'))
-    from system_helpers import piperack_run, scenario
-    run = piperack_run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('case1'), slot=1)
+    from system_helpers import Run, piperack_run, scenario
+    shared = os.environ.get(CASE1_REFERENCE_ENV, '')
+    run_dir = Path(shared) if shared else tmp_path_factory.mktemp('case1')
+    if shared and all((run_dir / name).is_file() for name in _OUTPUT):   # written after the run passed
+        return Run(0, *((run_dir / name).read_text() for name in _OUTPUT), run_dir)
+    run = piperack_run(scenario('case1_stabilization.yaml'), run_dir, slot=1)
     assert run.returncode == 0, run.stdout + run.stderr
+    if shared:
+        for name, text in zip(_OUTPUT, (run.stdout, run.stderr)):
+            (run_dir / name).write_text(text)
     return run

@@ -28,7 +28,8 @@ def cpu_hog():
 
 def test_lockstep_results_do_not_depend_on_load(tmp_path, reliability, clean_case1, cpu_hog):
     """First in the module: the reference (a session fixture, set up before the module's hog) is run
-    undisturbed where the session has not run it yet (`make test`'s exclusive session)."""
+    without the hog: by this session where it has not run it yet, or taken from `make test`'s parallel
+    session (tests/conftest.py, PIPERACK_CASE1_REFERENCE)."""
     result = run(CASE1, tmp_path / 'run', 2, '--duration', '2')
     loaded, clean = result.series, clean_case1.series
     n = len(loaded['truth']['t'])   # the whole 2 s, against the same steps of the (longer) reference

@@ -21,8 +21,9 @@ from scheduling_helpers import no_rtprio, unprivileged, wait_until  # noqa: E402
 
 from system_helpers import ROOT, command, scenario  # noqa: E402   (tests/launch/conftest.py)
 
-# exclusive: realtime runs and a spinning real-time process must not share the machine with other tests.
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.exclusive]
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# exclusive: realtime runs and a spinning real-time process must not share the machine with other tests
+# (the lockstep run below claims nothing of the machine: it runs in the parallel session).
 PRIVILEGED = scheduling.may_raise_priority()
 NOT_GRANTED = 'REAL-TIME SCHEDULING NOT GRANTED'
 
@@ -37,6 +38,7 @@ def summary(run_dir: Path) -> dict:
     return json.loads((run_dir / 'summary.json').read_text())
 
 
+@pytest.mark.exclusive
 @pytest.mark.skipif(not PRIVILEGED, reason='real-time policies need CAP_SYS_NICE here')
 def test_a_realtime_run_schedules_the_control_path_fifo_and_records_it(tmp_path):
     proc = realtime_run(tmp_path / 'run', 26)
@@ -51,12 +53,13 @@ def test_a_realtime_run_schedules_the_control_path_fifo_and_records_it(tmp_path)
 
 
 def test_a_lockstep_run_asks_for_no_scheduling(tmp_path):
-    proc = subprocess.run(command(scenario('case1_stabilization.yaml'), tmp_path / 'run', 26, '--duration', '0.2'),
+    proc = subprocess.run(command(scenario('case1_stabilization.yaml'), tmp_path / 'run', 11, '--duration', '0.2'),
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert 'scheduling' not in summary(tmp_path / 'run')
 
 
+@pytest.mark.exclusive
 def test_without_the_privilege_one_line_says_so_and_the_run_completes_best_effort(tmp_path):
     """A user without rtprio (here: no CAP_SYS_NICE, RLIMIT_RTPRIO 0, as in a container without
     --cap-add=sys_nice): one line before the start, the run completes, the summary says what was not
@@ -76,6 +79,7 @@ def test_without_the_privilege_one_line_says_so_and_the_run_completes_best_effor
     assert 'EACCES' in s['scheduling']['piperack_launcher']['scheduling_refused']
 
 
+@pytest.mark.exclusive
 @pytest.mark.skipif(not PRIVILEGED, reason='real-time policies need CAP_SYS_NICE here')
 def test_the_launcher_stops_a_control_path_node_spinning_at_real_time_priority(tmp_path):
     """The node is demoted at its RLIMIT_RTTIME (it reports the overrun), and the launcher's stop ends it."""

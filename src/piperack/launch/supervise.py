@@ -164,7 +164,10 @@ def print_events(monitor, say) -> None:
 
 def follow(monitor, supervisor, params: RunParams, options, interrupted, say, restarter,
             on_stepping: Callable[[], object]) -> None:
-    """Until the plant says the scenario finished; ``on_stepping()`` once sim time runs."""
+    """Until the plant says the scenario finished; ``on_stepping()`` once sim time runs.  Sim time that
+    stops advancing fails the run; at 0 s it waits ``startup_timeout_s`` longer: there the plant waits for
+    the controllers' first commands up to that bound (their first step builds what they hold, seconds of
+    CPU on a loaded machine) and fails itself after it."""
     stall_limit = 3.0 * params.lockstep_timeout_s + 10.0
     last_ns, last_change = None, time.monotonic()
     while monitor.finished is None:
@@ -178,8 +181,8 @@ def follow(monitor, supervisor, params: RunParams, options, interrupted, say, re
         sim_ns = monitor.sim_ns
         if sim_ns != last_ns:
             last_ns, last_change = sim_ns, now
-        elif sim_ns is not None and now - last_change > stall_limit:
-            raise RunFailed(f'sim time stalled at {sim_ns / 1e9:.2f} s for {stall_limit:.0f} s of wall time')
+        elif sim_ns is not None and now - last_change > stall_limit + (sim_ns == 0) * params.startup_timeout_s:
+            raise RunFailed(f'sim time stalled at {sim_ns / 1e9:.2f} s for {now - last_change:.0f} s of wall time')
         if options.progress is not None and sim_ns is not None:
             wall = (monitor.last_clock_wall or now) - (monitor.first_clock_wall or now)
             options.progress(sim_ns / 1e9, params.duration, sim_ns / 1e9 / wall if wall > 0 else None)
