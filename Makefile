@@ -24,8 +24,8 @@ run: setup
 # The exclusive session takes the parallel session's Case-1 run (PIPERACK_CASE1_REFERENCE, tests/conftest.py)
 # as its undisturbed reference instead of running it again.
 # Lint runs beside the parallel session (its output shown once that session ends; a lint failure stops
-# `make test` before the exclusive session, which has the machine alone): mypy is one core for 10-15 s,
-# which the parallel session, waiting on DDS and processes starting, leaves partly idle.
+# `make test` before the exclusive session, which has the machine alone): mypy's 10-15 s on one core no
+# longer come before the tests.
 PYTEST_WORKERS ?= 2
 # The wall time of lint and both sessions (set-up excluded) is printed at the end, pass or fail.
 test: setup
