@@ -181,7 +181,7 @@ def follow(monitor, supervisor, params: RunParams, options, interrupted, say, re
         sim_ns = monitor.sim_ns
         if sim_ns != last_ns:
             last_ns, last_change = sim_ns, now
-        elif sim_ns is not None and now - last_change > stall_limit + (sim_ns == 0) * params.startup_timeout_s:
+        elif sim_ns is not None and now - last_change > stall_limit + (params.startup_timeout_s if sim_ns == 0 else 0):
             raise RunFailed(f'sim time stalled at {sim_ns / 1e9:.2f} s for {now - last_change:.0f} s of wall time')
         if options.progress is not None and sim_ns is not None:
             wall = (monitor.last_clock_wall or now) - (monitor.first_clock_wall or now)
