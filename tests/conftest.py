@@ -28,6 +28,10 @@ pytest_configure below): UDP on loopback only, unicast discovery, and a short an
 Fast DDS's defaults a participant that joins after another sees it only at that one's next
 announcement, up to 3 s later; docs/SYSTEM.md, "Start-up").
 
+Whole-arm references: the session's runs share one directory (``PIPERACK_REFERENCE_CACHE``, made by
+pytest_configure below; piperack.runtime.reference_cache), so the reference of a scenario's inputs is
+computed by the first run of the session that needs it and loaded, bit-identical, by every later one.
+
 Numeric kernels: the pins of piperack.numerics are set in os.environ as this file loads, before NumPy,
 so the tests' in-process chains and sweeps compute with the kernels of the runs they are compared with.
 
@@ -70,9 +74,14 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 def pytest_configure(config: pytest.Config) -> None:
     from piperack.runtime.dds import local_dds_environment
+    from piperack.runtime.reference_cache import SHARED_CACHE_ENV
     workdir = Path(tempfile.mkdtemp(prefix='piperack-tests-dds-'))
     config.add_cleanup(lambda: shutil.rmtree(workdir, ignore_errors=True))
     os.environ.update(local_dds_environment(workdir))
+    if not os.environ.get(SHARED_CACHE_ENV):   # an xdist worker has its controller's (inherited)
+        references = Path(tempfile.mkdtemp(prefix='piperack-tests-references-'))
+        config.add_cleanup(lambda: shutil.rmtree(references, ignore_errors=True))
+        os.environ[SHARED_CACHE_ENV] = str(references)
 
 
 def _relative(item: pytest.Item) -> str:
@@ -121,13 +130,27 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     items.sort(key=_rank)  # stable: collection order within a rank
 
 
+# A run directory for the session fixture case1_reference, shared by the sessions of one `make test`
+# (unset: each session runs its own): the first session's run is kept there with its output, and the
+# exclusive session reads it instead of running the same lockstep run again.
+CASE1_REFERENCE_ENV = 'PIPERACK_CASE1_REFERENCE'
+_OUTPUT = ('stdout.txt', 'stderr.txt')
+
+
 @pytest.fixture(scope='session')
 def case1_reference(tmp_path_factory):
     """Case 1 (config/case1_stabilization.yaml) as it is, lockstep, every node its own process: the claims of
     tests/system/test_case1.py and the undisturbed reference of the fault suite (system test slot 1)."""
     import sys
     sys.path.insert(0, str(TESTS / 'system'))
-    from system_helpers import piperack_run, scenario
-    run = piperack_run(scenario('case1_stabilization.yaml'), tmp_path_factory.mktemp('case1'), slot=1)
+    from system_helpers import Run, piperack_run, scenario
+    shared = os.environ.get(CASE1_REFERENCE_ENV, '')
+    run_dir = Path(shared) if shared else tmp_path_factory.mktemp('case1')
+    if shared and all((run_dir / name).is_file() for name in _OUTPUT):   # written after the run passed
+        return Run(0, *((run_dir / name).read_text() for name in _OUTPUT), run_dir)
+    run = piperack_run(scenario('case1_stabilization.yaml'), run_dir, slot=1)
     assert run.returncode == 0, run.stdout + run.stderr
+    if shared:
+        for name, text in zip(_OUTPUT, (run.stdout, run.stderr)):
+            (run_dir / name).write_text(text)
     return run
