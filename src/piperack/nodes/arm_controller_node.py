@@ -243,7 +243,7 @@ class ArmControllerNode(common.PiperackNode):
                                         self.params.avoidance)
         self.controller.set_posture_reference(posture)
         self.posture = posture
-        self.diagnostics.report('OK', 'whole-arm reference ' + ('loaded (the launcher\'s)' if cached else 'built'),
+        self.diagnostics.report('OK', 'whole-arm reference ' + ('loaded (the run\'s cache)' if cached else 'built'),
                                 build_s=f'{time.perf_counter() - t0:.2f}',
                                 min_pipe_clearance_m=f'{posture.min_pipe_distance:.4f}',
                                 min_self_clearance_m=f'{posture.min_self_distance:.4f}',
