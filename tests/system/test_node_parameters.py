@@ -117,3 +117,13 @@ def test_an_undeclared_parameter_is_refused(nodes):
     from rclpy.exceptions import ParameterNotDeclaredException
     with pytest.raises(ParameterNotDeclaredException):
         _set(nodes[interface.MPC], 'mpc.no_such_key', 1.0)
+
+
+def test_a_follower_takes_a_scheduled_integer_as_a_double(nodes):
+    from rclpy.parameter import Parameter
+    arm = nodes[interface.ARM]
+    assert arm.store_parameters([Parameter('mpc.wheel_torque_limit', value=0.5)]).successful
+    arm.parameter_guard.schedule.append(live.parse_change('50:mpc.wheel_torque_limit=1'))
+    (change,) = arm.parameter_changes(50.0)
+    assert (change.name, change.old, change.new) == ('mpc.wheel_torque_limit', 0.5, 1.0)
+    assert arm.get_parameter('mpc.wheel_torque_limit').value == 1.0

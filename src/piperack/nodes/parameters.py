@@ -184,12 +184,13 @@ class ParameterGuard:
     def _follow(self, name: str, value: Any) -> None:
         """Take the owner's value of a shared live parameter (rclpy stores it, an event says so)."""
         old = plain(self.node.get_parameter(name).value)
-        if plain(value) == old:
+        array = isinstance(value, (list, tuple))
+        new = [float(v) for v in value] if array else float(value)   # a scheduled 1 is the double 1.0
+        if new == old:
             return
-        param = Parameter(name, Parameter.Type.DOUBLE_ARRAY if isinstance(value, (list, tuple)) else
-                          Parameter.Type.DOUBLE, plain(value))
+        param = Parameter(name, Parameter.Type.DOUBLE_ARRAY if array else Parameter.Type.DOUBLE, new)
         if self.node.store_parameters([param]).successful:
-            self.pending.append(AppliedChange(name, old, plain(value)))
+            self.pending.append(AppliedChange(name, old, new))
 
     def _on_event(self, msg: ParameterEvent) -> None:
         owner_ns = self.node.get_namespace().rstrip('/')
