@@ -198,12 +198,13 @@ def generate(config_path: Path, out_dir: Path) -> list[Path]:
     return [robot, rack]
 
 
-def write_world(description: Path, world_dir: Path) -> resources.WorldFiles:
-    """The world of a run in ``world_dir``: a copy of the ``description`` file (robot and rack) and the
-    two URDFs generated from that copy, so every node of the run reads one world (docs/SYSTEM.md)."""
+def write_world(description: Path, world_dir: Path, text: str | None = None) -> resources.WorldFiles:
+    """The world of a run in ``world_dir``: a copy of the ``description`` file (robot and rack), or
+    ``text`` in its place (the description with a run's overrides), and the two URDFs generated from
+    that copy, so every node of the run reads one world (docs/SYSTEM.md)."""
     world_dir.mkdir(parents=True, exist_ok=True)
     files = resources.world_files(world_dir)
-    files.description.write_text(Path(description).read_text())
+    files.description.write_text(Path(description).read_text() if text is None else text)
     generate(files.description, world_dir)
     return files
 

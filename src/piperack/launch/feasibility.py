@@ -1,15 +1,16 @@
 """One world per run, and whether it can be run, decided before any node starts.
 
 :func:`write_run_world`: the run's world (robot and rack) is the scenario's own description
-(``scenario.description_file``): the launcher copies it to RUN_DIR/world with the two URDFs generated
+(``scenario.description_file``) with the run's ``--set description.KEY=VALUE`` overrides
+(piperack.launch.description): the launcher writes it to RUN_DIR/world with the two URDFs generated
 from it (piperack.urdf.write_world) and points the effective scenario at them (``scenario.description_file``
 and ``run.world_dir``), so the plant loads the rack and robot the controllers plan for, whatever the
 checkout's urdf/ holds (docs/SYSTEM.md).
 
 :func:`check_feasible`: the plan (Algorithm 1, piperack.core.case2) and the whole-arm reference
 (piperack.core.arm_reference.plan_posture, from the plant's start configuration) are computed as the
-planner and the arm controller will compute them; an infeasible case is a ConfigError of one line (what
-binds, where, and what would free it), and the reference is left in the run's cache for the arm
+planner and the arm controller will compute them; an infeasible case is an InfeasibleCase (a ConfigError) of one
+line (what binds, where, and what would free it), and the reference is left in the run's cache for the arm
 controller (piperack.runtime.reference_cache).
 """
 from __future__ import annotations
@@ -18,11 +19,12 @@ from pathlib import Path
 
 from piperack import interface, resources
 from piperack.core.arm_reference import ArmReference, ArmReferenceError, Binding
-from piperack.core.case2 import INSPECTED, SUPPORT, ScenarioConfig, plan_case2
+from piperack.core.case2 import INSPECTED, SUPPORT, plan_case2
 from piperack.core.config import SHARED_NODE, ConfigError
 from piperack.core.model import load_robot_model
 from piperack.core.params import Description
 from piperack.core.planner import PlanningError
+from piperack.launch import description
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
 from piperack.runtime.reference_cache import arm_reference
@@ -37,16 +39,23 @@ _LIMIT_KEYS = {1: 'arm.turret_limit', 2: 'arm.tilt_limit'}
 def write_run_world(scenario: scn.Scenario, run_dir: Path) -> resources.WorldFiles:
     """RUN_DIR/world from the scenario's description; the effective scenario then names those files."""
     shared = scenario.blocks.setdefault(SHARED_NODE, {})
+    source = description.source_of(scenario.path, shared)
     described = shared.setdefault('scenario', {})
-    source = scenario.path.parent / described.get('description_file', ScenarioConfig.description_file)
     try:
-        world = write_world(source, run_dir / WORLD_DIR)
+        text, _ = description.described(source, description.overrides_of(scenario.overrides))
+        world = write_world(source, run_dir / WORLD_DIR, text)
     except OSError as exc:
         raise ConfigError(f'{scenario.path}: scenario.description_file: cannot read {source}: '
                           f'{exc.strerror}') from None
     described['description_file'] = str(world.description)
     shared.setdefault(scn.RUN_SECTION, {})['world_dir'] = str(world.description.parent)
     return world
+
+
+class InfeasibleCase(ConfigError):
+    """A well-formed case that cannot be run: refused before start, in one line (what binds and what
+    would free it).  A ConfigError, so ``piperack run`` / ``piperack plan`` exit with status 2; a sweep
+    tells it from a bad configuration (its row is ``refused``)."""
 
 
 def check_feasible(scenario: scn.Scenario, params_file: Path, world: resources.WorldFiles) -> ArmReference | None:
@@ -63,14 +72,14 @@ def check_feasible(scenario: scn.Scenario, params_file: Path, world: resources.W
     try:
         plan = plan_case2(params_file, model=model)
     except PlanningError as exc:
-        raise ConfigError(f'{where}: {exc}') from None
+        raise InfeasibleCase(f'{where}: {exc}') from None
     trajectory = cv.parse_trajectory(cv.trajectory_msg(plan.samples(), 0))   # as the arm controller gets it
     desc = plan.config.description
     try:
         reference, _ = arm_reference(world.arm_reference, model, desc.robot.rover, desc.rack, trajectory, theta,
                       initial_arm_position(plant, model), arm['arm_reference'], arm['arm_controller'].avoidance)
     except ArmReferenceError as exc:
-        raise ConfigError(f'{where}: whole-arm reference: {exc}'
+        raise InfeasibleCase(f'{where}: whole-arm reference: {exc}'
                           f'{what_would_free(exc.binding, desc)}') from None
     return reference
 

@@ -13,7 +13,8 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
 - arm_controller_node: ``HybridController.step`` with the MPC's request of the PREVIOUS period
   (F_p's moment L u1 about the pipe axis and the wheel torques; zero at step 0), the plan decoded
   through the same ``conversions.DecodedTrajectory`` as the node, its whole-arm reference
-  (``arm_reference.plan_posture``, built at the first step) as E-E and posture reference,
+  (``arm_reference.plan_posture``, built before the start by the launcher's feasibility check,
+  piperack.launch.feasibility, and taken from its cache at the first step) as E-E and posture reference,
   f_des(t_k) of the scenario's force reference when a planner runs (else 0 N and the first E-E pose
   held in S);
 - plant_node: ``Plant.step`` with the commands of the step ``run.command_delay_periods`` earlier
@@ -22,9 +23,11 @@ the same core calls in the same order as the nodes in lockstep mode (docs/SYSTEM
 - the last state (the end of the run or the fall) is answered by both controllers as the nodes answer
   it (one /mpc/status and /arm/status row per /plant/truth row), and the plant steps no more.
 
-What is left out is the transport only: no messages, no executor, no watchdogs (in lockstep nothing
-is ever late).  The time series have the columns of /plant/truth, /mpc/status and /arm/status that
-:func:`piperack.metrics.summarize` reads, so the summary is the launcher's summary.json.
+An infeasible case is refused before the start as ``piperack run`` refuses it (InfeasibleCase, one
+line: what binds and what would free it).  What is left out is the transport only: no messages, no
+executor, no watchdogs (in lockstep nothing is ever late).  The time series have the columns of
+/plant/truth, /mpc/status and /arm/status that :func:`piperack.metrics.summarize` reads, so the summary
+is the launcher's summary.json.
 """
 from __future__ import annotations
 
@@ -40,7 +43,7 @@ import numpy as np
 from piperack import interface, metrics
 from piperack.core import model as rm
 from piperack.core import rover_dynamics as rd
-from piperack.core.arm_reference import desired_position_in_world, hold_reference, plan_posture
+from piperack.core.arm_reference import desired_position_in_world, hold_reference
 from piperack.core.avoidance import AvoidanceParams, build_skeleton
 from piperack.core.case2 import plan_case2
 from piperack.core.com_state import com_state
@@ -52,8 +55,9 @@ from piperack.core.stabilization_task import StabilizationRequest
 from piperack.core.trajectory import TrajectorySample
 from piperack.launch import prepare as launch_prepare
 from piperack.launch import scenario as scn
-from piperack.launch.feasibility import write_run_world
+from piperack.launch.feasibility import check_feasible, write_run_world
 from piperack.nodes import conversions as cv
+from piperack.runtime.reference_cache import arm_reference
 from piperack.runtime.schedule import command_step
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
@@ -105,13 +109,19 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
     force_reference = arm['scenario'].force_reference
     with_planner = interface.PLANNER in effective.nodes
     run_dir = tempfile.TemporaryDirectory()   # the run's world, as long as the plant lives
-    world = write_run_world(effective, Path(run_dir.name))
+    try:   # the world with the case's description overrides; an infeasible case refused before start
+        world = write_run_world(effective, Path(run_dir.name))
+        params_file = effective.write(Path(run_dir.name) / 'scenario.yaml')
+        check_feasible(effective, params_file, world)
+    except BaseException:
+        run_dir.cleanup()
+        raise
     desc = load_description(world.description)
     rover, rack = desc.robot.rover, desc.rack
     model = rm.load_robot_model(world.robot_urdf)
     trajectory = None
     if with_planner:
-        plan = plan_case2(effective.write(Path(run_dir.name) / 'scenario.yaml'), model=model)
+        plan = plan_case2(params_file, model=model)
         # Through the message, as the arm controller receives it (the samples' float64 fields).
         trajectory = cv.parse_trajectory(cv.trajectory_msg(plan.samples(), 0))
 
@@ -177,8 +187,9 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
 
             if trajectory is not None:
                 if posture is None:   # as arm_controller_node: built at the first step
-                    posture = plan_posture(model, rover, rack, trajectory, arm['scenario'].initial_theta, q,
-                                           arm['arm_reference'], hybrid.avoidance)
+                    posture, _ = arm_reference(world.arm_reference, model, rover, rack, trajectory,
+                                               arm['scenario'].initial_theta, q, arm['arm_reference'],
+                                               hybrid.avoidance)   # the launcher's, from its cache
                     controller.set_posture_reference(posture)
                 ref = posture.ee_sample(t)
             else:

@@ -18,6 +18,7 @@ from piperack import interface
 from piperack.core import config, parameters
 from piperack.core.config import ConfigError
 from piperack.deploy.spec import Deployment, load_deployment
+from piperack.launch import description
 from piperack.launch import scenario as scn
 
 
@@ -78,6 +79,7 @@ def prepare(options: RunOptions) -> scn.Scenario:
     described = shared.get('scenario', {})
     if isinstance(described, dict) and isinstance(described.get('description_file'), str):
         described['description_file'] = str((scenario.path.parent / described['description_file']).resolve())
+    _check_description(scenario, shared)
     run = shared.setdefault(scn.RUN_SECTION, {})
     run['nodes'] = scenario.nodes + [interface.LAUNCHER]
     if options.changes:
@@ -87,6 +89,20 @@ def prepare(options: RunOptions) -> scn.Scenario:
     _check_changes(scenario, built)
     resolve_deployment(options, scenario.nodes)   # a bad --deployment or --host, too, before any directory
     return scenario
+
+
+def _check_description(scenario: scn.Scenario, shared: dict[str, Any]) -> None:
+    """The values of the ``--set description.KEY=VALUE`` overrides, checked on the scenario's description
+    (ConfigError) before anything is written; the launcher applies them to the run's world."""
+    overrides = description.overrides_of(scenario.overrides)
+    if not overrides:
+        return
+    source = description.source_of(scenario.path, shared)
+    try:
+        description.described(source, overrides)
+    except OSError as exc:
+        raise ConfigError(f'{scenario.path}: scenario.description_file: cannot read {source}: '
+                          f'{exc.strerror}') from None
 
 
 # Values two nodes must agree on: (node, section, attribute path) pairs.

@@ -10,6 +10,9 @@ Override keys (``--set``) are dotted paths, resolved in this order:
 2. ``<path>`` present in the file: every block where it is present;
 3. ``<path>`` valid for a section some node reads but absent from the file (its default applies):
    the block that already holds the section, else the single node reading it, else ``/**``.
+4. ``description.<path>``: the robot and rack description's ``<path>`` for this run's world only
+   (piperack.launch.description: checked against the description's schema here, its values when
+   the effective scenario is prepared, applied when the launcher writes RUN_DIR/world).
 Anything else is an unknown key (with the closest known keys suggested).  Values are YAML scalars or
 lists (``true``, ``0.3``, ``[1.0, 2.0]``).
 """
@@ -29,6 +32,7 @@ from piperack import interface
 from piperack.core import config
 from piperack.core.config import SHARED_NODE, ConfigError
 from piperack.interface import RunParams
+from piperack.launch import description
 from piperack.nodes.sections import NODE_SECTIONS
 
 RUN_SECTION = 'run'
@@ -122,12 +126,13 @@ def _schema_has(cls: type, parts: list[str]) -> bool:
     return _schema_has(hints[parts[0]], parts[1:])
 
 
-def _schema_keys(cls: type, prefix: str) -> list[str]:
+def schema_keys(cls: type, prefix: str) -> list[str]:
+    """The dotted leaf keys of dataclass ``cls``, each after ``prefix``."""
     hints = typing.get_type_hints(cls)
     out = []
     for name, tp in hints.items():
         if dataclasses.is_dataclass(tp):
-            out += _schema_keys(tp, f'{prefix}{name}.')
+            out += schema_keys(tp, f'{prefix}{name}.')
         else:
             out.append(prefix + name)
     return out
@@ -175,6 +180,11 @@ def apply_overrides(scenario: Scenario, assignments: list[str]) -> Scenario:
     applied = dict(scenario.overrides)
     for text in assignments:
         key, value = parse_assignment(text)
+        if description.is_description_key(key):   # the run's world, written by the launcher
+            description.check_key(key)
+            applied.pop(key, None)                 # the last value wins, in the order given
+            applied[key] = value
+            continue
         parts = key.split('.')
         targets: list[tuple[str, list[str]]] = []
         if parts[0] in blocks and len(parts) > 1:
@@ -197,8 +207,8 @@ def known_keys(scenario: Scenario) -> list[str]:
         keys.update(config.flatten(tree))
     for node in scenario.nodes:
         for section, cls in (node_sections(node) or {}).items():
-            keys.update(_schema_keys(cls, '' if section is None else f'{section}.'))
-    return sorted(keys)
+            keys.update(schema_keys(cls, '' if section is None else f'{section}.'))
+    return sorted(keys | set(description.known_keys()))
 
 
 def _suggest(scenario: Scenario, key: str) -> str:

@@ -1,8 +1,10 @@
 """One case of a sweep on a worker: an in-process lockstep run, always returned as a row.
 
 The row holds the case's identity and axis values, every summary metric (nested ones flattened with
-``_``: ``force_rmse_N_3``, ``mpc_solve_ms_median``), the wall time and a status: ``ok``, ``error`` (the
-run raised: the exception in ``error``) or ``timeout`` (the case's wall time limit was reached).
+``_``: ``force_rmse_N_3``, ``mpc_solve_ms_median``), the wall time and a status: ``ok``, ``refused``
+(infeasible, refused before the start as ``piperack run`` refuses it: its one line in ``error``),
+``error`` (the run raised: the exception in ``error``) or ``timeout`` (the case's wall time limit was
+reached).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from typing import Any, Mapping
 STATUS_OK = 'ok'
 STATUS_ERROR = 'error'
 STATUS_TIMEOUT = 'timeout'
+STATUS_REFUSED = 'refused'     # refused before the start: infeasible (the binding constraint in ``error``)
 # Columns of every row before the axes and the metrics.
 ID_COLUMNS = ('case', 'case_key', 'status', 'error', 'wall_s', 'worker', 'set')
 # Summary entries that are not metrics of the run (the row has them as its own columns).
@@ -61,11 +64,14 @@ def base_row(task: CaseTask, status: str, error: str | None, wall_s: float) -> d
 
 def run_case(task: CaseTask) -> dict[str, Any]:
     """Run the case in this process; never raises for a failing run (the row says what happened)."""
+    from piperack.launch.feasibility import InfeasibleCase
     from piperack.launch.inprocess import run_inprocess
 
     t0 = time.perf_counter()
     try:
         result = run_inprocess(task.scenario, list(task.assignments), time_limit_s=task.time_limit_s)
+    except InfeasibleCase as exc:
+        return base_row(task, STATUS_REFUSED, str(exc), time.perf_counter() - t0)
     except TimeoutError as exc:
         return base_row(task, STATUS_TIMEOUT, str(exc), time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - any failure of a case is its row, never a lost sweep

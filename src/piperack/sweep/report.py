@@ -12,9 +12,11 @@
 """
 from __future__ import annotations
 
+import fnmatch
 import itertools
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -22,8 +24,8 @@ from typing import Any, Sequence
 import numpy as np
 import pyarrow as pa
 
-from piperack.sweep.case import STATUS_OK
-from piperack.sweep.spec import Axis, SweepSpec
+from piperack.sweep.case import STATUS_OK, STATUS_REFUSED
+from piperack.sweep.spec import Axis, MetricBound, SweepSpec
 
 FIGURES = 'figures'
 Z95 = 1.959963984540054
@@ -44,19 +46,58 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+HELD, REFUSED, FAILED, ERROR = 'held', 'refused', 'failed', 'error'
+# The verdict map's colours, by code: failed, refused before the start, held.
+VERDICT_CODES = {FAILED: 0.0, REFUSED: 1.0, HELD: 2.0}
+VERDICT_COLOURS = ('#d7301f', '#bdbdbd', '#1a9850')
+
+
+def bound_columns(bounds: Sequence[MetricBound], columns: Sequence[str]) -> list[tuple[MetricBound, str]]:
+    """(bound, column) for every column of the table a bound's column or pattern names."""
+    return [(b, c) for b in bounds for c in columns if fnmatch.fnmatchcase(c, b.column)]
+
+
+def binding_of(error: str | None) -> str:
+    """What binds in a refusal's line: its 'binding at ...' part, else the line after the start angle."""
+    text = str(error or '')
+    found = re.search(r'binding at [0-9.]+ s: (.*?)(?:; it may be freed by|$)', text)
+    if found:
+        return found.group(1)
+    return re.sub(r'^.*?infeasible from theta_0 = [-0-9.]+ rad: ', '', text)
+
+
 @dataclass(frozen=True)
 class Rows:
-    """The table as columns of Python values, with the derived 'held' (ran to its end without a fall)."""
+    """The table as columns of Python values, with the derived 'held' (ran to its end without a fall and
+    within the spec's metric bounds), 'verdict' (held, refused before the start, failed: started, then fell
+    or broke a bound, error: the run raised) and 'why' (the binding constraint, the fall, the bounds broken)."""
 
     columns: dict[str, list[Any]]
 
     @classmethod
-    def of(cls, table: pa.Table) -> 'Rows':
+    def of(cls, table: pa.Table, bounds: Sequence[MetricBound] = ()) -> 'Rows':
         cols = {name: table.column(name).to_pylist() for name in table.column_names}
         n = table.num_rows
         status = cols.get('status', [None] * n)
         fell = cols.get('fell', [None] * n)
-        cols['held'] = [s == STATUS_OK and f is False for s, f in zip(status, fell)]
+        checked = bound_columns(bounds, table.column_names)
+        verdict, why = [], []
+        for k in range(n):
+            if status[k] == STATUS_REFUSED:
+                verdict.append(REFUSED)
+                why.append(binding_of(cols['error'][k]))
+            elif status[k] != STATUS_OK:
+                verdict.append(ERROR)
+                why.append(str(cols.get('error', [None] * n)[k]))
+            else:
+                broken = [f'{c} = {cols[c][k]:.4g} (bound: {b.text.split(" ", 1)[1]})' for b, c in checked
+                          if isinstance(cols[c][k], (int, float)) and b.broken(float(cols[c][k]))]
+                if fell[k] is not False:
+                    broken.insert(0, f'fell ({cols.get("fall_reason", [None] * n)[k]})')
+                verdict.append(FAILED if broken else HELD)
+                why.append('; '.join(broken))
+        cols['verdict'], cols['why'] = verdict, why
+        cols['held'] = [v == HELD for v in verdict]
         return cls(cols)
 
     def __len__(self) -> int:
@@ -152,16 +193,25 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
     x = next(a for a in grid if a.name == spec.report.x) if spec.report.x else grid[0]
     y = next(a for a in grid if a.name == spec.report.y) if spec.report.y else next(a for a in grid if a is not x)
     panels = _panels(spec, x, y)
-    metrics = [('held', 'held (1) / fell or failed (0)')] + [
-        (c, label) for c, label in MAP_METRICS if rows.has(c)]
+    verdicts = verdict_mode(spec, rows)
+    first = ('verdict', VERDICT_LABEL) if verdicts else ('held', 'held (1) / fell or failed (0)')
+    metrics = [first] + [(c, label) for c, label in MAP_METRICS if rows.has(c)]
     metrics += [(c, f'force RMSE on the {c.rsplit("_", 1)[1]} N plateau [N]') for c in rows.columns
                 if c.startswith('force_rmse_N_') and rows.has(c)]
+    metrics += [(c, c) for c in dict.fromkeys(c for _, c in bound_columns(spec.report.bounds, list(rows.columns)))
+                if c not in dict(metrics) and rows.has(c)]
     held = np.array(rows.get('held'), dtype=float)
+    # A fallen run's numbers measure the fall: the maps show them for the held runs only (with bounds,
+    # for every run that started and did not fall: a failed run's clearance and force error are why).
+    shown = held if not verdicts else np.array([s == STATUS_OK and f is False for s, f in
+                                                zip(rows.get('status'), rows.get('fell'))], dtype=float)
     out = []
     xe, ye = _edges(x.values), _edges(y.values)
     for column, label in metrics:
-        # A fallen run's error and slip measure the fall: the maps show them for the held runs only.
-        values = held if column == 'held' else np.where(held > 0.5, rows.numeric(column), np.nan)
+        if column == 'verdict':
+            values = np.array([VERDICT_CODES.get(v, np.nan) for v in rows.get('verdict')])
+        else:
+            values = held if column == 'held' else np.where(shown > 0.5, rows.numeric(column), np.nan)
         ncol = min(3, len(panels))
         nrow = math.ceil(len(panels) / ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.9 * nrow), squeeze=False,
@@ -169,6 +219,8 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
         finite = values[np.isfinite(values)]
         vmin, vmax = (0.0, 1.0) if column == 'held' or finite.size == 0 else (float(finite.min()), float(finite.max()))
         cmap = ListedColormap(['#d7301f', '#1a9850']) if column == 'held' else 'viridis'
+        if column == 'verdict':
+            vmin, vmax, cmap = 0.0, 2.0, ListedColormap(list(VERDICT_COLOURS))
         mesh = None
         for ax, where in zip(axes.flat, panels):
             cells = _grid(rows, _select(rows, where), x, y, values)
@@ -189,12 +241,45 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
         for ax in list(axes.flat)[len(panels):]:
             ax.set_visible(False)
         if mesh is not None:
-            fig.colorbar(mesh, ax=axes, label=label if column == 'held' else f'{label}, held runs', shrink=0.8)
+            shown_as = 'runs that started and did not fall' if verdicts else 'held runs'
+            bar = fig.colorbar(mesh, ax=axes, label=label if column in ('held', 'verdict') else f'{label}, {shown_as}',
+                               shrink=0.8)
+            if column == 'verdict':
+                bar.set_ticks([1 / 3, 1.0, 5 / 3], labels=['failed', 'refused', 'held'])
         path = figdir / f'map_{column}.png'
         fig.savefig(path, dpi=110)
         plt.close(fig)
         out.append((label, path))
     return out
+
+
+VERDICT_LABEL = 'held / refused before the start / failed (started, then fell or broke a bound)'
+
+
+def verdict_mode(spec: SweepSpec, rows: Rows) -> bool:
+    """Whether the report tells held / refused / failed apart: the spec has metric bounds, or a case
+    was refused before the start."""
+    return bool(spec.report.bounds) or REFUSED in rows.get('verdict')
+
+
+def case_table(spec: SweepSpec, rows: Rows) -> list[str]:
+    """One line per case: the axes, the verdict, the largest force RMSE and the smallest arm-pipe distance
+    of a run that started, and why it was refused or failed."""
+    rmse_columns = [c for c in rows.columns if c.startswith('force_rmse_N_')]
+    head = ['case', *(a.name for a in spec.axes), 'verdict', 'max force RMSE [N]', 'min arm-pipe distance [m]',
+            'why (refused: what binds; failed: the bounds broken)']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + ' --- |' * len(head)]
+    started = [s == STATUS_OK for s in rows.get('status')]
+    for k in range(len(rows)):
+        rmse = [rows.numeric(c)[k] for c in rmse_columns]
+        rmse = [v for v in rmse if np.isfinite(v)]
+        clearance = rows.numeric('min_obstacle_distance_m')[k]
+        cells = [str(rows.get('case')[k]), *(_fmt(rows.get(a.name)[k]) for a in spec.axes), rows.get('verdict')[k],
+                 f'{max(rmse):.3f}' if started[k] and rmse else '-',
+                 f'{clearance:.4f}' if started[k] and np.isfinite(clearance) else '-',
+                 str(rows.get('why')[k]).replace('|', '/')]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return lines
 
 
 def _draw_bound(ax, spec: SweepSpec, where: dict[str, Any], x: Axis, y: Axis) -> None:
@@ -331,11 +416,12 @@ def write_report(spec: SweepSpec, table: pa.Table, out: Path) -> Path:
     out = Path(out)
     figdir = out / FIGURES
     figdir.mkdir(parents=True, exist_ok=True)
-    rows = Rows.of(table)
+    rows = Rows.of(table, spec.report.bounds)
     status = rows.get('status')
     n = len(rows)
     n_ok = sum(s == STATUS_OK for s in status)
     held = sum(rows.get('held'))
+    refused = sum(s == STATUS_REFUSED for s in status)
     walls = rows.numeric('wall_s')
     lines = [f'# Sweep: {spec.path.name}', '']
     if spec.description:
@@ -346,10 +432,20 @@ def write_report(spec: SweepSpec, table: pa.Table, out: Path) -> Path:
     lines += [f'Base scenario `{spec.base.name}`; axes: {axes_text}.'
               + (f' {spec.samples} Monte Carlo draws per grid point (seed {spec.seed}).' if spec.monte_carlo else ''),
               '',
-              f'{n} cases: {held} held, {n_ok - held} fell, {n - n_ok} failed '
-              f'({sum(s == "timeout" for s in status)} over the time limit). '
+              f'{n} cases: {held} held, {n_ok - held} fell, {n - n_ok - refused} failed '
+              f'({sum(s == "timeout" for s in status)} over the time limit)'
+              + (f', {refused} refused before the start' if refused else '') + '. '
               f'Case wall time: median {np.nanmedian(walls) if n else float("nan"):.2f} s, '
               f'sum {np.nansum(walls):.0f} s.', '']
+    verdicts = verdict_mode(spec, rows)
+    if verdicts:
+        count = {v: rows.get('verdict').count(v) for v in (HELD, REFUSED, FAILED, ERROR)}
+        bounds = '; '.join(b.text for b in spec.report.bounds)
+        lines[-2] = (f'{n} cases: {count[HELD]} held, {count[REFUSED]} refused before the start, '
+                     f'{count[FAILED]} failed (started, then fell or broke a bound), {count[ERROR]} errors '
+                     f'({sum(s == "timeout" for s in status)} over the time limit). Held: ran to the end without a '
+                     f'fall{f" and within {bounds}" if bounds else ""}. Case wall time: median '
+                     f'{np.nanmedian(walls) if n else float("nan"):.2f} s, sum {np.nansum(walls):.0f} s.')
     figures: list[tuple[str, Path]] = []
     if spec.monte_carlo:
         k = int(sum(rows.get('held')))
@@ -370,7 +466,9 @@ def write_report(spec: SweepSpec, table: pa.Table, out: Path) -> Path:
                       'the controller); dashed: the MPC\'s |theta| <= 20 deg state bound.', '']
         for label, path in figures:
             lines += [f'### {label}', '', f'![{label}]({path.relative_to(out)})', '']
-    failed = [k for k in range(n) if status[k] != STATUS_OK]
+    if verdicts:
+        lines += ['## Cases', ''] + case_table(spec, rows) + ['']
+    failed = [k for k in range(n) if status[k] not in (STATUS_OK, STATUS_REFUSED)]
     if failed:
         lines += ['## Failed cases', '', '| case | status | error |', '| --- | --- | --- |']
         lines += [f'| {rows.get("case")[k]} | {status[k]} | {str(rows.get("error")[k]).replace("|", "/")} |'

@@ -35,7 +35,8 @@ AxisKind = Literal['grid', 'list', 'uniform', 'normal', 'integers']
 RANDOM_KINDS = ('uniform', 'normal', 'integers')
 SPEC_KEYS = frozenset({'base', 'description', 'duration', 'time_limit_s', 'seed', 'samples', 'set', 'axes',
                        'report'})
-REPORT_KEYS = frozenset({'x', 'y', 'bound', 'marks', 'worst'})
+REPORT_KEYS = frozenset({'x', 'y', 'bound', 'bounds', 'marks', 'worst'})
+BOUND_KINDS = ('min', 'max', 'above', 'below')   # value >= min, <= max, > above, < below
 AXIS_VALUE_KEYS = frozenset({'from', 'to', 'n', 'values', 'uniform', 'normal', 'integers'})
 DEFAULT_TIME_LIMIT_S = 600.0
 SIGNIFICANT_DIGITS = 12   # grid values are rounded so that a value prints as it is used
@@ -79,14 +80,37 @@ class Mark:
 
 
 @dataclass(frozen=True)
+class MetricBound:
+    """A bound of a metric that a case must keep to hold: ``column`` (a summary column of the table, or a
+    pattern such as ``force_rmse_N_*``: every matching column) ``kind`` (min, max, above, below) ``value``."""
+
+    column: str
+    kind: str
+    value: float
+
+    def broken(self, observed: float) -> bool:
+        """Whether ``observed`` breaks the bound (a missing or NaN value breaks none)."""
+        if observed is None or not math.isfinite(observed):
+            return False
+        return {'min': observed < self.value, 'max': observed > self.value,
+                'above': observed <= self.value, 'below': observed >= self.value}[self.kind]
+
+    @property
+    def text(self) -> str:
+        return f'{self.column} {dict(min=">=", max="<=", above=">", below="<")[self.kind]} {self.value:g}'
+
+
+@dataclass(frozen=True)
 class ReportSpec:
-    """What the report draws: map axes, the torque bound, marks, how many worst cases to list."""
+    """What the report draws: map axes, the torque bound, marks, how many worst cases to list, and the
+    metric bounds a case that started must keep to count as held (else it failed)."""
 
     x: str | None = None
     y: str | None = None
     bound: bool = False
     marks: tuple[Mark, ...] = ()
     worst: int = 5
+    bounds: tuple[MetricBound, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -284,7 +308,25 @@ def _report(path: Path, raw: Any, axes: Sequence[Axis]) -> ReportSpec:
     bound = raw.get('bound', False)
     if not isinstance(bound, bool):
         raise _err(path, 'report.bound', f'expected true or false, got {bound!r}')
-    return ReportSpec(raw.get('x'), raw.get('y'), bound, tuple(marks), worst)
+    return ReportSpec(raw.get('x'), raw.get('y'), bound, tuple(marks), worst, _bounds(path, raw.get('bounds')))
+
+
+def _bounds(path: Path, raw: Any) -> tuple[MetricBound, ...]:
+    """``report.bounds``: ``{COLUMN: {min|max|above|below: NUMBER}, ...}``."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, Mapping):
+        raise _err(path, 'report.bounds', f'expected a mapping {{COLUMN: {{min|max|above|below: N}}}}, got {raw!r}')
+    out = []
+    for column, limits in raw.items():
+        where = f'report.bounds.{column}'
+        if not isinstance(limits, Mapping) or not limits:
+            raise _err(path, where, f'expected {{min|max|above|below: N}}, got {limits!r}')
+        for kind, value in limits.items():
+            if kind not in BOUND_KINDS:
+                raise _err(path, f'{where}.{kind}', f'unknown bound (known: {", ".join(BOUND_KINDS)})')
+            out.append(MetricBound(str(column), kind, _number(path, f'{where}.{kind}', value)))
+    return tuple(out)
 
 
 def resolve_base(spec_path: Path, base: str) -> Path:
