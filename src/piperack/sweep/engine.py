@@ -23,27 +23,30 @@ from distributed import Client, LocalCluster, as_completed
 from distributed.comm import get_address_host_port
 
 from piperack.core.config import ConfigError
-from piperack.sweep.case import STATUS_OK, CaseTask, lost_row, run_case
+from piperack.sweep.case import STATUS_OK, STATUS_REFUSED, CaseTask, lost_row, run_case
 
 Row = dict[str, Any]
 
 
 @dataclass
 class Progress:
-    """One line of progress: cases done, held / fell / failed, rate and the estimated time left."""
+    """One line of progress: cases done, held / fell / failed (/ refused before the start), rate and the
+    estimated time left."""
 
     total: int
     already: int = 0                      # finished before this call (--resume)
     stream: TextIO = sys.stderr
     min_interval_s: float = 5.0           # between plain lines when not on a terminal
-    counts: dict[str, int] = field(default_factory=lambda: {'held': 0, 'fell': 0, 'failed': 0})
+    counts: dict[str, int] = field(default_factory=lambda: {'held': 0, 'fell': 0, 'failed': 0, 'refused': 0})
     done: int = 0
     t0: float = field(default_factory=time.monotonic)
     _last: float = -math.inf
 
     def update(self, row: Row) -> None:
         self.done += 1
-        if row.get('status') != STATUS_OK:
+        if row.get('status') == STATUS_REFUSED:
+            self.counts['refused'] += 1
+        elif row.get('status') != STATUS_OK:
             self.counts['failed'] += 1
         else:
             self.counts['fell' if row.get('fell') else 'held'] += 1
@@ -59,7 +62,8 @@ class Progress:
         bar = '#' * int(width * finished / self.total) if self.total else ''
         c = self.counts
         return (f'[{bar:<{width}}] {finished}/{self.total} cases  held {c["held"]}  fell {c["fell"]}  '
-                f'failed {c["failed"]}  {rate or 0:.1f}/min  {_duration(elapsed)} elapsed, {eta}')
+                f'failed {c["failed"]}{f"  refused {c[STATUS_REFUSED]}" if c[STATUS_REFUSED] else ""}  '
+                f'{rate or 0:.1f}/min  {_duration(elapsed)} elapsed, {eta}')
 
     def show(self, final: bool = False) -> None:
         now = time.monotonic()
