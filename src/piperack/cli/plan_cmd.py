@@ -4,7 +4,8 @@
 whole-arm reference from the start as ``piperack run`` does (piperack.launch.feasibility; the run's world
 and the reference's cache go to DIR too).  Exit status 2 (piperack.cli.main) in one line when the case is
 infeasible (no collision-free plan, or the arm cannot follow it: what binds, where) or when the scenario
-file, an override or --out is bad.
+file, an override or --out is bad.  ``--set description.KEY=VALUE`` plans in a changed rack (or robot):
+the run's world, written to DIR/world (piperack.launch.description).
 """
 from __future__ import annotations
 
@@ -16,7 +17,9 @@ import numpy as np
 
 from piperack.core.case2 import Case2Plan, plan_case2, plan_to_json
 from piperack.core.config import ConfigError, check_output_dir
+from piperack.core.model import load_robot_model
 from piperack.core.planner import BLOCKED, UNREACHED, Circle, PlanningError
+from piperack.launch import description
 from piperack.launch.feasibility import check_feasible, write_run_world
 from piperack.launch.prepare import RunOptions, prepare
 from piperack.launch.scenario import parse_assignment
@@ -82,15 +85,23 @@ def main(argv: list[str] | None = None) -> int:
                         help='override a parameter (planner.grid.connectivity=8, scenario.initial_theta=0)')
     args = parser.parse_args(argv)
     check_output_dir(args.out, '--out')
+    overrides = dict(parse_assignment(item) for item in args.set)
+    model = None
+    if any(description.is_description_key(key) for key in overrides):
+        # --set description.*: the plan in the run's world (written to --out), as the planner node plans it
+        world = write_run_world(prepare(RunOptions(args.scenario, overrides=list(args.set))), args.out)
+        overrides = {k: v for k, v in overrides.items() if not description.is_description_key(k)}
+        overrides['scenario.description_file'] = str(world.description)
+        model = load_robot_model(world.robot_urdf)
     try:
-        plan = plan_case2(args.scenario, dict(parse_assignment(item) for item in args.set))
+        plan = plan_case2(args.scenario, overrides, model=model)
     except PlanningError as exc:
         raise ConfigError(f'{args.scenario.name}: infeasible: {exc}') from None
     args.out.mkdir(parents=True, exist_ok=True)
     # The whole-arm reference from the start, as `piperack run` checks it (its world and cache in --out).
     scenario = prepare(RunOptions(args.scenario, overrides=list(args.set)))
-    reference = check_feasible(scenario, scenario.write(args.out / 'scenario.yaml'),
-                               write_run_world(scenario, args.out))
+    world = write_run_world(scenario, args.out)   # first: the effective scenario then names the run's world
+    reference = check_feasible(scenario, scenario.write(args.out / 'scenario.yaml'), world)
     result = plan_to_json(plan)
     if reference is not None:
         result['checks'].update(min_arm_pipe_clearance_m=reference.min_pipe_distance,
