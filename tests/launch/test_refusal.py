@@ -77,3 +77,26 @@ def test_the_launcher_refuses_an_infeasible_start_before_any_node_starts(tmp_pat
     assert 'it may be freed by: a wider range of arm_joint_2 (arm.tilt_limit)' in said[0]
     assert 'Traceback' not in run.stdout + run.stderr
     assert not (tmp_path / 'run' / 'logs').exists()
+
+
+@pytest.mark.ros
+def test_a_rack_the_arm_cannot_reach_into_is_refused_before_any_node_starts(tmp_path):
+    """The geometry atlas' first case (config/sweeps/geometry_atlas.yaml: the inspected pipe 0.44 m from the
+    support pipe, 0.05 m lower, started at -0.25 rad): the run's world has that rack and the launcher refuses
+    it in one line naming what binds and what may free it, exit status 2, before any node starts."""
+    from piperack.core.params import load_description
+    from piperack.sweep.spec import load_spec
+
+    case = load_spec(Path(__file__).resolve().parents[2] / 'config' / 'sweeps' / 'geometry_atlas.yaml',
+                     check=False).cases()[0]
+    sets = [arg for a in case.assignments for arg in ('--set', a)]
+    run = piperack_run(scenario('case2_inspection.yaml'), tmp_path / 'run', SLOT, '--duration', '1', '--quiet', *sets)
+    said = run.stderr.strip().splitlines()
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert len(said) == 1 and said[0].startswith('piperack run: case2_inspection.yaml: infeasible from theta_0 = '
+                                                 '-0.2500 rad: whole-arm reference: t = '), run.stderr
+    assert 'position limit of arm_joint_2' in said[0] and 'inspected_pipe' in said[0]
+    assert 'a wider gap between the pipes (now 0.440 m apart' in said[0]
+    rack = load_description(tmp_path / 'run' / 'world' / 'robot.yaml').rack       # the run's world: that rack
+    assert rack.inspected.center == pytest.approx((rack.support.center[0] - 0.44, rack.support.center[1] - 0.05))
+    assert not (tmp_path / 'run' / 'logs').exists()
