@@ -40,9 +40,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_CONFIG
     table = result.table
     status = table.column('status').to_pylist() if table.num_rows else []
-    failed = sum(s != 'ok' for s in status)
+    refused = sum(s == 'refused' for s in status)
+    failed = sum(s not in ('ok', 'refused') for s in status)
     print(f'sweep: {table.num_rows} cases ({result.ran} run now, {result.skipped} from before) in '
-          f'{result.wall_s:.0f} s; {failed} failed')
+          f'{result.wall_s:.0f} s; {failed} failed' + (f', {refused} refused before the start' if refused else ''))
     print(f'results: {args.out / "results.parquet"}')
     print(f'report: {result.report}')
     return 0

@@ -146,6 +146,12 @@ def _title(where: dict[str, Any]) -> str:
     return ', '.join(f'{k} = {_fmt(v)}' for k, v in where.items()) or 'all cases'
 
 
+def _wrapped_title(where: dict[str, Any]) -> str:
+    """A panel's title, two values a line (long axis names would run into the next panel)."""
+    parts = [f'{k} = {_fmt(v)}' for k, v in where.items()] or ['all cases']
+    return '\n'.join(', '.join(parts[i:i + 2]) for i in range(0, len(parts), 2))
+
+
 def _wheel_limit(spec: SweepSpec, where: dict[str, Any]) -> float | None:
     """The wheel torque limit of a panel: its axis value, else the base scenario's."""
     for axis in spec.axes:
@@ -214,7 +220,7 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
             values = held if column == 'held' else np.where(shown > 0.5, rows.numeric(column), np.nan)
         ncol = min(3, len(panels))
         nrow = math.ceil(len(panels) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.9 * nrow), squeeze=False,
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.5 * nrow), squeeze=False,
                                  constrained_layout=True)
         finite = values[np.isfinite(values)]
         vmin, vmax = (0.0, 1.0) if column == 'held' or finite.size == 0 else (float(finite.min()), float(finite.max()))
@@ -237,7 +243,7 @@ def heat_maps(spec: SweepSpec, rows: Rows, figdir: Path) -> list[tuple[str, Path
                                 bbox=dict(boxstyle='round', fc='white', alpha=0.8))
             ax.set_xlabel(x.name)
             ax.set_ylabel(y.name)
-            ax.set_title(_title(where), fontsize=9)
+            ax.set_title(_wrapped_title(where), fontsize=8)
         for ax in list(axes.flat)[len(panels):]:
             ax.set_visible(False)
         if mesh is not None:
@@ -260,6 +266,21 @@ def verdict_mode(spec: SweepSpec, rows: Rows) -> bool:
     """Whether the report tells held / refused / failed apart: the spec has metric bounds, or a case
     was refused before the start."""
     return bool(spec.report.bounds) or REFUSED in rows.get('verdict')
+
+
+def refusals(rows: Rows) -> list[str]:
+    """What binds in the refused cases: each constraint with the number of refusals it is part of."""
+    counts: dict[str, int] = {}
+    for verdict, why in zip(rows.get('verdict'), rows.get('why')):
+        if verdict == REFUSED:
+            for item in dict.fromkeys(part.strip() for part in str(why).split(', ') if part.strip()):
+                counts[item] = counts.get(item, 0) + 1
+    if not counts:
+        return []
+    n = rows.get('verdict').count(REFUSED)
+    lines = [f'What binds in the {n} refused cases (a case may name several):', '',
+             '| constraint | refused cases |', '| --- | --- |']
+    return lines + [f'| {item} | {k} |' for item, k in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))]
 
 
 def case_table(spec: SweepSpec, rows: Rows) -> list[str]:
@@ -468,6 +489,9 @@ def write_report(spec: SweepSpec, table: pa.Table, out: Path) -> Path:
             lines += [f'### {label}', '', f'![{label}]({path.relative_to(out)})', '']
     if verdicts:
         lines += ['## Cases', ''] + case_table(spec, rows) + ['']
+        why = refusals(rows)
+        if why:
+            lines += ['## Refused: what binds', ''] + why + ['']
     failed = [k for k in range(n) if status[k] not in (STATUS_OK, STATUS_REFUSED)]
     if failed:
         lines += ['## Failed cases', '', '| case | status | error |', '| --- | --- | --- |']
