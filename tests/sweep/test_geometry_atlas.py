@@ -61,7 +61,9 @@ def test_the_report_tells_held_refused_and_failed_apart(tmp_path):
     assert rows.get('why')[3] == 'min_obstacle_distance_m = 0.025 (bound: >= 0.03)'
     assert rows.get('why')[4] == 'force_rmse_N_9 = 0.35 (bound: < 0.3)' and rows.get('why')[5].startswith('fell')
     text = write_report(spec, table, tmp_path).read_text()
-    assert '6 cases: 1 held, 2 refused before the start, 3 failed (started, then fell or broke a bound), 0 errors' in text
+    assert ('6 cases: 1 held, 2 refused before the start, 3 failed (started, then fell or broke a bound), '
+            '0 errors') in text
+    assert '| position limit of arm_joint_2 (upper) | 2 |' in text     # what binds in the refused cases
     assert '| 2 | 0.48 | -0.25 | held | 0.100 | 0.0320 |  |' in text
     assert (tmp_path / 'figures' / 'map_verdict.png').stat().st_size > 1000
     assert 'figures/map_min_obstacle_distance_m.png' in text
