@@ -11,7 +11,9 @@ checkout's urdf/ holds (docs/SYSTEM.md).
 (piperack.core.arm_reference.plan_posture, from the plant's start configuration) are computed as the
 planner and the arm controller will compute them; an infeasible case is an InfeasibleCase (a ConfigError) of one
 line (what binds, where, and what would free it), and the reference is left in the run's cache for the arm
-controller (piperack.runtime.reference_cache).
+controller (piperack.runtime.reference_cache).  Then the wheels must hold the largest pressing force at
+the reference's inspection pose (:func:`check_pressing`, piperack.core.pressing_statics: the friction of
+the wheel the pressing unloads), else the case is refused the same way.
 """
 from __future__ import annotations
 
@@ -21,9 +23,10 @@ from piperack import interface, resources
 from piperack.core.arm_reference import ArmReference, ArmReferenceError, Binding
 from piperack.core.case2 import INSPECTED, SUPPORT, plan_case2
 from piperack.core.config import SHARED_NODE, ConfigError
-from piperack.core.model import load_robot_model
+from piperack.core.model import RobotModel, create_data, load_robot_model
 from piperack.core.params import Description
 from piperack.core.planner import PlanningError
+from piperack.core.pressing_statics import PressingStatics, pressing_statics
 from piperack.launch import description
 from piperack.launch import scenario as scn
 from piperack.nodes import conversions as cv
@@ -81,7 +84,33 @@ def check_feasible(scenario: scn.Scenario, params_file: Path, world: resources.W
     except ArmReferenceError as exc:
         raise InfeasibleCase(f'{where}: whole-arm reference: {exc}'
                           f'{what_would_free(exc.binding, desc)}') from None
+    check_pressing(model, desc, reference, max(arm['scenario'].force_reference.levels_N, default=0.0),
+                   plant.mu, plant.wheel_torque_limit, where)
     return reference
+
+
+def check_pressing(model: RobotModel, desc: Description, reference: ArmReference, force: float, mu: float,
+                   wheel_torque_limit: float, where: str) -> PressingStatics | None:
+    """InfeasibleCase when the wheels' friction cannot hold the largest pressing force at the reference's
+    inspection pose (piperack.core.pressing_statics: statics, equal wheel torques as the MPC shares them).
+    None without a pressing force."""
+    if force <= 0.0:
+        return None
+    statics = pressing_statics(model, create_data(model), desc.robot.rover, desc.rack.support, reference.q[-1],
+                               reference.world_position[-1], reference.world_rotation[-1][:, 2], force, mu,
+                               wheel_torque_limit)
+    wheel = statics.slipping_wheel
+    if wheel is None:
+        return statics
+    k = wheel - 1
+    spacing = abs(desc.rack.inspected.center[0] - desc.rack.support.center[0])
+    raise InfeasibleCase(
+        f'{where}: pressing {force:g} N at the inspection pose: wheel {wheel} would slip: its share of the '
+        f'moment, {abs(statics.wheel_torque):.3f} N m ({abs(statics.tangential):.1f} N at the pipe), needs more '
+        f'than its friction, mu N = {mu:g} x {statics.normal[k]:.1f} N = {mu * statics.normal[k]:.1f} N '
+        f'(utilisation {statics.utilisation[k]:.3f}; statics, the wheel torques shared equally); it may be freed '
+        f'by: a lower largest force level (scenario.force_reference.levels_N); or a nearer inspected pipe (now '
+        f'{spacing:.3f} m from the support pipe\'s axis); or more wheel-pipe friction (plant.mu)') from None
 
 
 def what_would_free(binding: tuple[Binding, ...], desc: Description) -> str:
