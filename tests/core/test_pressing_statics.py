@@ -25,7 +25,8 @@ def statics(lever: float, force: float = 9.0, mu: float = 0.85, limit: float = 1
 
 def test_the_balance_holds_and_the_pressing_unloads_the_far_wheel():
     s = statics(0.48)
-    assert s.needed_torque == pytest.approx(-9.0 * 0.48 / (2 * DESC.rack.support.radius) * DESC.robot.rover.wheel_radius)
+    rover, support = DESC.robot.rover, DESC.rack.support
+    assert s.needed_torque == pytest.approx(-9.0 * 0.48 / (2 * support.radius) * rover.wheel_radius)
     assert s.normal[0] < s.normal[1]               # wheel 1 (+y) on the far side from the inspected pipe (-y)
     free = statics(0.48, force=0.0)
     assert free.normal[0] == pytest.approx(free.normal[1], rel=0.2)   # the arm at rest: nearly even
