@@ -50,6 +50,7 @@ HELD, REFUSED, FAILED, ERROR = 'held', 'refused', 'failed', 'error'
 # The verdict map's colours, by code: failed, refused before the start, held.
 VERDICT_CODES = {FAILED: 0.0, REFUSED: 1.0, HELD: 2.0}
 VERDICT_COLOURS = ('#d7301f', '#bdbdbd', '#1a9850')
+REFUSALS_LISTED = 15   # constraints listed under 'Refused: what binds'
 
 
 def bound_columns(bounds: Sequence[MetricBound], columns: Sequence[str]) -> list[tuple[MetricBound, str]]:
@@ -63,7 +64,7 @@ def binding_of(error: str | None) -> str:
     found = re.search(r'binding at [0-9.]+ s: (.*?)(?:; it may be freed by|$)', text)
     if found:
         return found.group(1)
-    return re.sub(r'^.*?infeasible from theta_0 = [-0-9.]+ rad: ', '', text)
+    return re.sub(r'^.*?infeasible from theta_0 = [-0-9.]+ rad: ', '', text).split('; it may be freed by')[0]
 
 
 @dataclass(frozen=True)
@@ -271,16 +272,22 @@ def verdict_mode(spec: SweepSpec, rows: Rows) -> bool:
 def refusals(rows: Rows) -> list[str]:
     """What binds in the refused cases: each constraint with the number of refusals it is part of."""
     counts: dict[str, int] = {}
-    for verdict, why in zip(rows.get('verdict'), rows.get('why')):
-        if verdict == REFUSED:
-            for item in dict.fromkeys(part.strip() for part in str(why).split(', ') if part.strip()):
-                counts[item] = counts.get(item, 0) + 1
+    for verdict, why, error in zip(rows.get('verdict'), rows.get('why'), rows.get('error')):
+        if verdict != REFUSED:
+            continue
+        if 'binding at' in str(error):   # the whole-arm reference's list of binding constraints
+            items = [part.strip() for part in str(why).split(', ') if part.strip()]
+        else:                            # one reason (no plan; the pressing): its first two clauses
+            items = [': '.join(str(why).split(': ')[:2])]
+        for item in dict.fromkeys(items):
+            counts[item] = counts.get(item, 0) + 1
     if not counts:
         return []
     n = rows.get('verdict').count(REFUSED)
-    lines = [f'What binds in the {n} refused cases (a case may name several):', '',
-             '| constraint | refused cases |', '| --- | --- |']
-    return lines + [f'| {item} | {k} |' for item, k in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))]
+    ranked = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+    lines = [f'What binds in the {n} refused cases (a case may name several; the {REFUSALS_LISTED} most '
+             f'frequent of the {len(ranked)} named):', '', '| constraint | refused cases |', '| --- | --- |']
+    return lines + [f'| {item} | {k} |' for item, k in ranked[:REFUSALS_LISTED]]
 
 
 def case_table(spec: SweepSpec, rows: Rows) -> list[str]:
