@@ -67,3 +67,32 @@ def test_the_report_tells_held_refused_and_failed_apart(tmp_path):
     assert '| 2 | 0.48 | -0.25 | held | 0.100 | 0.0320 |  |' in text
     assert (tmp_path / 'figures' / 'map_verdict.png').stat().st_size > 1000
     assert 'figures/map_min_obstacle_distance_m.png' in text
+
+
+def test_an_atlas_case_refused_in_process_is_a_refused_row_in_its_own_world():
+    """The sweep's in-process path refuses as piperack run does (its first case: 0.44 m apart)."""
+    from piperack.sweep.case import STATUS_REFUSED, CaseTask, run_case
+
+    spec = load_spec(ATLAS, check=False)
+    first = spec.cases()[0]
+    row = run_case(CaseTask(first.index, first.key, first.values, str(spec.base), first.assignments, 60.0))
+    assert row['status'] == STATUS_REFUSED and row['wall_s'] < 60.0
+    assert 'position limit of arm_joint_2 (upper)' in row['error'] and '\n' not in row['error']
+    assert 'a wider gap between the pipes (now 0.440 m apart' in row['error']
+    assert row['spacing'] == 0.44 and 'fell' not in row
+
+
+def test_each_case_writes_its_own_world(tmp_path):
+    """Two cases of the atlas, two worlds: each its own rack, nothing shared."""
+    from piperack.core.params import load_description
+    from piperack.launch.feasibility import write_run_world
+    from piperack.launch.inprocess import effective_scenario
+
+    spec = load_spec(ATLAS, check=False)
+    racks = []
+    for case in (spec.cases()[0], spec.cases()[-1]):
+        scenario, _ = effective_scenario(spec.base, list(case.assignments))
+        racks.append(load_description(write_run_world(scenario, tmp_path / str(case.index)).description).rack)
+    assert racks[0].inspected.center[0] == pytest.approx(racks[0].support.center[0] - 0.44)
+    assert racks[1].inspected.center[0] == pytest.approx(racks[1].support.center[0] - 0.64)
+    assert (racks[0].inspected.radius, racks[1].inspected.radius) == (0.1368, 0.165)
