@@ -3,7 +3,8 @@
 # (RUN_DIR/world from robot.yaml with the case's --set description.* overrides).  The support pipe
 # stays where robot.yaml puts it; the inspected pipe is placed relative to it.  The ranges span what
 # the arm reaches: 18 modules of 0.0525 m (0.95 m of arm) at +-1.05 rad, the tilt joint at +-pi/2;
-# nearer than about 0.45 m the tilt joint binds, beyond about 0.65 m the arm is too short.
+# nearer than about 0.45 m the tilt joint binds, beyond 0.60-0.66 m the modules cannot bend the arm under
+# the pipe in the approach's time (docs/RACKS.md).
 # A case is held (ran to the end: no fall, within report.bounds), refused before the start (the plan or
 # the whole-arm reference is infeasible: the row names what binds) or failed (started, then fell or broke
 # a bound).  4 x 3 x 2 x 2 x 2 = 96 cases; a refused case costs a few seconds, a run 40-90 s of CPU.
