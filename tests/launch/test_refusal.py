@@ -62,6 +62,18 @@ def test_a_node_refusing_at_start_gives_exit_status_2_and_the_line_last(error, s
     assert lines[-1] == f'{REFUSAL_MARKER}{error}: scenario.yaml: mpc.horizon: must be >= 1'
 
 
+def refused_before_start(run, theta_0: str, run_dir: Path) -> str:
+    """The one line of a Case-2 run the launcher refused before any node started (exit status 2, no
+    traceback, no node log), from theta_0 as printed."""
+    said = run.stderr.strip().splitlines()
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert len(said) == 1 and said[0].startswith(f'piperack run: case2_inspection.yaml: infeasible from theta_0 = '
+                                                 f'{theta_0} rad: whole-arm reference: t = '), run.stderr
+    assert 'Traceback' not in run.stdout + run.stderr
+    assert not (run_dir / 'logs').exists()
+    return said[0]
+
+
 @pytest.mark.ros
 def test_the_launcher_refuses_an_infeasible_start_before_any_node_starts(tmp_path):
     """Case 2 with the rover level (initial theta 0): the arm cannot follow the plan.  The launcher
@@ -69,14 +81,9 @@ def test_the_launcher_refuses_an_infeasible_start_before_any_node_starts(tmp_pat
     one line naming what binds, where and what may free it: exit status 2, no traceback, no node."""
     run = piperack_run(scenario('case2_inspection.yaml'), tmp_path / 'run', SLOT, '--duration', '1', '--quiet',
                        '--set', 'plant.initial_theta=0.0', '--set', 'scenario.initial_theta=0.0')
-    said = run.stderr.strip().splitlines()
-    assert run.returncode == 2, run.stdout + run.stderr
-    assert len(said) == 1 and said[0].startswith('piperack run: case2_inspection.yaml: infeasible from theta_0 = '
-                                                 '0.0000 rad: whole-arm reference: t = '), run.stderr
-    assert 'position limit of arm_joint_2' in said[0] and 'support_pipe' in said[0]
-    assert 'it may be freed by: a wider range of arm_joint_2 (arm.tilt_limit)' in said[0]
-    assert 'Traceback' not in run.stdout + run.stderr
-    assert not (tmp_path / 'run' / 'logs').exists()
+    said = refused_before_start(run, '0.0000', tmp_path / 'run')
+    assert 'position limit of arm_joint_2' in said and 'support_pipe' in said
+    assert 'it may be freed by: a wider range of arm_joint_2 (arm.tilt_limit)' in said
 
 
 @pytest.mark.ros
@@ -91,12 +98,8 @@ def test_a_rack_the_arm_cannot_reach_into_is_refused_before_any_node_starts(tmp_
                      check=False).cases()[0]
     sets = [arg for a in case.assignments for arg in ('--set', a)]
     run = piperack_run(scenario('case2_inspection.yaml'), tmp_path / 'run', SLOT, '--duration', '1', '--quiet', *sets)
-    said = run.stderr.strip().splitlines()
-    assert run.returncode == 2, run.stdout + run.stderr
-    assert len(said) == 1 and said[0].startswith('piperack run: case2_inspection.yaml: infeasible from theta_0 = '
-                                                 '-0.2500 rad: whole-arm reference: t = '), run.stderr
-    assert 'position limit of arm_joint_2' in said[0] and 'inspected_pipe' in said[0]
-    assert 'a wider gap between the pipes (now 0.440 m apart' in said[0]
+    said = refused_before_start(run, '-0.2500', tmp_path / 'run')
+    assert 'position limit of arm_joint_2' in said and 'inspected_pipe' in said
+    assert 'a wider gap between the pipes (now 0.440 m apart' in said
     rack = load_description(tmp_path / 'run' / 'world' / 'robot.yaml').rack       # the run's world: that rack
     assert rack.inspected.center == pytest.approx((rack.support.center[0] - 0.44, rack.support.center[1] - 0.05))
-    assert not (tmp_path / 'run' / 'logs').exists()

@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
+import threading
+import time
 import zlib
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -119,3 +122,59 @@ def summary_differences(config, name: str, summary: dict) -> dict[str, tuple]:
         return json.dumps(value, sort_keys=True)
     return {k: (expected.get(k), actual.get(k)) for k in sorted(expected.keys() | actual.keys())
             if text(expected.get(k)) != text(actual.get(k))}
+
+
+def served_port(log: Path, proc: subprocess.Popen) -> int:
+    """The port a foxglove_node chose (port 0: any free one), from its log ``log``."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        found = re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text()) if log.exists() else None
+        if found:
+            return int(found.group(1))
+        time.sleep(0.05)
+    raise AssertionError(f'no Foxglove server in {log}: {log.read_text() if log.exists() else ""}')
+
+
+class ServiceCaller:
+    """A node of the test in a run's ROS domain, spinning in a thread of its own, that calls other nodes'
+    services (their parameter services, as ``ros2 param`` would)."""
+
+    TIMEOUT_S = 30.0   # a piperack node serves requests at least every 0.5 s of wall time
+
+    def __init__(self, domain_id: int, name: str) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.clients: dict[str, object] = {}
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:   # the context is shut down under it at the end
+            pass
+
+    def call(self, srv, service: str, request):
+        """The response of ``service`` (type ``srv``) to ``request``; fails if it is not offered or silent.
+
+        The client is made at the first call, once the service exists: made before its server (ahead
+        of the run), its calls went unanswered in every try."""
+        client = self.clients.get(service)
+        if client is None:
+            client = self.clients[service] = self.node.create_client(srv, service)
+        assert client.wait_for_service(timeout_sec=self.TIMEOUT_S), f'{service} not offered'
+        response = client.call(request, timeout_sec=self.TIMEOUT_S)
+        assert response is not None, f'{service} did not answer'
+        return response
+
+    def close(self) -> None:
+        import rclpy
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -20,37 +19,21 @@ import pytest
 
 from piperack import interface
 
-from system_helpers import ROOT, Run, behaviour, command, domain, piperack_run, scenario
+from system_helpers import ROOT, Run, ServiceCaller, behaviour, command, domain, piperack_run, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 CASE1_SLOT, CASE2_SLOT, SCHEDULED_SLOT = 24, 25, 29
-SERVICE_TIMEOUT_S = 30.0   # a node serves parameter requests at least every 0.5 s of wall time
 
 
-class ParameterClient:
+class ParameterClient(ServiceCaller):
     """A node in the run's domain: the sim clock, and set/get through a node's parameter services."""
 
     def __init__(self, slot: int) -> None:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        super().__init__(domain(slot), 'parameter_test_client')
         from rosgraph_msgs.msg import Clock
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain(slot))
-        self.node = rclpy.create_node('parameter_test_client', context=self.context)
         self.sim_s = 0.0
         self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-        self.clients: dict[tuple[str, str], object] = {}
         self.proc: subprocess.Popen | None = None   # the run, once started
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:   # the context is shut down under it at the end
-            pass
 
     def _on_clock(self, msg) -> None:
         self.sim_s = msg.clock.sec + 1e-9 * msg.clock.nanosec
@@ -65,39 +48,19 @@ class ParameterClient:
             time.sleep(0.01)
         return self.sim_s
 
-    def _call(self, node: str, service: str, request):
-        from rcl_interfaces.srv import GetParameters, SetParameters
-        kind = {'set_parameters': SetParameters, 'get_parameters': GetParameters}[service]
-        client = self.clients.get((node, service))
-        if client is None:
-            client = self.clients[(node, service)] = self.node.create_client(kind, f'/{node}/{service}')
-        assert client.wait_for_service(timeout_sec=SERVICE_TIMEOUT_S), f'/{node}/{service} not offered'
-        future = client.call_async(request)
-        deadline = time.monotonic() + SERVICE_TIMEOUT_S
-        while not future.done():
-            assert time.monotonic() < deadline, f'/{node}/{service} did not answer'
-            time.sleep(0.01)
-        return future.result()
-
     def set(self, node: str, name: str, value):
         """The SetParametersResult of one set."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
         request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-        return self._call(node, 'set_parameters', request).results[0]
+        return self.call(SetParameters, f'/{node}/set_parameters', request).results[0]
 
     def get(self, node: str, name: str):
         from rcl_interfaces.srv import GetParameters
         from rclpy.parameter import parameter_value_to_python
-        response = self._call(node, 'get_parameters', GetParameters.Request(names=[name]))
+        response = self.call(GetParameters, f'/{node}/get_parameters', GetParameters.Request(names=[name]))
         value = parameter_value_to_python(response.values[0])
         return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
-
-    def close(self) -> None:
-        import rclpy
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def _run_with_client(slot: int, run_dir: Path, scenario_path: Path, *args: str, act) -> Run:

@@ -9,11 +9,9 @@ The bag is read with Foxglove's `mcap` and `mcap-ros2-support` readers, not pipe
 from __future__ import annotations
 
 import os
-import re
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +26,7 @@ from piperack.viz import layout
 from piperack.viz.frames import RobotFrames
 from piperack.viz.ws_client import SUBPROTOCOLS, FoxgloveWsClient
 
-from system_helpers import ROOT, Run, command, domain, scenario
+from system_helpers import ROOT, Run, command, domain, scenario, served_port
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = '2.0'
@@ -66,18 +64,6 @@ def finish(proc: subprocess.Popen, run_dir: Path) -> Run:
     return Run(proc.returncode, out, '', run_dir)
 
 
-def served_port(run_dir: Path, proc: subprocess.Popen) -> int:
-    """The port foxglove_node chose (--foxglove 0: any free one), from its log."""
-    log = run_dir / 'logs' / 'foxglove_node.log'
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        found = re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text()) if log.exists() else None
-        if found:
-            return int(found.group(1))
-        time.sleep(0.05)
-    raise AssertionError(f'no Foxglove server in {log}')
-
-
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
     """(plain run, run with --foxglove, the client that watched the second, a second one asking for the
@@ -90,7 +76,7 @@ def runs(tmp_path_factory):
     legacy.start()
     proc = start(tmp / 'live', 7, '--foxglove', '0')
     try:
-        client.port = legacy.port = served_port(tmp / 'live', proc)
+        client.port = legacy.port = served_port(tmp / 'live' / 'logs' / 'foxglove_node.log', proc)
         live = finish(proc, tmp / 'live')
     finally:
         for c in (client, legacy):

@@ -15,19 +15,14 @@
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import DescribeParameters, GetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import parameter_value_to_python
 from rosbags.highlevel import AnyReader
 
@@ -36,23 +31,12 @@ from piperack.bag.recorder import TYPESTORE
 from piperack.nodes.foxglove_node import PARAMETERS_OFF
 from piperack.viz.ws_client import FoxgloveWsClient
 
-from system_helpers import ROOT, Run, command, domain, scenario
+from system_helpers import ROOT, Run, ServiceCaller, command, domain, scenario, served_port
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RUN_SLOT, NODE_SLOT = 9, 11   # slots 6..9 and 11: the viewer's tests
 ANSWER_S = 30.0   # wall time a request may take on a loaded machine (each node answers within 2 s)
 LEGACY = ['foxglove.websocket.v1']
-
-
-def served_port(log: Path, proc: subprocess.Popen) -> int:
-    """The port foxglove_node chose (port 0: any free one), from its log."""
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        found = re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text()) if log.exists() else None
-        if found:
-            return int(found.group(1))
-        time.sleep(0.05)
-    raise AssertionError(f'no Foxglove server in {log}: {log.read_text() if log.exists() else ""}')
 
 
 def connected(port: int, subprotocols: list[str] | None = None) -> FoxgloveWsClient:
@@ -74,36 +58,7 @@ def request(client: FoxgloveWsClient, op: str, key: str, value, rid: str) -> tup
     return values, status
 
 
-class RosCaller:
-    """A node of the test in a run's domain calling other nodes' parameter services."""
-
-    def __init__(self, domain_id: int, name: str = 'parameters_test') -> None:
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:   # shutdown
-            pass
-
-    def call(self, srv, service: str, request):
-        client = self.node.create_client(srv, service)
-        assert client.wait_for_service(timeout_sec=30), service
-        return client.call(request, timeout_sec=30)
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=2)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
-def settable_double(caller: RosCaller, names: list[str]) -> tuple[str, float, float]:
+def settable_double(caller: ServiceCaller, names: list[str]) -> tuple[str, float, float]:
     """(name, value, a new value) of a double parameter of mpc_node that is not read-only, inside its range."""
     described = caller.call(DescribeParameters, '/mpc_node/describe_parameters',
                             DescribeParameters.Request(names=names))
@@ -149,7 +104,7 @@ def live(tmp_path_factory) -> Live:
         client = connected(served_port(run_dir / 'logs' / 'foxglove_node.log', proc))
         listed, listed_status = request(client, 'getParameters', 'parameterNames', [], 'all')
         assert listed is not None, (client.answers, proc.poll())
-        caller = RosCaller(domain(RUN_SLOT))
+        caller = ServiceCaller(domain(RUN_SLOT), 'parameters_test')
         mpc = [p['name'].split('.', 1)[1] for p in listed['parameters'] if p['name'].startswith('/mpc_node.')]
         name, old, new = settable_double(caller, mpc)
         set_answer, set_status = request(client, 'setParameters', 'parameters',
@@ -217,7 +172,7 @@ def refusing(tmp_path_factory):
     """An rclpy node named mpc_node (read-only ``mpc.horizon``, writable ``mpc.gain``) and ``piperack
     foxglove`` servers beside it, with and without --allow-parameters: (node, allowed port, plain port)."""
     tmp = tmp_path_factory.mktemp('refusing')
-    caller = RosCaller(domain(NODE_SLOT), name='mpc_node')
+    caller = ServiceCaller(domain(NODE_SLOT), name='mpc_node')
     caller.node.declare_parameter('mpc.horizon', 10, ParameterDescriptor(read_only=True))
     caller.node.declare_parameter('mpc.gain', 1.0)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain(NODE_SLOT)), PYTHONUNBUFFERED='1')

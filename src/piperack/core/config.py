@@ -309,6 +309,13 @@ def load(cls: type[T], path: str | Path, node: str, section: str | None = None,
     return build(cls, params, where)
 
 
+def attribute(obj: Any, path: str) -> Any:
+    """The value at dotted ``path`` in a dataclass tree (``noise.theta`` of a PlantParams)."""
+    for part in path.split('.'):
+        obj = getattr(obj, part)
+    return obj
+
+
 def to_dict(obj: Any) -> Any:
     """Dataclass tree to plain YAML/JSON-able values (tuples become lists)."""
     if dataclasses.is_dataclass(obj):

@@ -125,10 +125,7 @@ def _check_agreement(scenario: scn.Scenario, built: dict) -> None:
 def _attribute(built: dict, node: str, name: str) -> Any:
     """The value of ``section.key.path`` in node ``node``'s built sections."""
     section, path = name.split('.', 1)
-    obj = built[node][section]
-    for part in path.split('.'):
-        obj = getattr(obj, part)
-    return obj
+    return config.attribute(built[node][section], path)
 
 
 def _check_changes(scenario: scn.Scenario, built: dict) -> None:

@@ -119,10 +119,8 @@ class ParameterGuard:
             node, name = spec.bound.split(':')
             section, path = name.split('.', 1)
             tree = config.node_parameters(self.params_file, node).get(section, {})
-            obj: Any = config.build(NODE_SECTIONS[node][section], tree, f'{self.params_file}: {node}.{section}')
-            for part in path.split('.'):
-                obj = getattr(obj, part)
-            self.bounds[spec.bound] = float(obj)
+            built = config.build(NODE_SECTIONS[node][section], tree, f'{self.params_file}: {node}.{section}')
+            self.bounds[spec.bound] = float(config.attribute(built, path))
         return self.bounds[spec.bound]
 
     def _descriptor(self, name: str, spec: live.LiveParameter | None) -> ParameterDescriptor:
