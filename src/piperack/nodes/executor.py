@@ -26,6 +26,24 @@ the bridge): every subscription is lazy, drained every ``batch_period_s``; at mo
 and the subscriptions' history must hold a period's samples (the series are 200 deep, the recorder's
 1000).
 
+**A request is taken only once its answer can be delivered.**  rmw_fastrtps sends a response only to a
+client whose reply reader this participant's reply writer has matched, and waits at most the writer's
+``max_blocking_time`` (100 ms) for that match (``__rmw_send_response``); otherwise the response is
+dropped for good (rclpy warns ``failed to send response (timeout)``) and the client waits in vain.  The
+client cannot see the server's side of discovery: its ``wait_for_service`` reports only what *its*
+participant has matched.  A participant learns of a client's request writer and of its reply reader
+from two separate discovery messages; when the reader's is lost or late (a loaded machine: the next
+discovery heartbeat repairs it about 1 s later), a request can arrive and be taken first.  So a
+service is put in the slow path's wait set only when, for every participant whose request writers on
+``rq/<service>Request`` this participant knows, it also knows as many of that participant's reply
+readers on ``rr/<service>Reply`` (the ROS graph; rmw's request header does not name the reader);
+otherwise its requests stay queued in the middleware until a later visit.  The graph is told of a
+discovered reader just before Fast DDS matches it with the local writers, on the same thread
+(PDP::addReaderProxyData, then EDP::pairing_reader_proxy_with_any_local_writer), well within the
+100 ms the response waits for the match.  A participant whose request writer is known without a reply
+reader holds the service's requests back until its reader is discovered or its writer is gone
+(``scripts/service_reply_race.py`` reproduces the lost first answer).
+
 Semantics kept from rclpy: ``spin_once(timeout_sec)`` waits at most ``timeout_sec`` (not at all if
 0; None or negative: until something is ready, or at most until the next slow-path visit) and runs the
 callbacks that are ready (all of them, in node order, subscriptions before timers, where rclpy runs
@@ -35,11 +53,13 @@ propagates to the caller of ``spin_once``.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from contextlib import ExitStack
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.service import Service
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
@@ -71,6 +91,7 @@ class LeanExecutor(SingleThreadedExecutor):
         self._waited: list[Subscription] = []   # the subscriptions in the wait set
         self._lazy: list[Subscription] = []     # the others (module text)
         self._timers: list = []
+        self._deliverable: dict[Service, frozenset[bytes]] = {}  # a service's request writers last found served
 
     # -- the wait set ------------------------------------------------------------------------------
     def _refresh(self) -> None:
@@ -120,8 +141,30 @@ class LeanExecutor(SingleThreadedExecutor):
     # -- spinning ----------------------------------------------------------------------------------
     def can_execute(self, entity) -> bool:
         """The base executor's path never takes a subscription or a timer: they are the lean path's, so
-        a sample is never run out of order (or through rclpy's task machinery) by a slow-path visit."""
-        return not isinstance(entity, (Subscription, Timer)) and super().can_execute(entity)
+        a sample is never run out of order (or through rclpy's task machinery) by a slow-path visit; a
+        service only when its answers can be delivered (module text)."""
+        if isinstance(entity, (Subscription, Timer)) or not super().can_execute(entity):
+            return False
+        return not isinstance(entity, Service) or self._answers_deliverable(entity)
+
+    def _answers_deliverable(self, srv: Service) -> bool:
+        """Whether this participant knows, for each participant whose request writers of ``srv`` it
+        knows, as many of its reply readers (module text)."""
+        node = next((n for n in self.get_nodes() if srv in n.services), None)
+        if node is None:
+            return True
+        name = srv.service_name
+        writers = frozenset(bytes(i.endpoint_gid)
+                            for i in node.get_publishers_info_by_topic(f'rq{name}Request', no_mangle=True))
+        if writers <= self._deliverable.get(srv, frozenset()):
+            return True
+        readers = Counter(bytes(i.endpoint_gid[:12])
+                          for i in node.get_subscriptions_info_by_topic(f'rr{name}Reply', no_mangle=True))
+        wanted = Counter(w[:12] for w in writers)
+        if any(readers[prefix] < count for prefix, count in wanted.items()):
+            return False
+        self._deliverable[srv] = writers
+        return True
 
     def _serve_slow(self) -> None:
         """The base executor's path for services, clients, guards and waitables (and anything else
