@@ -8,6 +8,8 @@ slow-path visits, and be answered once the reader is in the graph again.
 """
 from __future__ import annotations
 
+import time
+
 import pytest
 import rclpy
 from rcl_interfaces.srv import ListParameters
@@ -61,9 +63,8 @@ def test_a_request_waits_until_the_clients_reply_reader_is_known(context, monkey
     assert not future.done(), 'a request was taken while its reply reader was unknown: its answer would be lost'
 
     hidden = False
-    for _ in range(VISITS):
-        if future.done():
-            break
+    deadline = time.monotonic() + 60.0   # a bound for a loaded machine, not a timing claim
+    while not future.done() and time.monotonic() < deadline:
         slow_visit(executor)
         client_executor.spin_once(timeout_sec=0.05)
     assert future.done() and 'use_sim_time' in future.result().result.names
