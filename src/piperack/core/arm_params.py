@@ -16,6 +16,27 @@ from piperack.core.avoidance import AvoidanceParams
 
 
 @dataclass(frozen=True)
+class BarrierParams:
+    """The clearance barrier that makes d0 a constraint on the approach.
+
+    :mod:`piperack.core.clearance_barrier`; docs/HYBRID_CONTROL.md, "The d0 guarantee".  Off by default:
+    on the paper's rack it binds on 5 steps, so the paper's runs would no longer be the committed ones
+    bit for bit.
+    """
+
+    enabled: bool = False
+    margin: float = 0.001          # the barrier's distance is d0 + margin (the dropped terms' margin) [m]
+    rate: float = 20.0             # lam [1/s]: how fast a clearance may close on d0 + margin
+    watch_distance: float = 0.05   # link-pipe clearances below this are constrained [m]
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first setting out of its range."""
+        for name in ('margin', 'rate', 'watch_distance'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'{name}: must be > 0, got {getattr(self, name)}')
+
+
+@dataclass(frozen=True)
 class StabilizationParams:
     """Gains of the priority-2 task: k_r [1/s] (requested moment -> rate of the static moment), k_d [1/s]."""
 
@@ -115,6 +136,7 @@ class HybridParams:
     torque_limit: float = 0.0            # > 0 overrides the URDF effort limits [N m]
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     stabilization: StabilizationParams = field(default_factory=StabilizationParams)
+    barrier: BarrierParams = field(default_factory=BarrierParams)
 
     def validate(self) -> None:
         """Raise ValueError naming the first parameter out of its range."""

@@ -316,6 +316,7 @@ class Clearances:
     self_gradient: np.ndarray     # (p, n)
     pipe_normal_dist: np.ndarray  # (m, 2) distance of the closest point to the pipe axis [m]
     self_axis_dist: np.ndarray    # (p,) distance between the pair's axes [m]
+    pipe_normal: np.ndarray       # (m, 2, 2) y-z unit normal u_i from the pipe axis to the closest point
 
 
 def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
@@ -330,7 +331,8 @@ def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarr
     normals[m2:][g.distance[m2:] <= 1e-9] = 0.0              # coincident axes: no direction
     rows = _gradients(data, g.points, normals, sk.row_mask)
     return Clearances(g.clearance[:m2].reshape(-1, 2), rows[:m2].reshape(m2 // 2, 2, -1), g.clearance[m2:],
-                      rows[m2:], g.distance[:m2].reshape(-1, 2), g.distance[m2:])
+                      rows[m2:], g.distance[:m2].reshape(-1, 2), g.distance[m2:],
+                      normals[:m2, 1:].reshape(m2 // 2, 2, 2))
 
 
 def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,

@@ -36,7 +36,8 @@ from scipy.linalg import get_lapack_funcs
 
 from piperack.core.arm_params import HybridParams
 from piperack.core.arm_reference import ArmReference, rover_pose
-from piperack.core.avoidance import AvoidanceResult, avoidance_torques, build_skeleton
+from piperack.core.avoidance import AvoidanceResult, avoidance_torques, build_skeleton, clearances
+from piperack.core.clearance_barrier import barrier_filter, barrier_rows
 from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
@@ -104,6 +105,7 @@ class Diagnostics:
     static_moment: float                 # sigma, its static (gravity) part [N m]
     stabilization_scale: float           # reaction-limit factor of the priority-2 task
     f_assist: float = 0.0                # contact assist: pressing force added to f_des [N]
+    barrier_rows: int = 0                # clearances the d0 barrier held this step (clearance_barrier)
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,32 @@ class HybridController:
     def pipes_in_rover_frame(self, roll: float) -> np.ndarray:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
         return self._pipes_in(rover_pose(self.rover, self.rack, roll))
+
+    def _barrier(self, ddq: np.ndarray, dq: np.ndarray, B_inv: np.ndarray, tip: np.ndarray, pipes: np.ndarray,
+                 roll: float, roll_rate: float, pressing: bool) -> tuple[np.ndarray, int]:
+        """The q'' of eq. (17) through the d0 barrier (:mod:`clearance_barrier`), and the rows that bind.
+
+        The torques added after (14)'s B q'' + h are left out: the force task's balance the contact, the
+        friction feed-forward the joints' friction.
+        """
+        p = self.params
+        cl = clearances(self.data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius)
+        if pressing:   # the force task brings the probe end onto the inspected pipe (lambda > 0)
+            free = np.column_stack([cl.pipe_distance[:, 0], np.full(len(cl.pipe_distance), np.inf)])
+            cl = dataclasses.replace(cl, pipe_distance=free)
+        rows = barrier_rows(cl, dq, self._pipe_velocity(roll, roll_rate), self.avoidance_params.d0 + p.barrier.margin,
+                            p.barrier)
+        return barrier_filter(ddq, B_inv, rows, p.max_avoidance_acceleration)
+
+    def _pipe_velocity(self, roll: float, roll_rate: float) -> np.ndarray:
+        """The (2, 2) y-z velocity in S of the [support, inspected] pipe axes as the rover rolls [m/s].
+
+        A central difference of their place in S over the roll.
+        """
+        eps = 1.0e-6
+        ahead = self._pipes_in(rover_pose(self.rover, self.rack, roll + eps))
+        behind = self._pipes_in(rover_pose(self.rover, self.rack, roll - eps))
+        return (ahead - behind)[:, 1:] * (roll_rate / (2.0 * eps))
 
     def _pipes_in(self, T_ws: pin.SE3) -> np.ndarray:
         """The pipe centres in S for the rover pose T_W_S: R^T (c - p)."""
@@ -339,6 +367,13 @@ class HybridController:
         # The integral runs only in full contact mode (lambda = 1): during the approach the force error is
         # the whole reference and would wind up before the probe touches.
         integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
+        binding = 0
+        if p.barrier.enabled and av.min_pipe_distance < p.barrier.watch_distance:
+            ddq, binding = self._barrier(ddq, dq, B_inv, tip, pipes, roll, roll_rate, pressing=lam > 0.0)
+            if binding:
+                active.append('barrier')
+                if p.stabilization.enabled:
+                    moment_pred = am.sigma + am.reaction(ddq)
         tau = B @ ddq + h
         if lam > 0.0:
             active.append('force')
@@ -346,8 +381,11 @@ class HybridController:
             tau += lam * (J[FORCE_AXIS] * f_cmd + (task.Lambda[:, FORCE_AXIS] @ J) * a_f)
         if self.posture is not None and p.friction_compensation > 0.0:
             # Coulomb joint friction fed forward in the direction of the reference's motion: the light
-            # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.
-            tau += p.friction_compensation * np.tanh(dq_ref / p.friction_velocity)
+            # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.  While the
+            # barrier binds, along the motion it commands instead: the reference's leads into the pipe,
+            # and the barrier's change of torque on those modules is far below the friction.
+            motion = dq + p.period * ddq if binding else dq_ref
+            tau += p.friction_compensation * np.tanh(motion / p.friction_velocity)
         saturated = bool((np.abs(tau) > self.limit).any())
         tau = np.minimum(np.maximum(tau, -self.limit), self.limit)
         if lam <= 0.0:
@@ -363,7 +401,7 @@ class HybridController:
             cond_J=task.condition, damping=task.damping, min_obstacle_distance=av.min_pipe_distance,
             min_self_distance=av.min_self_distance, saturated=saturated, active_tasks=tuple(active),
             arm_moment=moment_pred, static_moment=sigma, stabilization_scale=scale,
-            f_assist=f_assist)
+            f_assist=f_assist, barrier_rows=binding)
         return HybridOutput(tau, HybridState(integral, lam, offset, contact, roll, roll_rate), diag, ddq)
 
     def filtered_roll(self, state: HybridState, roll: float, roll_rate: float) -> float:

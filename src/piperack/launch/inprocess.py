@@ -208,7 +208,7 @@ def run_inprocess(scenario: str | Path, overrides: list[str] = (), duration: flo
             d = out.diagnostics
             p_des = desired_position_in_world(ref, rover, rack, odom.roll)
             rows['arm'].append({'t': t, 'lambda': d.lam, 'f_des_N': d.f_des, 'f_meas_N': d.f_meas,
-                                'f_assist_N': d.f_assist,
+                                'f_assist_N': d.f_assist, 'barrier_rows': float(d.barrier_rows),
                                 'ee_pos_err_m': d.ee_pos_err, 'ee_x_des': p_des[0], 'ee_y_des': p_des[1],
                                 'ee_z_des': p_des[2], 'step_ms': 1e3 * (t3 - t2)})
             request_prev = (rs.geometry.L * u1, (float(tau1), float(tau2)))

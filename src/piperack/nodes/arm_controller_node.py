@@ -287,7 +287,8 @@ class ArmControllerNode(common.PiperackNode):
             'min_self_distance_m': d.min_self_distance, 'step_ms': step_ms, 'saturated': float(d.saturated),
             'surface_distance_m': d.surface_distance, 'arm_moment_Nm': d.arm_moment,
             'static_moment_Nm': d.static_moment, 'stabilization_scale': d.stabilization_scale,
-            'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist, 'hold': 0.0}))
+            'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist,
+            'barrier_rows': float(d.barrier_rows), 'hold': 0.0}))
         # Published on every change of level or message only (common.Diagnostics).
         if d.damping > 0.0:
             self.diagnostics.report('WARN', 'E-E task near a singularity: damped least squares',
