@@ -202,10 +202,28 @@ def test_monitor_sees_robots_appear_report_and_vanish(router):
             session.close()
 
 
+class RunningSeen(io.StringIO):
+    """The watch's output; ``seen`` is set once a JSON row shows the robot running with its truth."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen = threading.Event()
+
+    def write(self, text: str) -> int:
+        for line in text.splitlines():
+            row = json.loads(line)
+            if row.get('state') == 'running' and row.get('force_N') == 3.0:
+                self.seen.set()
+        return super().write(text)
+
+
 def test_watch_json_lines(router):
+    """The JSON lines of `piperack telemetry fleet --json`: the robot's appearance, then rows that show it
+    running with its truth.  The watch ends at the first such row (``stop``): how long the route from
+    the robot to this session takes on a loaded machine is not the test's business (60 s bound)."""
     session = client_session(router)
     robot, _ = robot_session(router, 'rover7')
-    out = io.StringIO()
+    out = RunningSeen()
     stop = threading.Event()
 
     def publish():
@@ -217,18 +235,10 @@ def test_watch_json_lines(router):
 
     publisher = threading.Thread(target=publish)
     publisher.start()
-    # The watch below lasts 1.5 s of wall time: the route robot -> router -> this session must exist
-    # before it starts, or a loaded machine leaves the whole watch without a sample (rows 'stale', t
-    # None: it happened in a parallel suite run).  A subscriber of this session waits for the first
-    # sample (bounded) and stays declared, so the watch's own subscriber joins an established route.
-    arrived = threading.Event()
-    probe = session.declare_subscriber('rover7/plant/truth', lambda sample: arrived.set())
     try:
-        assert arrived.wait(20.0), 'no rover7 truth sample reached the monitoring session through the router'
         assert fleet.watch(lambda on_event, on_truth: fleet.FleetMonitor(session, 0.5, on_event, on_truth), 'json',
-                           timeout=1.5, out=out, refresh=0.1) == 0
+                           timeout=60.0, out=out, refresh=0.1, stop=out.seen) == 0
     finally:
-        probe.undeclare()
         stop.set()
         publisher.join()
         robot.close()

@@ -401,8 +401,9 @@ class FleetPlot:
 def watch(open_monitor: Callable[[Callable[[Event], None], Callable[[str, dict[str, float], float], None]],
                                  FleetMonitor],
           mode: str, timeout: float, out: TextIO = sys.stdout, refresh: float = 0.2, plot_file: str = '',
-          live_plot: bool = False) -> int:
-    """Run the fleet view until ``timeout`` [s] (0: until interrupted), refreshing every ``refresh`` [s].
+          live_plot: bool = False, stop: threading.Event | None = None) -> int:
+    """Run the fleet view until ``timeout`` [s] (0: until interrupted) or until ``stop`` is set (a program
+    that embeds the view ends it so), refreshing every ``refresh`` [s].
 
     ``mode`` 'table': the live table, events as ``# /rover1 appeared`` lines; 'json': every refresh one
     JSON line per robot (its row plus ``wall`` [s]), events as JSON lines with an ``event`` key.
@@ -423,7 +424,7 @@ def watch(open_monitor: Callable[[Callable[[Event], None], Callable[[str, dict[s
     figure = open_live_figure('piperack fleet') if live_plot else None
     start = time.monotonic()
     try:
-        while not timeout or time.monotonic() - start < timeout:
+        while (not timeout or time.monotonic() - start < timeout) and not (stop is not None and stop.is_set()):
             rows = monitor.tick()
             with lock:
                 if mode == 'json':
