@@ -112,3 +112,23 @@ def test_contradicting_rows_give_the_least_squares_compromise():
     rows = BarrierRows(np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([1.0, 1.0]), np.zeros(2), np.zeros(2))
     out, binding = barrier_filter(np.zeros(2), B_inv, rows)
     assert binding == 2 and np.allclose(out, 0.0, atol=1e-6)
+
+
+def test_in_a_tasks_null_space_metric_the_task_acceleration_is_kept(arm):
+    """With B^-1 restricted to the null space of the E-E task (the metric while pressing), the change
+    leaves J q'' as it was and meets the rows the null space can move (here the two middle links' rows
+    cannot move: the chain is planar), moving the arm's body only."""
+    m, data, q, pipes, B = arm
+    cl = evaluate(m, data, q, pipes)
+    J = pin.getFrameJacobian(m.arm, data, m.ee_frame, pin.LOCAL)
+    B_inv = np.linalg.inv(B)
+    Lambda = np.linalg.inv(J @ B_inv @ J.T)
+    metric = B_inv - (B_inv @ J.T @ Lambda) @ (J @ B_inv)
+    rows = barrier_rows(cl, np.zeros(m.n), np.zeros((2, 2)), 0.031, BarrierParams())
+    ddq = -np.linalg.solve(B, rows.gradient.sum(axis=0))
+    out, binding = barrier_filter(ddq, metric, rows)
+    assert binding >= 1
+    assert np.allclose(J @ out, J @ ddq, atol=1e-9 * np.abs(out).max())
+    movable = np.einsum('ij,jk,ik->i', rows.gradient, metric, rows.gradient) > 1e-6
+    before, after = rows.rhs - rows.gradient @ ddq, rows.rhs - rows.gradient @ out
+    assert movable.sum() >= 2 and np.all(after[movable] <= 0.05 * before[movable])

@@ -20,7 +20,7 @@ class BarrierParams:
     """The clearance barrier that makes d0 a constraint on the approach.
 
     :mod:`piperack.core.clearance_barrier`; docs/HYBRID_CONTROL.md, "The d0 guarantee".  Off by default:
-    on the paper's rack it binds on 5 steps, so the paper's runs would no longer be the committed ones
+    on the paper's rack it binds on 8 steps, so the paper's runs would no longer be the committed ones
     bit for bit.
     """
 

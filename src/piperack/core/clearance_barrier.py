@@ -69,7 +69,9 @@ def barrier_filter(ddq: np.ndarray, B_inv: np.ndarray, rows: BarrierRows, max_ch
                    ) -> tuple[np.ndarray, int]:
     """The acceleration q'' meeting the barrier rows (module text), and the number of rows that bind.
 
-    ``ddq`` itself when no row is violated.  The change is clamped to ``max_change`` per joint
+    ``B_inv``: the inverse joint-space inertia, or its restriction to the null space of a task J,
+    B^-1 - J# J B^-1 (J# = B^-1 J' (J B^-1 J')^-1): then the change leaves J q'' as it is.  ``ddq``
+    itself when no row is violated.  The change is clamped to ``max_change`` per joint
     [rad/s^2], as eq. (16)'s repulsion is: rows the arm cannot meet must not fling it.
     """
     deficit = rows.rhs - rows.gradient @ ddq

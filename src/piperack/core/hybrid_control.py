@@ -206,21 +206,19 @@ class HybridController:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
         return self._pipes_in(rover_pose(self.rover, self.rack, roll))
 
-    def _barrier(self, ddq: np.ndarray, dq: np.ndarray, B_inv: np.ndarray, tip: np.ndarray, pipes: np.ndarray,
-                 roll: float, roll_rate: float, pressing: bool) -> tuple[np.ndarray, int]:
+    def _barrier(self, ddq: np.ndarray, dq: np.ndarray, metric: np.ndarray, tip: np.ndarray, pipes: np.ndarray,
+                 roll: float, roll_rate: float) -> tuple[np.ndarray, int]:
         """The q'' of eq. (17) through the d0 barrier (:mod:`clearance_barrier`), and the rows that bind.
 
-        The torques added after (14)'s B q'' + h are left out: the force task's balance the contact, the
-        friction feed-forward the joints' friction.
+        ``metric``: the inverse inertia the change is measured in (B^-1, or its restriction to a task's
+        null space).  The torques added after (14)'s B q'' + h are left out: the force task's balance the
+        contact, the friction feed-forward the joints' friction.
         """
         p = self.params
         cl = clearances(self.data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius)
-        if pressing:   # the force task brings the probe end onto the inspected pipe (lambda > 0)
-            free = np.column_stack([cl.pipe_distance[:, 0], np.full(len(cl.pipe_distance), np.inf)])
-            cl = dataclasses.replace(cl, pipe_distance=free)
         rows = barrier_rows(cl, dq, self._pipe_velocity(roll, roll_rate), self.avoidance_params.d0 + p.barrier.margin,
                             p.barrier)
-        return barrier_filter(ddq, B_inv, rows, p.max_avoidance_acceleration)
+        return barrier_filter(ddq, metric, rows, p.max_avoidance_acceleration)
 
     def _pipe_velocity(self, roll: float, roll_rate: float) -> np.ndarray:
         """The (2, 2) y-z velocity in S of the [support, inspected] pipe axes as the rover rolls [m/s].
@@ -369,7 +367,11 @@ class HybridController:
         integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
         binding = 0
         if p.barrier.enabled and av.min_pipe_distance < p.barrier.watch_distance:
-            ddq, binding = self._barrier(ddq, dq, B_inv, tip, pipes, roll, roll_rate, pressing=lam > 0.0)
+            # While pressing (lambda > 0) in the null space of the E-E and rover tasks: the metric
+            # B^-1 - J_aug# J_aug B^-1 leaves their accelerations, and so the probe's contact, as eq. (17)
+            # has them.
+            metric = B_inv - aug.pinv @ (J_aug @ B_inv) if lam > 0.0 else B_inv
+            ddq, binding = self._barrier(ddq, dq, metric, tip, pipes, roll, roll_rate)
             if binding:
                 active.append('barrier')
                 if p.stabilization.enabled:
