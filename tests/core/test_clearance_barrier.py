@@ -132,3 +132,11 @@ def test_in_a_tasks_null_space_metric_the_task_acceleration_is_kept(arm):
     movable = np.einsum('ij,jk,ik->i', rows.gradient, metric, rows.gradient) > 1e-6
     before, after = rows.rhs - rows.gradient @ ddq, rows.rhs - rows.gradient @ out
     assert movable.sum() >= 2 and np.all(after[movable] <= 0.05 * before[movable])
+
+
+def test_a_qp_without_a_finite_answer_leaves_the_nominal_and_says_so():
+    """An unbounded demand (an infinite bound) has no finite answer: q'' stays the nominal, flagged -1."""
+    rows = BarrierRows(np.array([[1.0, 0.0]]), np.array([np.inf]), np.zeros(1), np.zeros(1))
+    ddq = np.array([0.5, -0.5])
+    out, binding = barrier_filter(ddq, np.eye(2), rows)
+    assert out is ddq and binding == -1

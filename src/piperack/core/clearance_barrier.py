@@ -11,8 +11,9 @@ the commanded acceleration must satisfy the second-order exponential barrier (d_
 which keeps d_i >= d_safe for all later time when it holds at every instant (critically damped:
 d_i - d_safe can decay no faster than (1 + lam t) exp(-lam t)).  Here d_i' = g_i q' + n_i . c_k' (g_i
 the clearance's gradient, the pipe centre c_k moving in S as the rover rolls) and d_i'' = g_i q''.  The
-curvature terms (J' q' and the turning of the normal) are dropped: at the arm's speeds they are below
-0.03 m/s^2, and the margin d_safe - d0 covers them and the zero-order hold of one control period.
+curvature terms (J' q' and the turning of the normal) are dropped: about v^2 / r, below 0.03 m/s^2 for
+the links' speeds of the approach (< 0.05 m/s) about pipes of r ~ 0.1 m (an estimate); the margin
+d_safe - d0 covers them and the zero-order hold of one control period.
 
 If the nominal q'' of eq. (17) meets every row it is returned unchanged, bit for bit.  Otherwise q'' becomes
 the acceleration closest to it in the inertia metric that meets the rows (Gauss's principle: the least
@@ -35,7 +36,7 @@ from scipy import sparse
 from piperack.core.arm_params import BarrierParams
 from piperack.core.avoidance import Clearances
 
-PENALTY = 1.0e3      # rho [kg]: the rows' penalty, an effective mass; far above the arm's links' = hard rows
+PENALTY = 1.0e3      # rho [kg]: the rows' penalty as an effective mass, far above any link's: nearly hard rows
 TOLERANCE = 1.0e-9   # OSQP's absolute and relative tolerances on the dual
 
 
@@ -72,7 +73,8 @@ def barrier_filter(ddq: np.ndarray, B_inv: np.ndarray, rows: BarrierRows, max_ch
     ``B_inv``: the inverse joint-space inertia, or its restriction to the null space of a task J,
     B^-1 - J# J B^-1 (J# = B^-1 J' (J B^-1 J')^-1): then the change leaves J q'' as it is.  ``ddq``
     itself when no row is violated.  The change is clamped to ``max_change`` per joint
-    [rad/s^2], as eq. (16)'s repulsion is: rows the arm cannot meet must not fling it.
+    [rad/s^2], as eq. (16)'s repulsion is: rows the arm cannot meet must not fling it.  A QP that
+    returns no finite answer gives ``ddq`` itself and -1 (the caller says so; the step goes on).
     """
     deficit = rows.rhs - rows.gradient @ ddq
     if not (deficit > 0.0).any():
@@ -84,10 +86,10 @@ def barrier_filter(ddq: np.ndarray, B_inv: np.ndarray, rows: BarrierRows, max_ch
     solver.setup(sparse.csc_matrix(np.triu(M)), -deficit, sparse.identity(len(deficit), format='csc'),
                  np.zeros(len(deficit)), np.full(len(deficit), np.inf), eps_abs=TOLERANCE, eps_rel=TOLERANCE,
                  polishing=True, verbose=False)
-    result = solver.solve()
+    result = solver.solve(raise_error=False)
     mu = np.maximum(np.asarray(result.x, dtype=float), 0.0)
     if not np.all(np.isfinite(mu)):
-        raise ArithmeticError(f'clearance barrier: OSQP returned {result.info.status}')
+        return ddq, -1
     change = GB.T @ mu
     peak = float(np.abs(change).max())
     if peak > max_change:

@@ -105,7 +105,7 @@ class Diagnostics:
     static_moment: float                 # sigma, its static (gravity) part [N m]
     stabilization_scale: float           # reaction-limit factor of the priority-2 task
     f_assist: float = 0.0                # contact assist: pressing force added to f_des [N]
-    barrier_rows: int = 0                # clearances the d0 barrier held this step (clearance_barrier)
+    barrier_rows: int = 0                # clearances the d0 barrier held this step; -1: its QP failed
 
 
 @dataclass(frozen=True)
@@ -372,7 +372,7 @@ class HybridController:
             # has them.
             metric = B_inv - aug.pinv @ (J_aug @ B_inv) if lam > 0.0 else B_inv
             ddq, binding = self._barrier(ddq, dq, metric, tip, pipes, roll, roll_rate)
-            if binding:
+            if binding > 0:
                 active.append('barrier')
                 if p.stabilization.enabled:
                     moment_pred = am.sigma + am.reaction(ddq)
@@ -386,7 +386,7 @@ class HybridController:
             # distal modules need ~1e-3 N m to follow, well below a friction of 0.05 N m.  While the
             # barrier binds, along the motion it commands instead: the reference's leads into the pipe,
             # and the barrier's change of torque on those modules is far below the friction.
-            motion = dq + p.period * ddq if binding else dq_ref
+            motion = dq + p.period * ddq if binding > 0 else dq_ref
             tau += p.friction_compensation * np.tanh(motion / p.friction_velocity)
         saturated = bool((np.abs(tau) > self.limit).any())
         tau = np.minimum(np.maximum(tau, -self.limit), self.limit)

@@ -290,7 +290,9 @@ class ArmControllerNode(common.PiperackNode):
             'request_moment_Nm': request.moment, 'f_assist_N': d.f_assist,
             'barrier_rows': float(d.barrier_rows), 'hold': 0.0}))
         # Published on every change of level or message only (common.Diagnostics).
-        if d.damping > 0.0:
+        if d.barrier_rows < 0:
+            self.diagnostics.report('WARN', 'd0 barrier: its QP gave no answer; the step went on without it')
+        elif d.damping > 0.0:
             self.diagnostics.report('WARN', 'E-E task near a singularity: damped least squares',
                                     cond_J=f'{d.cond_J:.3g}', damping=f'{d.damping:.3g}')
         else:
