@@ -187,6 +187,9 @@ while time.monotonic() - start < 0.6:      # 5 ms of work per period, never on t
     while time.monotonic() - t < 0.005:
         pass
     time.sleep(LATE_BLOCK_S)
+# The claim is the loop's: the interpreter's exit (handlers reset, modules torn down) can run unblocked
+# for longer than this 0.1 s limit on a slow host, and SIGXCPU's default action would kill it.
+os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 print(len(signals))
 '''
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)

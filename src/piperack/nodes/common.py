@@ -310,4 +310,7 @@ def main_for(factory: Callable[[], PiperackNode], args: list[str] | None = None)
     try:
         return spin_node(lambda: started(factory()))
     finally:
+        # The shutdown is no period: at real-time priority its teardown (the middleware's threads, the
+        # interpreter's exit with the SIGXCPU handler reset) would count against RLIMIT_RTTIME.
+        scheduling.demote()
         rclpy.try_shutdown()
