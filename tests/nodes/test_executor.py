@@ -53,14 +53,27 @@ def test_messages_in_order_with_message_info_and_timers(context):
     node.destroy_node()
 
 
-def test_services_are_served_by_the_slow_path(context):
-    server = rclpy.create_node('lean_server', context=context)
+def served_pair(context, name: str):
+    """A node ``name`` spun by a LeanExecutor, and a client of its list_parameters service on a node of
+    rclpy's own executor: (server node, its executor, the client, the client's executor)."""
+    server = rclpy.create_node(name, context=context)
     executor = LeanExecutor(context=context)
     executor.add_node(server)
-    client_node = rclpy.create_node('lean_client', context=context)
-    client = client_node.create_client(ListParameters, '/lean_server/list_parameters')
+    client_node = rclpy.create_node(f'{name}_client', context=context)
+    client = client_node.create_client(ListParameters, f'/{name}/list_parameters')
     client_executor = rclpy.executors.SingleThreadedExecutor(context=context)
     client_executor.add_node(client_node)
+    return server, executor, client, client_executor
+
+
+def slow_visit(executor: LeanExecutor) -> None:
+    """One visit of the slow path (services), now."""
+    executor._next_slow = 0.0
+    executor.spin_once(timeout_sec=0.01)
+
+
+def test_services_are_served_by_the_slow_path(context):
+    _, executor, client, client_executor = served_pair(context, 'lean_server')
     assert spin_until(executor, lambda: client.service_is_ready())
     future = client.call_async(ListParameters.Request())
     t_end = time.monotonic() + 10.0
@@ -174,3 +187,36 @@ def test_drain_takes_everything_received_without_waiting(context):
     witness.shutdown()
     node.destroy_node()
     witness_node.destroy_node()
+
+
+def test_a_request_waits_until_the_clients_reply_reader_is_known(context, monkeypatch):
+    """rmw_fastrtps drops a response whose client's reply reader the server has not matched within
+    100 ms (piperack.nodes.executor, module text; scripts/service_reply_race.py reproduces it across
+    processes).  Here the server node's graph is made to omit the client's reply reader: the request
+    must stay queued over slow-path visits, and be answered once the reader is in the graph again."""
+    server, executor, client, client_executor = served_pair(context, 'delivery_server')
+    assert spin_until(executor, lambda: client.service_is_ready())
+    reply_topic = 'rr/delivery_server/list_parametersReply'
+    assert server.get_subscriptions_info_by_topic(reply_topic, no_mangle=True)
+
+    real = server.get_subscriptions_info_by_topic
+    hidden = True
+
+    def graph(topic, no_mangle=False):
+        return [] if hidden and topic == reply_topic else real(topic, no_mangle=no_mangle)
+    monkeypatch.setattr(server, 'get_subscriptions_info_by_topic', graph)
+
+    future = client.call_async(ListParameters.Request())
+    for _ in range(20):
+        slow_visit(executor)
+        client_executor.spin_once(timeout_sec=0.01)
+    assert not future.done(), 'a request was taken while its reply reader was unknown: its answer would be lost'
+
+    hidden = False
+    deadline = time.monotonic() + 60.0   # a bound for a loaded machine, not a timing claim
+    while not future.done() and time.monotonic() < deadline:
+        slow_visit(executor)
+        client_executor.spin_once(timeout_sec=0.05)
+    assert future.done() and 'use_sim_time' in future.result().result.names
+    executor.shutdown()
+    client_executor.shutdown()
