@@ -119,12 +119,9 @@ def resolve(name: str, namespace: str = '') -> str:
 @dataclass(frozen=True)
 class RealtimePriorities:
     """SCHED_FIFO (or RR) priority of each control-path node in a realtime run (1..99; higher runs
-    first).  The plant above the controllers: its period is the one serial deadline (physics, then the
-    state of the next period), while a controller's answer has a period of slack (the commands are one
-    period late, piperack.runtime.schedule).  docs/SYSTEM.md, "Real-time scheduling", has the
-    measurements behind the defaults."""
+    first).  docs/SYSTEM.md, "Real-time scheduling", has the measurements behind the defaults."""
 
-    plant_node: int = 60
+    plant_node: int = 50
     mpc_node: int = 50
     arm_controller_node: int = 50
 

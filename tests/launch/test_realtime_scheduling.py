@@ -45,8 +45,8 @@ def test_a_realtime_run_schedules_the_control_path_fifo_and_records_it(tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert NOT_GRANTED not in proc.stdout
     granted = summary(tmp_path / 'run')['scheduling']
-    for node in CONTROL_PATH:   # the defaults: the plant above the controllers
-        assert granted[node]['scheduling_granted'] == f'fifo {60 if node == "plant_node" else 50}', granted
+    for node in CONTROL_PATH:
+        assert granted[node]['scheduling_granted'] == 'fifo 50', granted
         assert granted[node]['memory_locked'] == 'true' and granted[node]['gc_frozen'] == 'true'
         assert 'scheduling_refused' not in granted[node]
     assert granted['piperack_launcher']['scheduling_granted'] == 'nice -10'

@@ -72,7 +72,7 @@ def report(params: dict, node: str, **kw) -> dict:
 def test_each_role_asks_for_its_own_policy():
     params = RealtimeScheduling()
     assert [scheduling.role_request(params, n) for n in ('plant_node', 'mpc_node', 'arm_controller_node')] \
-        == [('fifo', 60), ('fifo', 50), ('fifo', 50)]   # the plant above the controllers
+        == [('fifo', 50)] * 3
     assert scheduling.role_request(params, 'recorder_node') == ('nice', -10)
     assert scheduling.role_request(params, 'zenoh_bridge_node') == ('nice', -10)
     assert scheduling.role_request(RealtimeScheduling(policy='other'), 'plant_node') is None
