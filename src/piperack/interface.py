@@ -145,7 +145,8 @@ class RealtimeScheduling:
     (``freeze_gc``); ``rt_time_limit_s`` is the RLIMIT_RTTIME of those processes (CPU without a blocking
     call before SIGXCPU demotes the process; the kernel kills it at 3x).  Every other node of the run
     and the launcher run at nice ``observer_nice`` (-20..19): above other normal processes, below the
-    control path.
+    control path.  ``manage_overruns``: a period that ends late moves the plant's wall-clock schedule
+    on from its end instead of being caught up (piperack.runtime.schedule.WallClockSchedule).
     """
 
     policy: Literal['fifo', 'rr', 'other'] = 'fifo'
@@ -154,6 +155,7 @@ class RealtimeScheduling:
     freeze_gc: bool = True
     rt_time_limit_s: float = 1.0
     observer_nice: int = -10
+    manage_overruns: bool = True
 
     def validate(self) -> None:
         if not 0.01 <= self.rt_time_limit_s <= 60.0:

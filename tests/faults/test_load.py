@@ -58,15 +58,19 @@ def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_h
     reported = 'deadline misses' in result.stdout
     # A run that missed more than 0.5 % of its periods says so loudly (and only then).
     behind = counted and s['deadline_misses'] > 0.005 * s['steps']
-    loud = ('REAL TIME NOT KEPT' in result.stdout and 'REAL TIME NOT KEPT' in s.get('realtime_verdict', '')
+    loud = ('REAL TIME NOT KEPT' in result.stdout and 'behind wall time' in s.get('realtime_verdict', '')
             if behind else 'realtime_verdict' not in s)
-    ok = (result.returncode == 0 and counted and reported and loud and s['steps'] == 101
+    # Late steps move the schedule on (docs/SYSTEM.md, "Overruns"): the slip only grows, and is summed up.
+    slip = result.series['truth']['schedule_slip_ms'][1:]
+    slipped = (bool(np.all(np.diff(slip) >= 0.0)) and isinstance(s.get('schedule_slip_s'), float)
+               and s['schedule_slip_s'] == pytest.approx(1e-3 * slip[-1]))
+    ok = (result.returncode == 0 and counted and reported and loud and slipped and s['steps'] == 101
           and cpu_hog.poll() is None)
     reliability(GROUP, 'realtime mode (Case 1, 1 s) with a CPU hog saturating a core',
                 'deadline misses counted and reported, a run behind real time said so loudly, no crash',
                 f'exit {result.returncode}; {s.get("deadline_misses")} deadline misses in {s.get("steps")} steps '
                 f'(summary.json and the printed table: {reported}; the verdict line when behind: {loud}); '
-                f'real-time factor '
+                f'sim time {s.get("schedule_slip_s")} s behind wall time; real-time factor '
                 f'{s.get("real_time_factor", float("nan")):.2f}; fell: {s.get("fell")}',
                 'n/a (late commands: last command for 1 period, then the safe default)', 'none', ok)
     assert ok, result.stdout + result.stderr

@@ -42,15 +42,26 @@ def test_fast_policy_keeps_pace(plant):
     assert clock.slept == pytest.approx(0.08)
 
 
-def test_slow_periods_are_counted(plant):
+def _one_slow_period(plant, manage_overruns: bool):
     plant.reset()
     clock = FakeClock()
     work = iter([0.002, 0.025, 0.002, 0.002, 0.002, 0.002])
 
     def policy(m):
-        clock.now += next(work)       # the 25 ms period ends 15 ms late, the next one 7 ms late
+        clock.now += next(work)       # the 25 ms period ends 15 ms late
         return PlantCommand.zero(21)
-    rep = run_realtime(plant, policy, 0.06, clock=clock, sleep=clock.sleep)
-    assert rep.periods == 6 and rep.overruns == 2
-    assert rep.max_lateness == pytest.approx(0.015)
+    return run_realtime(plant, policy, 0.06, clock=clock, sleep=clock.sleep, manage_overruns=manage_overruns)
+
+
+def test_a_slow_period_moves_the_schedule_on(plant):
+    rep = _one_slow_period(plant, manage_overruns=True)
+    assert rep.periods == 6 and rep.overruns == 1          # the next period is a whole one
+    assert rep.max_lateness == pytest.approx(0.015) and rep.slip == pytest.approx(0.015)
+    assert rep.wall_time == pytest.approx(0.075)
+
+
+def test_unmanaged_the_period_after_a_slow_one_starts_late(plant):
+    rep = _one_slow_period(plant, manage_overruns=False)
+    assert rep.periods == 6 and rep.overruns == 2          # the next one ends 7 ms late
+    assert rep.max_lateness == pytest.approx(0.015) and rep.slip == 0.0
     assert rep.wall_time == pytest.approx(0.06)

@@ -8,7 +8,8 @@ priority, started before the run and stopped after it), and the Foxglove live vi
 
 Per variant, from the run's own record (summary.json, series.npz) and its bag:
 - deadline misses (share of the periods);
-- ``period_late_ms``: how late each state went out against its wall-clock time (the period's jitter);
+- ``period_late_ms``: how late each state went out against its period's deadline (the period's jitter);
+- ``schedule_slip_s``: how far sim time fell behind wall time (a late period moves the schedule on);
 - ``command_wait_ms``: state published -> both commands in, the plant's view (from step 1 on);
   each as min, median, p99, max and a histogram (bins in ms);
 - the paper's claims (fall, constraint violations, force RMSE per plateau, min arm-pipe distance);
@@ -126,6 +127,7 @@ def run_variant(variant: Variant, duration: float, workdir: Path) -> dict:
         'exit': proc.returncode, 'steps': steps, 'deadline_misses': s.get('deadline_misses'),
         'miss_share': (s.get('deadline_misses') or 0) / steps if steps else None,
         'period_late_ms': distribution(truth.get('period_late_ms', np.array([]))),
+        'schedule_slip_s': s.get('schedule_slip_s'),
         # From step 1 on: the wait of step 0 is the start handshake (the controllers' start-up).
         'command_wait_ms': distribution(truth.get('command_wait_ms', np.array([]))[2:]),
         'fell': s.get('fell'), 'constraint_violations': s.get('constraint_violations'),

@@ -403,26 +403,29 @@ def _latency_variants(results: Result) -> list[str]:
             'sections when the benchmark was run on its own (`piperack bench latency`).', '']
     out += [f'`piperack bench latency`: the whole Case 2 ({r["duration_s"]:g} s) in realtime mode per variant, one '
             'run each, one after another (the host drifts between them: compare a variant with its neighbours, '
-            'not with another day).  Lateness: how late a period\'s state went out against the wall clock '
-            '(the schedule stays anchored, so a run that falls behind stays late); wait: state published -> '
+            'not with another day).  Lateness: how late a period\'s state went out against its deadline; slip: '
+            'how far sim time fell behind wall time (a late period moves the schedule on, '
+            '`run.realtime.manage_overruns`; "-": a run from before, whose schedule stayed anchored, so a '
+            'run that fell behind stayed late); wait: state published -> '
             'both commands in.  Lost: samples the bag lost (the recorder\'s own counts) / truth steps missing '
             'from the launcher\'s record, against the periods the plant stepped.  docs/SYSTEM.md, '
             '"Real-time scheduling".', '']
     rows = []
     for name, v in r['variants'].items():
         if 'error' in v:
-            rows.append([name, v['error'][:80]] + [''] * 7)
+            rows.append([name, v['error'][:80]] + [''] * 8)
             continue
         late, wait = v['period_late_ms'], v['command_wait_ms']
         rmse = v.get('force_rmse_N') or {}
         rows.append([name, f'{v["deadline_misses"]} / {v["steps"]} ({100 * v["miss_share"]:.2f} %)',
                      f'{_fmt(late.get("median"))} / {_fmt(late.get("p99"))} / {_fmt(late.get("max"))}',
+                     _fmt(v.get('schedule_slip_s')),
                      f'{_fmt(wait.get("median"))} / {_fmt(wait.get("p99"))} / {_fmt(wait.get("max"))}',
                      ' / '.join(_fmt(x, 3) for x in rmse.values()), v.get('constraint_violations'),
                      _fmt(v.get('min_obstacle_distance_m'), 4),
                      f'{v["lost"]["bag"]} / {v["lost"]["record_truth"]}',
                      _fmt((v.get('cpu_ms_per_step') or {}).get('total'))])
-    out += _md_table(['variant', 'misses', 'lateness med / p99 / max [ms]', 'wait med / p99 / max [ms]',
+    out += _md_table(['variant', 'misses', 'lateness med / p99 / max [ms]', 'slip [s]', 'wait med / p99 / max [ms]',
                       'force RMSE 3 / 6 / 9 N', 'violations', 'min arm-pipe [m]', 'lost (bag / record)',
                       'CPU per period [ms]'], rows)
     return out

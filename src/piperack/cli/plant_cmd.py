@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.realtime:
             rep = run_realtime(plant, tracked, args.seconds)
             summary.update(periods=rep.periods, overruns=rep.overruns, max_lateness_s=rep.max_lateness,
-                           real_time_factor=rep.real_time_factor)
+                           slip_s=rep.slip, real_time_factor=rep.real_time_factor)
         else:
             m = plant.measure()
             while m.t < args.seconds - 1e-9 and not m.done:

@@ -184,7 +184,8 @@ def realtime_verdict(summary: dict[str, Any]) -> str | None:
     if summary.get('mode') != 'realtime' or not misses or not steps or misses <= REALTIME_MISS_LIMIT * steps:
         return None
     return (f'REAL TIME NOT KEPT: {misses} of {steps} periods ({100 * misses / steps:.1f} %) missed their '
-            f'deadline (limit {100 * REALTIME_MISS_LIMIT:g} %); CPU per period: '
+            f'deadline (limit {100 * REALTIME_MISS_LIMIT:g} %), sim time fell '
+            f'{summary.get("schedule_slip_s", 0.0):.2f} s behind wall time; CPU per period: '
             f'{summary.get("cpu_ms_per_step", {}).get("total", float("nan")):.1f} ms of the machine\'s '
             f'{10.0 * os.cpu_count():.0f} ms. The numbers above are not the control law at its rate.')
 
@@ -230,6 +231,9 @@ def _summary(scenario: scn.Scenario, rows, wall, run_dir: Path, message: str, el
             if key in cols['truth']:
                 values = cols['truth'][key]
                 out[key] = metrics.percentiles_ms(values[np.isfinite(values)])
+        if scenario.run_params().mode == 'realtime' and 'schedule_slip_ms' in cols['truth']:
+            # Wall time the realtime schedule moved on by after late periods (sim time behind wall time).
+            out['schedule_slip_s'] = 1e-3 * float(np.max(cols['truth']['schedule_slip_ms']))
     else:
         missing = [k for k in ('truth', 'mpc', 'arm') if not cols.get(k)]
         out['error_metrics'] = f'no samples of {", ".join(SERIES_TOPICS[k] for k in missing)}'

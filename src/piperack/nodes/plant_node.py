@@ -12,6 +12,9 @@ each stamped with the state it answers).
 - realtime: period k ends at t0 + (k+1) Ts on the wall clock.  The commands step k applies must arrive
   before it, the physics then runs at once and the state of step k+1 goes out at the period's end;
   commands not in by then, or a step finished after it, are a deadline miss (``deadline_misses``).
+  A step finished late moves the schedule on from its end (``run.realtime.manage_overruns``,
+  piperack.runtime.schedule.WallClockSchedule): sim time falls behind wall time by the lateness
+  (``schedule_slip_ms`` in /plant/truth) instead of later periods being run back to back to catch up.
 - watchdog: an input without a fresh command gets its last command for one period, then the safe
   default: wheel hold (a PD brake on the wheel angles where the hold began) and zero-acceleration arm
   hold (tau = h(q, q_dot) of the arm model at the measured roll: gravity compensation), reported as
@@ -58,7 +61,7 @@ from piperack.nodes import common
 from piperack.nodes import conversions as cv
 from piperack.nodes.executor import LeanExecutor
 from piperack.runtime.gate import CommandRefused, OriginRule, Writer, check_command
-from piperack.runtime.schedule import DeadlineMonitor, command_stamp_ns
+from piperack.runtime.schedule import DeadlineMonitor, WallClockSchedule, command_stamp_ns
 from piperack.sim.params import PlantParams
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 from piperack.sim.sensors import skeleton_clearances
@@ -124,7 +127,8 @@ class PlantNode(common.PiperackNode):
         if self.state_faults.active:
             self.counters['state_faults_injected'] = 0
         # Of the step just taken; period_late_ms (realtime): how late its state went out against the wall clock.
-        self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan, 'period_late_ms': math.nan}
+        self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan, 'period_late_ms': math.nan,
+                       'schedule_slip_ms': 0.0}
         self.deadlines = DeadlineMonitor()
         self.published_at = time.monotonic()
         self.k = 0
@@ -266,9 +270,10 @@ class PlantNode(common.PiperackNode):
         self.ready()
         realtime = self.run_params.mode == 'realtime'
         self.diagnostics.report('OK', 'running', mode=self.run_params.mode, steps=self.n_steps)
-        t0 = time.monotonic()
+        schedule = WallClockSchedule(time.monotonic(), self.params.control_period,
+                                     self.run_params.realtime.manage_overruns)
         while self.k < self.n_steps and not self.measurement.done:
-            due = t0 + (self.k + 1) * self.params.control_period
+            due = schedule.due(self.k)
             late = self._await_realtime(executor, due) if realtime else self._await_lockstep(executor)
             # Wall-time observability (not physics): state out -> both commands in, and the physics step.
             self.timing['command_wait_ms'] = 1e3 * (time.monotonic() - self.published_at)
@@ -278,10 +283,12 @@ class PlantNode(common.PiperackNode):
             self.timing['plant_step_ms'] = 1e3 * (time.monotonic() - t_step)
             if realtime:
                 self._judge_realtime(self._pace(due, late) or late)
+                schedule.overrun(self.k, time.monotonic())
             self.k += 1
             self._publish_state(self.measurement)
             if realtime:
                 self.timing['period_late_ms'] = 1e3 * (self.published_at - due)
+                self.timing['schedule_slip_ms'] = 1e3 * schedule.slip
             self._publish_truth(self.measurement)
         reason = self.measurement.reason or 'duration reached'
         self.diagnostics.report('OK', f'finished: {reason} at t = {self.measurement.t:.2f} s', finished='true',
@@ -381,7 +388,8 @@ class PlantNode(common.PiperackNode):
 
     def _pace(self, due: float, missed: bool) -> bool:
         """Publish step k+1 no earlier than its wall-clock time; finishing the step after it is a miss
-        (True).  The schedule stays anchored at the start (no catch-up: sim time never jumps)."""
+        (True).  Sim time never jumps: a late step is followed by the next one (the schedule's
+        overrun, :meth:`run`)."""
         remaining = due - time.monotonic()
         if remaining > 0.0:
             time.sleep(remaining)

@@ -11,6 +11,8 @@ effect of the delay on the paper's table.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 COMMAND_DELAYS = (0, 1)
 
 
@@ -24,6 +26,40 @@ def command_step(k: int, delay_periods: int) -> int:
 def command_stamp_ns(k: int, delay_periods: int, period_ns: int) -> int:
     """The stamp [ns of sim time] of the commands step ``k`` applies."""
     return command_step(k, delay_periods) * period_ns
+
+
+@dataclass
+class WallClockSchedule:
+    """The wall-clock deadlines of a realtime run: period k ends at ``anchor + (k + 1) period`` [s of
+    ``time.monotonic()``].
+
+    A period that ends after its deadline is an overrun.  Managed (``manage_overruns``, the default, as
+    ros2_control's controller manager does with ``overruns.manage``), the schedule goes on from the
+    late end: the anchor moves by the lateness, so the next period is a whole one and sim time falls
+    behind wall time by that much (``slip`` [s], in total).  Unmanaged, the anchor stays: later periods
+    start late, and the plant runs them back to back without waiting until their slack has made the
+    lateness up, each giving the controllers less than a period for their answer (docs/SYSTEM.md,
+    "Overruns")."""
+
+    anchor: float
+    period: float
+    manage_overruns: bool = True
+    slip: float = 0.0
+
+    def due(self, k: int) -> float:
+        """The deadline [s] of period ``k`` (the step from t_k to t_(k+1))."""
+        return self.anchor + (k + 1) * self.period
+
+    def overrun(self, k: int, now: float) -> float:
+        """How late [s] period ``k`` ended at ``now`` (0.0 when on time); a managed overrun moves the
+        anchor so that period ``k`` ends at ``now``."""
+        late = now - self.due(k)
+        if late <= 0.0:
+            return 0.0
+        if self.manage_overruns:
+            self.anchor += late
+            self.slip += late
+        return late
 
 
 MISS_WINDOW = 100          # periods the realtime verdict looks back over (1 s at 100 Hz)

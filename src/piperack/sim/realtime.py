@@ -1,10 +1,11 @@
 """Real-time stepping: the plant paced by the wall clock, with deadline overruns counted.
 
 Period k (k = 0, 1, ...) must finish (policy + one plant control period) by t0 + (k + 1) Ts / speed on
-the wall clock.  A period that finishes late is an overrun; the schedule stays anchored at t0 (no
-catch-up skipping: sim time never jumps), so a plant that is persistently too slow overruns every
-period and its real-time factor drops below ``speed``.  Clock and sleep are injectable so the logic is
-tested without wall-clock timing.
+the wall clock (piperack.runtime.schedule.WallClockSchedule).  A period that finishes late is an
+overrun; managed (the default) the schedule goes on from its late end, unmanaged it stays anchored at
+t0 and later periods start late.  Sim time never jumps either way, so a plant that is persistently too
+slow overruns every period and its real-time factor drops below ``speed``.  Clock and sleep are
+injectable so the logic is tested without wall-clock timing.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from piperack.runtime.schedule import WallClockSchedule
 from piperack.sim.plant import Measurement, Plant, PlantCommand
 
 Policy = Callable[[Measurement], PlantCommand]
@@ -25,6 +27,7 @@ class RealtimeReport:
     wall_time: float         # [s]
     sim_time: float          # [s]
     reason: str              # episode-end reason, '' if the duration elapsed
+    slip: float = 0.0        # wall time the schedule moved on by after overruns [s]
 
     @property
     def real_time_factor(self) -> float:
@@ -34,25 +37,27 @@ class RealtimeReport:
 
 def run_realtime(plant: Plant, policy: Policy, duration: float, speed: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
-                 stop_on_done: bool = True) -> RealtimeReport:
+                 stop_on_done: bool = True, manage_overruns: bool = True) -> RealtimeReport:
     """Step ``plant`` with ``policy`` for ``duration`` sim seconds at ``speed`` x real time."""
     if speed <= 0.0:
         raise ValueError(f'speed must be > 0, got {speed}')
-    period = plant.params.control_period / speed
     n = round(duration / plant.params.control_period)
     t0 = clock()
+    schedule = WallClockSchedule(t0, plant.params.control_period / speed, manage_overruns)
     t_sim0 = plant.t
     m = plant.measure()
-    overruns, lateness, k = 0, 0.0, 0
-    for k in range(1, n + 1):
+    overruns, lateness, periods = 0, 0.0, 0
+    for k in range(n):
         m = plant.step(policy(m))
-        late = clock() - (t0 + k * period)
+        periods = k + 1
+        now = clock()
+        late = schedule.overrun(k, now)
         if late > 0.0:
             overruns += 1
             lateness = max(lateness, late)
         else:
-            sleep(-late)
+            sleep(schedule.due(k) - now)
         if stop_on_done and m.done:
             break
-    return RealtimeReport(periods=k, overruns=overruns, max_lateness=lateness, wall_time=clock() - t0,
-                          sim_time=plant.t - t_sim0, reason=m.reason)
+    return RealtimeReport(periods=periods, overruns=overruns, max_lateness=lateness, wall_time=clock() - t0,
+                          sim_time=plant.t - t_sim0, reason=m.reason, slip=schedule.slip)
