@@ -40,3 +40,17 @@ def test_every_variant_is_a_valid_override_of_case_2():
             variant.policy, variant.lock_memory, variant.freeze_gc)
         names.add(variant.name)
     assert len(names) == len(set(lb.FULL) | set(lb.QUICK))
+
+
+def test_the_report_row_says_the_slip_and_why_a_run_failed():
+    from piperack.bench import report
+    base = {'steps': 1275, 'deadline_misses': 498, 'miss_share': 498 / 1275, 'period_late_ms': {'p99': 12.8},
+            'command_wait_ms': {'p99': 14.4}, 'force_rmse_N': {'3': 0.38}, 'constraint_violations': 0,
+            'min_obstacle_distance_m': 0.032, 'lost': {'bag': 0, 'record_truth': 0}, 'cpu_ms_per_step': {}}
+    variants = {'ok': {**base, 'exit': 0, 'schedule_slip_s': 1.5},
+                'failed': {**base, 'exit': 1, 'run_error': 'mpc_node died (exit -9)', 'schedule_slip_s': None}}
+    lines = report._latency_variants({'latency': {'duration_s': 43.5, 'variants': variants, 'machine': {}}})
+    rows = {line.split(' | ')[0].strip('| '): line for line in lines if line.startswith(('| ok', '| failed'))}
+    assert 'slip [s]' in next(line for line in lines if line.startswith('| variant'))
+    assert ' 1.5 ' in rows['ok'] and 'exit' not in rows['ok']
+    assert 'exit 1: mpc_node died (exit -9)' in rows['failed'] and '| - |' in rows['failed']

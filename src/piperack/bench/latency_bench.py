@@ -124,7 +124,8 @@ def run_variant(variant: Variant, duration: float, workdir: Path) -> dict:
     stepped = int(round(float(np.max(truth['t'])) / PERIOD_S)) + 1 if len(truth.get('t', ())) else 0
     bag = bag_completeness(bag_dir)
     return {
-        'exit': proc.returncode, 'steps': steps, 'deadline_misses': s.get('deadline_misses'),
+        'exit': proc.returncode, 'run_error': s.get('error'),   # the launcher's reason when it failed
+        'steps': steps, 'deadline_misses': s.get('deadline_misses'),
         'miss_share': (s.get('deadline_misses') or 0) / steps if steps else None,
         'period_late_ms': distribution(truth.get('period_late_ms', np.array([]))),
         'schedule_slip_s': s.get('schedule_slip_s'),

@@ -417,7 +417,8 @@ def _latency_variants(results: Result) -> list[str]:
             continue
         late, wait = v['period_late_ms'], v['command_wait_ms']
         rmse = v.get('force_rmse_N') or {}
-        rows.append([name, f'{v["deadline_misses"]} / {v["steps"]} ({100 * v["miss_share"]:.2f} %)',
+        failed = f'; exit {v["exit"]}: {v.get("run_error") or "?"}' if v.get('exit') else ''
+        rows.append([name, f'{v["deadline_misses"]} / {v["steps"]} ({100 * v["miss_share"]:.2f} %){failed}',
                      f'{_fmt(late.get("median"))} / {_fmt(late.get("p99"))} / {_fmt(late.get("max"))}',
                      _fmt(v.get('schedule_slip_s')),
                      f'{_fmt(wait.get("median"))} / {_fmt(wait.get("p99"))} / {_fmt(wait.get("max"))}',
