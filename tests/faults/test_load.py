@@ -56,8 +56,9 @@ def test_realtime_under_load_counts_deadline_misses(tmp_path, reliability, cpu_h
     s = result.summary
     counted = isinstance(s.get('deadline_misses'), int) and 0 <= s['deadline_misses'] <= s['steps']
     reported = 'deadline misses' in result.stdout
-    # A run that missed more than 0.5 % of its periods says so loudly (and only then).
-    behind = counted and s['deadline_misses'] > 0.005 * s['steps']
+    # A run that missed more than 0.5 % of its periods, or fell more than 0.5 % of its 1 s behind wall
+    # time, says so loudly (and only then).
+    behind = counted and (s['deadline_misses'] > 0.005 * s['steps'] or (s.get('schedule_slip_s') or 0.0) > 0.005)
     loud = ('REAL TIME NOT KEPT' in result.stdout and 'behind wall time' in s.get('realtime_verdict', '')
             if behind else 'realtime_verdict' not in s)
     # Late steps move the schedule on (docs/SYSTEM.md, "Overruns"): the slip only grows, and is summed up.

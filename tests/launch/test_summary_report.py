@@ -21,3 +21,14 @@ def test_paper_levels_keep_their_rows_and_a_run_without_levels_keeps_one():
         assert f"force RMSE on the scenario's {level} N level [N]" in row and f' {value} ' in row
     (row,) = force_rows({'force_rmse_N': {}})
     assert 'none held' in row and 'tracked (Fig. 9)' in row
+
+
+def test_the_realtime_verdict_counts_misses_and_the_time_lost_behind_the_wall_clock():
+    from piperack.launch.run import realtime_verdict
+    kept = {'mode': 'realtime', 'steps': 4351, 'deadline_misses': 21, 'schedule_slip_s': 0.2}
+    assert realtime_verdict(kept, 43.5) is None                                  # 0.48 % and 0.46 %
+    many = realtime_verdict({**kept, 'deadline_misses': 22}, 43.5)               # 0.51 % missed
+    assert many.startswith('REAL TIME NOT KEPT: 22 of 4351 periods (0.5 %)') and '0.20 s behind' in many
+    stalled = realtime_verdict({**kept, 'deadline_misses': 2, 'schedule_slip_s': 5.0}, 43.5)   # two long stalls
+    assert stalled is not None and 'sim time fell 5.00 s behind wall time' in stalled
+    assert realtime_verdict({**kept, 'mode': 'lockstep', 'deadline_misses': 4000}, 43.5) is None

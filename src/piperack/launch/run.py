@@ -152,7 +152,8 @@ def run(options: RunOptions) -> RunResult:
     stepping = cpu_marks.get('stepping', {})
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
-    verdict = realtime_verdict(summary)
+    truth = rows.get('truth') or []
+    verdict = realtime_verdict(summary, truth[-1]['t'] - truth[0]['t'] if len(truth) > 1 else 0.0)
     if verdict:
         summary['realtime_verdict'] = verdict
         say(verdict)
@@ -173,19 +174,23 @@ def bridge_forwards(scenario: scn.Scenario) -> Callable[[str], bool] | None:
     return lambda name: name not in writes and selection.selects(name)
 
 
-# Share of missed periods above which a realtime run did not keep real time (its results are not
-# those of the control law at its rate: the plant held commands or waited).
+# Share of missed periods, or of sim time lost behind wall time, above which a realtime run did not keep
+# real time (its results are not those of the control law at its rate: the plant held commands or waited).
 REALTIME_MISS_LIMIT = 0.005
 
 
-def realtime_verdict(summary: dict[str, Any]) -> str | None:
-    """The loud line of a realtime run that missed more than REALTIME_MISS_LIMIT of its deadlines."""
-    misses, steps = summary.get('deadline_misses'), summary.get('steps')
-    if summary.get('mode') != 'realtime' or not misses or not steps or misses <= REALTIME_MISS_LIMIT * steps:
+def realtime_verdict(summary: dict[str, Any], sim_duration_s: float) -> str | None:
+    """The loud line of a realtime run that missed more than REALTIME_MISS_LIMIT of its deadlines, or
+    whose sim time fell behind wall time by more than that share of its ``sim_duration_s`` (a few long
+    overruns: docs/SYSTEM.md, "Overruns")."""
+    misses, steps = summary.get('deadline_misses') or 0, summary.get('steps')
+    slip = summary.get('schedule_slip_s') or 0.0
+    if summary.get('mode') != 'realtime' or not steps or (
+            misses <= REALTIME_MISS_LIMIT * steps and slip <= REALTIME_MISS_LIMIT * sim_duration_s):
         return None
     return (f'REAL TIME NOT KEPT: {misses} of {steps} periods ({100 * misses / steps:.1f} %) missed their '
-            f'deadline (limit {100 * REALTIME_MISS_LIMIT:g} %), sim time fell '
-            f'{summary.get("schedule_slip_s", 0.0):.2f} s behind wall time; CPU per period: '
+            f'deadline, sim time fell {slip:.2f} s behind wall time (limits {100 * REALTIME_MISS_LIMIT:g} %); '
+            f'CPU per period: '
             f'{summary.get("cpu_ms_per_step", {}).get("total", float("nan")):.1f} ms of the machine\'s '
             f'{10.0 * os.cpu_count():.0f} ms. The numbers above are not the control law at its rate.')
 
