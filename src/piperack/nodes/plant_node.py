@@ -126,7 +126,8 @@ class PlantNode(common.PiperackNode):
                          'watchdog_holds': 0}
         if self.state_faults.active:
             self.counters['state_faults_injected'] = 0
-        # Of the step just taken; period_late_ms (realtime): how late its state went out against the wall clock.
+        # Of the step just taken; realtime: period_late_ms, how late its state went out against its period's
+        # deadline, and schedule_slip_ms, how far the schedule has moved on after late periods so far.
         self.timing = {'command_wait_ms': math.nan, 'plant_step_ms': math.nan, 'period_late_ms': math.nan,
                        'schedule_slip_ms': 0.0}
         self.deadlines = DeadlineMonitor()
