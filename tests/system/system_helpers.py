@@ -90,7 +90,8 @@ def piperack_runs(runs: list[tuple], timeout: float = 400.0) -> list[Run]:
 # summary.json entries measured on the wall clock or the CPU, or naming the run's directory: they differ
 # between any two runs.  Every other entry of a lockstep run is a function of the scenario alone.
 WALL_CLOCK_ENTRIES = frozenset({'wall_time_s', 'run_dir', 'real_time_factor', 'cpu_ms_per_step', 'command_wait_ms',
-                                'plant_step_ms', 'mpc_solve_ms', 'controller_step_ms', 'realtime_verdict'})
+                                'plant_step_ms', 'mpc_solve_ms', 'controller_step_ms', 'realtime_verdict',
+                                'schedule_slip_s'})
 EXPECTED_SUMMARIES = Path(__file__).with_name('expected_summaries.json')
 UPDATE_OPTION = '--update-expected-summaries'
 
