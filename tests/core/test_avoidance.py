@@ -11,10 +11,12 @@ from piperack.core.avoidance import (
     clearances,
     min_clearances,
     pipe_amplitude,
+    pipe_rows_below,
     point_jacobians_transpose,
     segment_points,
     segment_segment,
     self_amplitude,
+    skeleton_geometry,
 )
 from piperack.core.config import ConfigError, build
 
@@ -214,7 +216,7 @@ def reference_avoidance(m, data, tip, sk, pipes_yz, pipe_radius, B_inv, params):
 
 
 def test_batched_avoidance_equals_the_row_by_row_reference(robot):
-    """clearances() and avoidance_torques() (batched: one Gram matrix for all pairs, gradients of the
+    """clearances(), pipe_rows_below() and avoidance_torques() (batched: one Gram matrix for all pairs, gradients of the
     active rows only) give the reference's distances, gradients and torques to rounding, with many
     pipe and self repulsions active."""
     m, data = robot
@@ -239,6 +241,10 @@ def test_batched_avoidance_equals_the_row_by_row_reference(robot):
         assert np.allclose(c.pipe_gradient, pipe_g, rtol=0.0, atol=1e-12)
         assert np.allclose(c.self_distance, self_d, rtol=0.0, atol=1e-12)
         assert np.allclose(c.self_gradient, self_g, rtol=0.0, atol=1e-12)
+        near = pipe_rows_below(data, skeleton_geometry(data, tip, sk, pipes, radius), sk, 0.1)
+        seg, pipe = np.nonzero(pipe_d < 0.1)
+        assert np.array_equal(near.pipe, pipe) and np.allclose(near.distance, pipe_d[seg, pipe], rtol=0.0, atol=1e-12)
+        assert np.allclose(near.gradient, pipe_g[seg, pipe], rtol=0.0, atol=1e-12)
         res = avoidance_torques(data, tip, sk, pipes, radius, B_inv, P)
         assert [res.active_pipe, res.active_self] == active
         assert np.allclose(res.tau, tau, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(tau).max()))

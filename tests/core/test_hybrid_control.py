@@ -10,7 +10,7 @@ import pytest
 from scipy.linalg import cho_factor, cho_solve
 
 from piperack.core import model as rm
-from piperack.core.arm_params import HybridParams, StabilizationParams, load_hybrid_params
+from piperack.core.arm_params import BarrierParams, HybridParams, StabilizationParams, load_hybrid_params
 from piperack.core.arm_reference import ArmReference, rover_pose
 from piperack.core.avoidance import avoidance_torques
 from piperack.core.config import ConfigError
@@ -502,11 +502,31 @@ def _short_posture(m, q0, ticks=40, period=0.01):
                         0.05, 0.05, 0.0, 0.0, 0.0, 0.0)
 
 
+def random_step_args(ctl: HybridController, q0: np.ndarray, rng: np.random.Generator, i: int) -> tuple:
+    """The arguments of one HybridController.step from a random state near q0 (every task active)."""
+    m = ctl.robot
+    q = q0 + rng.normal(scale=0.25, size=m.n)
+    dq = rng.uniform(-0.3, 0.3, m.n)
+    T = rm.ee_pose(m, rm.create_data(m), q)
+    frame = 'world' if i % 2 else 'rover'
+    ref = TrajectorySample(0.1 * i, T * pin.exp6(pin.Motion(rng.normal(scale=0.01, size=6))),
+                           rng.normal(scale=0.05, size=6), rng.normal(scale=0.2, size=6), frame)
+    if frame == 'world':
+        ref = ref.in_frame(rover_pose(ctl.rover, ctl.rack, 0.0), 'world')
+    state = HybridState(rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(-0.1, 0.1), bool(i % 3 == 0),
+                        rng.uniform(-0.1, 0.1) if i % 4 else math.nan, rng.uniform(-0.05, 0.05))
+    return (state, q, dq, rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05), ref, rng.uniform(0, 4),
+            StabilizationRequest(rng.normal(), (rng.uniform(-1, 1), rng.uniform(-1, 1))),
+            np.r_[0.0, 0.0, -rng.uniform(0, 4), 0.0, 0.0, 0.0])
+
+
 @pytest.mark.parametrize('variant', ['default', 'filters_latch_saturation', 'no_stabilization', 'posture'])
 def test_step_equals_the_plain_reference_step(robot, variant):
     """The optimised step (batched avoidance, LAPACK-direct inverses, the E-E inverse reused for J_aug =
     J, N_aug applied as a product, the rover pose computed once) gives the plain step's torques,
-    accelerations, state and diagnostics to rounding, over random states with every task active."""
+    accelerations, state and diagnostics to rounding, over random states with every task active.  The
+    plain step is eqs. (11)-(17): the d0 barrier after them is off here (its own reference:
+    test_clearance_barrier.py; the step with it: the test below)."""
     m = robot
     params = {'default': HybridParams(),
               'filters_latch_saturation': HybridParams(roll_filter=0.05, lambda_filter=0.3, contact_force_on=1.0,
@@ -514,6 +534,7 @@ def test_step_equals_the_plain_reference_step(robot, variant):
               'no_stabilization': HybridParams(lambda_filter=0.5,
                                                stabilization=replace(HybridParams().stabilization, enabled=False)),
               'posture': HybridParams(lambda_filter=0.5, friction_compensation=0.05)}[variant]
+    params = replace(params, barrier=BarrierParams(enabled=False))
     q0 = first_inspection_configuration()
     posture = _short_posture(m, q0) if variant == 'posture' else None
     ctl = HybridController(m, RoverParams(), RackParams(), params, posture=posture)
@@ -521,19 +542,7 @@ def test_step_equals_the_plain_reference_step(robot, variant):
     rng = np.random.default_rng(21)
     seen = set()
     for i in range(12):
-        q = q0 + rng.normal(scale=0.25, size=m.n)
-        dq = rng.uniform(-0.3, 0.3, m.n)
-        T = rm.ee_pose(m, rm.create_data(m), q)
-        frame = 'world' if i % 2 else 'rover'
-        ref = TrajectorySample(0.1 * i, T * pin.exp6(pin.Motion(rng.normal(scale=0.01, size=6))),
-                               rng.normal(scale=0.05, size=6), rng.normal(scale=0.2, size=6), frame)
-        if frame == 'world':
-            ref = ref.in_frame(rover_pose(ctl.rover, ctl.rack, 0.0), 'world')
-        state = HybridState(rng.uniform(0, 1), rng.uniform(0, 1), rng.uniform(-0.1, 0.1), bool(i % 3 == 0),
-                            rng.uniform(-0.1, 0.1) if i % 4 else math.nan, rng.uniform(-0.05, 0.05))
-        args = (state, q, dq, rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05), ref, rng.uniform(0, 4),
-                StabilizationRequest(rng.normal(), (rng.uniform(-1, 1), rng.uniform(-1, 1))),
-                np.r_[0.0, 0.0, -rng.uniform(0, 4), 0.0, 0.0, 0.0])
+        args = random_step_args(ctl, q0, rng, i)
         out = ctl.step(*args)
         tau, ddq, new_state, saturated, cond, av = reference_step(plain, *args)
         scale = max(1.0, np.abs(tau).max())
@@ -553,6 +562,28 @@ def test_step_equals_the_plain_reference_step(robot, variant):
     if variant == 'filters_latch_saturation':
         expected.add('saturated')
     assert expected <= seen
+
+
+def test_the_barrier_changes_the_step_only_where_it_binds(robot):
+    """With the d0 barrier on (the default), a step whose rows all hold is the barrier-off step bit for bit
+    (torques, accelerations, state); a step where it binds says so and commands another q''."""
+    m = robot
+    q0 = first_inspection_configuration()
+    on = HybridController(m, RoverParams(), RackParams(), HybridParams())
+    off = HybridController(m, RoverParams(), RackParams(), HybridParams(barrier=BarrierParams(enabled=False)))
+    rng = np.random.default_rng(21)
+    bound = 0
+    for i in range(24):
+        args = random_step_args(on, q0, rng, i)
+        a, b = on.step(*args), off.step(*args)
+        if a.diagnostics.barrier_rows == 0:
+            assert np.array_equal(a.tau, b.tau) and np.array_equal(a.ddq, b.ddq) and a.state == b.state
+            assert 'barrier' not in a.diagnostics.active_tasks
+        else:
+            assert a.diagnostics.barrier_rows > 0 and 'barrier' in a.diagnostics.active_tasks
+            assert not np.array_equal(a.ddq, b.ddq)
+            bound += 1
+    assert 0 < bound < 24
 
 
 def test_contact_assist_realises_the_request_through_the_pressing_force(robot):

@@ -14,19 +14,24 @@ from pathlib import Path
 from piperack.core import config
 from piperack.core.avoidance import AvoidanceParams
 
+# The largest lam * Ts at which the barrier, its acceleration held over a control period Ts, still approaches
+# d_safe without alternating about it: 2 - sqrt(2) (piperack.core.clearance_barrier, "In discrete time").
+MONOTONE_BARRIER_STEP = 2.0 - 2.0 ** 0.5
+
 
 @dataclass(frozen=True)
 class BarrierParams:
-    """The clearance barrier that makes d0 a constraint on the approach.
+    """The clearance barrier that makes d0 a constraint on the approach (on by default).
 
-    :mod:`piperack.core.clearance_barrier`; docs/HYBRID_CONTROL.md, "The d0 guarantee".  Off by default:
-    on the paper's rack it binds on 8 steps, so the paper's runs would no longer be the committed ones
-    bit for bit.
+    :mod:`piperack.core.clearance_barrier`; docs/HYBRID_CONTROL.md, "The d0 guarantee".  ``rate`` 58 1/s is
+    just within ``MONOTONE_BARRIER_STEP / period`` at the 10 ms period: the latest braking the discrete
+    barrier allows without alternating.  At that rate the barrier never binds on the paper's rack and
+    start, whose run stays the committed one bit for bit.
     """
 
-    enabled: bool = False
+    enabled: bool = True
     margin: float = 0.001          # the barrier's distance is d0 + margin (the dropped terms' margin) [m]
-    rate: float = 20.0             # lam [1/s]: how fast a clearance may close on d0 + margin
+    rate: float = 58.0             # lam [1/s]: how fast a clearance may close on d0 + margin
     watch_distance: float = 0.05   # link-pipe clearances below this are constrained [m]
 
     def validate(self) -> None:
@@ -151,6 +156,10 @@ class HybridParams:
         if not self.lambda_d_free > self.lambda_d_contact:
             raise ValueError(f'lambda_d_free ({self.lambda_d_free}) must exceed lambda_d_contact '
                              f'({self.lambda_d_contact})')
+        if self.barrier.rate * self.period > MONOTONE_BARRIER_STEP:
+            raise ValueError(f'barrier.rate: at most {MONOTONE_BARRIER_STEP / self.period:.1f} 1/s at the period of '
+                             f'{self.period} s (rate x period <= 2 - sqrt(2): beyond it the barrier, its acceleration '
+                             f'held for a period, alternates about d0 + margin), got {self.barrier.rate}')
         if self.friction_velocity <= 0.0:
             raise ValueError(f'friction_velocity: must be > 0, got {self.friction_velocity}')
         for name in ('lambda_filter', 'roll_filter'):

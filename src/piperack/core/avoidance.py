@@ -165,6 +165,7 @@ class AvoidanceResult:
     self_distance: np.ndarray     # (p,) clearance of each checked link pair [m]
     active_pipe: int              # number of active link-pipe repulsions
     active_self: int              # number of active link-link repulsions
+    geometry: SkeletonGeometry    # every row's closest points (for pipe_rows_below, without recomputing them)
 
     @property
     def min_pipe_distance(self) -> float:
@@ -252,8 +253,12 @@ def _pairs(X: np.ndarray, sk: Skeleton, p_b: np.ndarray, diff: np.ndarray) -> No
 
 
 @dataclass(frozen=True)
-class _Geometry:
-    """Every row of the skeleton (see :class:`Skeleton`) at one configuration."""
+class SkeletonGeometry:
+    """Every row of the skeleton (see :class:`Skeleton`) at one configuration.
+
+    First the 2 m link-pipe rows (segment s against the [support, inspected] pipe at rows 2 s, 2 s + 1),
+    then the p checked link pairs.
+    """
 
     clearance: np.ndarray   # (2 m + p,) [m]; +inf for the rows not checked
     distance: np.ndarray    # (2 m + p,) closest point to the pipe axis, or between the pair's axes [m]
@@ -261,8 +266,8 @@ class _Geometry:
     offsets: np.ndarray     # (2 m + p, 3) from the obstacle to that point: (0, y-z offset) or p_a - p_b [m]
 
 
-def _geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
-              ) -> _Geometry:
+def skeleton_geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
+                      ) -> SkeletonGeometry:
     """The closest points of every row, written into one set of arrays (no per-pair objects)."""
     joints = _skeleton_points(data, tip)
     m, k = len(sk.seg_joint), sk.gram_index.shape[1]
@@ -282,7 +287,7 @@ def _geometry(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarra
     np.subtract(distance[2 * m:], sk.pair_radius[0], out=clearance[2 * m:])
     clearance[2 * m:] -= sk.pair_radius[1]
     clearance[sk.exempt_rows] = np.inf
-    return _Geometry(clearance, distance, points, offsets)
+    return SkeletonGeometry(clearance, distance, points, offsets)
 
 
 def _gradients(data: pin.Data, points: np.ndarray, normals: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -316,7 +321,6 @@ class Clearances:
     self_gradient: np.ndarray     # (p, n)
     pipe_normal_dist: np.ndarray  # (m, 2) distance of the closest point to the pipe axis [m]
     self_axis_dist: np.ndarray    # (p,) distance between the pair's axes [m]
-    pipe_normal: np.ndarray       # (m, 2, 2) y-z unit normal u_i from the pipe axis to the closest point
 
 
 def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
@@ -325,14 +329,35 @@ def clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarr
 
     From the placements and joint Jacobians in ``data`` (after ``pin.computeJointJacobians``).
     """
-    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    g = skeleton_geometry(data, tip, sk, pipes_yz, pipe_radius)
     m2 = 2 * len(sk.seg_joint)
     normals = g.offsets / np.maximum(g.distance, 1e-9)[:, None]
     normals[m2:][g.distance[m2:] <= 1e-9] = 0.0              # coincident axes: no direction
     rows = _gradients(data, g.points, normals, sk.row_mask)
     return Clearances(g.clearance[:m2].reshape(-1, 2), rows[:m2].reshape(m2 // 2, 2, -1), g.clearance[m2:],
-                      rows[m2:], g.distance[:m2].reshape(-1, 2), g.distance[m2:],
-                      normals[:m2, 1:].reshape(m2 // 2, 2, 2))
+                      rows[m2:], g.distance[:m2].reshape(-1, 2), g.distance[m2:])
+
+
+@dataclass(frozen=True)
+class PipeRows:
+    """Some link-pipe rows of the skeleton at one configuration, with their gradients d d_i / dq."""
+
+    distance: np.ndarray   # (k,) clearance of the segment to the pipe's surface [m]
+    gradient: np.ndarray   # (k, n) u_i^T J(p_i) [m/rad]
+    normal: np.ndarray     # (k, 2) y-z unit normal u_i from the pipe's axis to the closest point p_i
+    pipe: np.ndarray       # (k,) 0 the support pipe, 1 the inspected one
+
+
+def pipe_rows_below(data: pin.Data, g: SkeletonGeometry, sk: Skeleton, limit: float) -> PipeRows:
+    """The link-pipe rows of ``g`` whose clearance is below ``limit`` [m] (exempt rows never are).
+
+    Their gradients are formed for those rows only; ``data`` as for :func:`clearances`.
+    """
+    m2 = 2 * len(sk.seg_joint)
+    rows = np.flatnonzero(g.clearance[:m2] < limit)
+    normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
+    gradient = _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
+    return PipeRows(g.clearance.take(rows), gradient, normals[:, 1:], rows % 2)
 
 
 def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray,
@@ -343,7 +368,7 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
     ``B_inv`` the inverse joint-space inertia (effective masses).  Needs ``pin.computeJointJacobians``
     (which also places the joints) to have been called.  Gradients are formed for the active rows only.
     """
-    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    g = skeleton_geometry(data, tip, sk, pipes_yz, pipe_radius)
     m2 = 2 * len(sk.seg_joint)
     d = g.clearance.copy()
     np.putmask(d[m2:], g.distance[m2:] <= 1e-9, np.inf)    # coincident axes give no direction
@@ -362,7 +387,7 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
         inv_mass = np.einsum('ij,ij->i', T @ B_inv, T)     # n_i^T J_i B^-1 J_i^T n_i
         mass = np.minimum(1.0 / np.maximum(inv_mass, 1e-12), params.max_effective_mass)
         tau = (mass * h) @ T                                # sum_i J_i^T f_i
-    return AvoidanceResult(tau, g.clearance[:m2].reshape(-1, 2), g.clearance[m2:], kp, len(rows) - kp)
+    return AvoidanceResult(tau, g.clearance[:m2].reshape(-1, 2), g.clearance[m2:], kp, len(rows) - kp, g)
 
 
 def min_clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.ndarray, pipe_radius: np.ndarray
@@ -373,7 +398,7 @@ def min_clearances(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: np.n
     (``pin.forwardKinematics``); equal to :attr:`AvoidanceResult.min_pipe_distance` and
     :attr:`AvoidanceResult.min_self_distance`.
     """
-    g = _geometry(data, tip, sk, pipes_yz, pipe_radius)
+    g = skeleton_geometry(data, tip, sk, pipes_yz, pipe_radius)
     m2 = 2 * len(sk.seg_joint)
     pairs = g.clearance[m2:]
     return float(g.clearance[:m2].min()), float(pairs.min()) if pairs.size else float('inf')

@@ -36,8 +36,8 @@ from scipy.linalg import get_lapack_funcs
 
 from piperack.core.arm_params import HybridParams
 from piperack.core.arm_reference import ArmReference, rover_pose
-from piperack.core.avoidance import AvoidanceResult, avoidance_torques, build_skeleton, clearances
-from piperack.core.clearance_barrier import barrier_filter, barrier_rows
+from piperack.core.avoidance import AvoidanceResult, avoidance_torques, build_skeleton, pipe_rows_below
+from piperack.core.clearance_barrier import BarrierRows, barrier_filter, barrier_rows, violated
 from piperack.core.model import GRAVITY, RobotModel, create_data
 from piperack.core.params import RackParams, RoverParams
 from piperack.core.redundancy import augmented_jacobian, damped_task_inverse, null_space_projector
@@ -206,19 +206,12 @@ class HybridController:
         """(2, 3) centres of the [support, inspected] pipe axes in S (any point on the axis, x = 0)."""
         return self._pipes_in(rover_pose(self.rover, self.rack, roll))
 
-    def _barrier(self, ddq: np.ndarray, dq: np.ndarray, metric: np.ndarray, tip: np.ndarray, pipes: np.ndarray,
-                 roll: float, roll_rate: float) -> tuple[np.ndarray, int]:
-        """The q'' of eq. (17) through the d0 barrier (:mod:`clearance_barrier`), and the rows that bind.
-
-        ``metric``: the inverse inertia the change is measured in (B^-1, or its restriction to a task's
-        null space).  The torques added after (14)'s B q'' + h are left out: the force task's balance the
-        contact, the friction feed-forward the joints' friction.
-        """
+    def _barrier_rows(self, av: AvoidanceResult, dq: np.ndarray, roll: float, roll_rate: float) -> BarrierRows:
+        """The d0 barrier's rows (:mod:`clearance_barrier`) below its watch distance, from eq. (16)'s geometry."""
         p = self.params
-        cl = clearances(self.data, tip, self.skeleton, pipes[:, 1:], self.pipe_radius)
-        rows = barrier_rows(cl, dq, self._pipe_velocity(roll, roll_rate), self.avoidance_params.d0 + p.barrier.margin,
+        near = pipe_rows_below(self.data, av.geometry, self.skeleton, p.barrier.watch_distance)
+        return barrier_rows(near, dq, self._pipe_velocity(roll, roll_rate), self.avoidance_params.d0 + p.barrier.margin,
                             p.barrier)
-        return barrier_filter(ddq, metric, rows, p.max_avoidance_acceleration)
 
     def _pipe_velocity(self, roll: float, roll_rate: float) -> np.ndarray:
         """The (2, 2) y-z velocity in S of the [support, inspected] pipe axes as the rover rolls [m/s].
@@ -366,12 +359,16 @@ class HybridController:
         # the whole reference and would wind up before the probe touches.
         integral = state.force_integral + (e_f * p.period if lam >= 1.0 else 0.0)
         binding = 0
-        if p.barrier.enabled and av.min_pipe_distance < p.barrier.watch_distance:
-            # While pressing (lambda > 0) in the null space of the E-E and rover tasks: the metric
+        rows = (self._barrier_rows(av, dq, roll, roll_rate)
+                if p.barrier.enabled and av.min_pipe_distance < p.barrier.watch_distance else None)
+        if rows is not None and violated(rows, ddq):
+            # q'' the closest to the nominal in the inverse inertia metric, without the torques added after
+            # (14)'s B q'' + h: the force task's balance the contact, the friction feed-forward the joints'
+            # friction.  While pressing (lambda > 0) in the null space of the E-E and rover tasks: the metric
             # B^-1 - J_aug# J_aug B^-1 leaves their accelerations, and so the probe's contact, as eq. (17)
             # has them.
             metric = B_inv - aug.pinv @ (J_aug @ B_inv) if lam > 0.0 else B_inv
-            ddq, binding = self._barrier(ddq, dq, metric, tip, pipes, roll, roll_rate)
+            ddq, binding = barrier_filter(ddq, metric, rows, p.max_avoidance_acceleration)
             if binding > 0:
                 active.append('barrier')
                 if p.stabilization.enabled:
