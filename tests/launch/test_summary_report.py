@@ -32,3 +32,24 @@ def test_the_realtime_verdict_counts_misses_and_the_time_lost_behind_the_wall_cl
     stalled = realtime_verdict({**kept, 'deadline_misses': 2, 'schedule_slip_s': 5.0}, 43.5)   # two long stalls
     assert stalled is not None and 'sim time fell 5.00 s behind wall time' in stalled
     assert realtime_verdict({**kept, 'mode': 'lockstep', 'deadline_misses': 4000}, 43.5) is None
+
+
+def test_a_record_that_lost_truth_samples_is_said_and_the_verdict_takes_the_plants_counts():
+    """The one-CPU overload run of docs/SYSTEM.md, "When the launcher's record loses states": the plant ran
+    2000 steps (2001 states) with 138 misses, the launcher's record held 1264 of them with 49."""
+    from piperack.launch.monitor import DiagnosticEvent
+    from piperack.launch.run import realtime_verdict, record_incomplete_line, truth_record_gap
+    finished = DiagnosticEvent('plant_node', 'OK', 'finished: duration reached at t = 20.00 s',
+                               {'finished': 'true', 'steps': '2000', 'deadline_misses': '138'})
+    gap = truth_record_gap(1264, finished)
+    assert gap == {'received': 1264, 'published': 2001, 'plant_deadline_misses': 138}
+    line = record_incomplete_line(gap)
+    assert line.startswith('RECORD INCOMPLETE: the launcher received 1264 of the 2001 /plant/truth samples')
+    assert '138 deadline misses in 2000 steps' in line
+    assert truth_record_gap(2001, finished) is None                     # whole
+    assert truth_record_gap(1264, None) is None                         # the plant never said it finished
+    assert truth_record_gap(10, DiagnosticEvent('plant_node', 'OK', 'x', {'finished': 'true'})) is None
+    summary = {'mode': 'realtime', 'steps': 1264, 'deadline_misses': 49, 'schedule_slip_s': 0.0,
+               'record_incomplete': gap}
+    verdict = realtime_verdict(summary, 12.6)
+    assert verdict.startswith('REAL TIME NOT KEPT: 138 of 2001 periods (6.9 %)')

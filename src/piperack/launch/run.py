@@ -32,7 +32,7 @@ from piperack.deploy.spec import dds_environment
 from piperack.launch import realtime, report
 from piperack.launch import scenario as scn
 from piperack.launch.feasibility import check_feasible, write_run_world
-from piperack.launch.monitor import SERIES_TOPICS, Monitor
+from piperack.launch.monitor import SERIES_TOPICS, DiagnosticEvent, Monitor
 from piperack.launch.prepare import RunOptions, default_domain, default_run_dir, prepare, resolve_deployment
 from piperack.launch.restart import Restarter, check_restart
 from piperack.launch.supervise import (
@@ -152,6 +152,11 @@ def run(options: RunOptions) -> RunResult:
     stepping = cpu_marks.get('stepping', {})
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
         {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
+    # Judged by the plant's own launcher (another host's of a deployment may record no series at all).
+    gap = truth_record_gap(len(rows.get('truth', ())), monitor.finished) if interface.PLANT in local_nodes else None
+    if gap is not None:
+        summary['record_incomplete'] = gap
+        say(record_incomplete_line(gap))
     truth = rows.get('truth') or []
     verdict = realtime_verdict(summary, truth[-1]['t'] - truth[0]['t'] if len(truth) > 1 else 0.0)
     if verdict:
@@ -179,11 +184,41 @@ def bridge_forwards(scenario: scn.Scenario) -> Callable[[str], bool] | None:
 REALTIME_MISS_LIMIT = 0.005
 
 
+def truth_record_gap(received: int, finished: DiagnosticEvent | None) -> dict[str, int] | None:
+    """``record_incomplete`` of summary.json: how many /plant/truth samples the launcher's record holds
+    (``received``) of those the plant published (one per state, steps 0..N: N + 1, N from its ``finished``
+    report), and the plant's own count of deadline misses; None when the record is whole or the plant did
+    not report its steps (a run cut short).  Only /plant/truth: the controllers may skip a late state in
+    real time, so fewer status rows than states is no loss."""
+    values = finished.values if finished is not None else {}
+    try:
+        published = int(values['steps']) + 1
+        misses = int(values.get('deadline_misses', 0))
+    except (KeyError, ValueError):
+        return None
+    if received >= published:
+        return None
+    return {'received': received, 'published': published, 'plant_deadline_misses': misses}
+
+
+def record_incomplete_line(gap: dict[str, int]) -> str:
+    """The loud line of a run whose launcher lost /plant/truth samples: its metrics cover the rest only."""
+    return (f'RECORD INCOMPLETE: the launcher received {gap["received"]} of the {gap["published"]} '
+            f'/plant/truth samples the plant published (its reception starved and the series history overflowed); '
+            f'the metrics above cover those received only. The plant counted {gap["plant_deadline_misses"]} '
+            f'deadline misses in {gap["published"] - 1} steps.')
+
+
 def realtime_verdict(summary: dict[str, Any], sim_duration_s: float) -> str | None:
     """The loud line of a realtime run that missed more than REALTIME_MISS_LIMIT of its deadlines, or
     whose sim time fell behind wall time by more than that share of its ``sim_duration_s`` (a few long
-    overruns: docs/SYSTEM.md, "Overruns")."""
-    misses, steps = summary.get('deadline_misses') or 0, summary.get('steps')
+    overruns: docs/SYSTEM.md, "Overruns").  Where the launcher's record lost states
+    (``record_incomplete``), the plant's own counts."""
+    gap = summary.get('record_incomplete')
+    if gap:
+        misses, steps = gap['plant_deadline_misses'], gap['published']
+    else:
+        misses, steps = summary.get('deadline_misses') or 0, summary.get('steps')
     slip = summary.get('schedule_slip_s') or 0.0
     if summary.get('mode') != 'realtime' or not steps or (
             misses <= REALTIME_MISS_LIMIT * steps and slip <= REALTIME_MISS_LIMIT * sim_duration_s):
