@@ -205,7 +205,7 @@ def record_incomplete_line(gap: dict[str, int]) -> str:
     """The loud line of a run whose launcher lost /plant/truth samples: its metrics cover the rest only."""
     return (f'RECORD INCOMPLETE: the launcher received {gap["received"]} of the {gap["published"]} '
             f'/plant/truth samples the plant published (its reception starved and the series history overflowed); '
-            f'the metrics above cover those received only. The plant counted {gap["plant_deadline_misses"]} '
+            f'the metrics of the summary cover those received only. The plant counted {gap["plant_deadline_misses"]} '
             f'deadline misses in {gap["published"] - 1} steps.')
 
 
@@ -227,7 +227,7 @@ def realtime_verdict(summary: dict[str, Any], sim_duration_s: float) -> str | No
             f'deadline, sim time fell {slip:.2f} s behind wall time (limits {100 * REALTIME_MISS_LIMIT:g} %); '
             f'CPU per period: '
             f'{summary.get("cpu_ms_per_step", {}).get("total", float("nan")):.1f} ms of the machine\'s '
-            f'{10.0 * os.cpu_count():.0f} ms. The numbers above are not the control law at its rate.')
+            f'{10.0 * os.cpu_count():.0f} ms. The numbers of the summary are not the control law at its rate.')
 
 
 def cpu_ms_per_step(cpu: dict[str, float], steps: int) -> dict[str, float | None]:
