@@ -304,6 +304,13 @@ def _gradients(data: pin.Data, points: np.ndarray, normals: np.ndarray, mask: np
     return (w @ data.J) * mask
 
 
+def _row_gradients(data: pin.Data, g: SkeletonGeometry, sk: Skeleton, rows: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The unit normals (k, 3) and gradient rows (k, n) of the skeleton's ``rows`` in ``g``."""
+    normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
+    return normals, _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
+
+
 @dataclass(frozen=True)
 class Clearances:
     """Every checked clearance at one configuration, with its gradient d d_i / dq (n,) per row.
@@ -355,8 +362,7 @@ def pipe_rows_below(data: pin.Data, g: SkeletonGeometry, sk: Skeleton, limit: fl
     """
     m2 = 2 * len(sk.seg_joint)
     rows = np.flatnonzero(g.clearance[:m2] < limit)
-    normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
-    gradient = _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
+    normals, gradient = _row_gradients(data, g, sk, rows)
     return PipeRows(g.clearance.take(rows), gradient, normals[:, 1:], rows % 2)
 
 
@@ -382,8 +388,7 @@ def avoidance_torques(data: pin.Data, tip: np.ndarray, sk: Skeleton, pipes_yz: n
         if not on.all():
             rows, h = rows[on], h[on]
     if rows.size:
-        normals = g.offsets.take(rows, 0) / np.maximum(g.distance.take(rows), 1e-9)[:, None]
-        T = _gradients(data, g.points.take(rows, 0), normals, sk.row_mask.take(rows, 0))
+        _, T = _row_gradients(data, g, sk, rows)
         inv_mass = np.einsum('ij,ij->i', T @ B_inv, T)     # n_i^T J_i B^-1 J_i^T n_i
         mass = np.minimum(1.0 / np.maximum(inv_mass, 1e-12), params.max_effective_mass)
         tau = (mass * h) @ T                                # sum_i J_i^T f_i

@@ -150,14 +150,14 @@ def run(options: RunOptions) -> RunResult:
         summary['scheduling'] = granted
     summary['parameter_changes'] = changes
     stepping = cpu_marks.get('stepping', {})
+    truth = rows.get('truth') or []
     summary['cpu_ms_per_step'] = cpu_ms_per_step(
-        {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(rows.get('truth', ())) - 1)
+        {name: c - stepping.get(name, 0.0) for name, c in cpu_end.items()}, len(truth) - 1)
     # Judged by the plant's own launcher (another host's of a deployment may record no series at all).
-    gap = truth_record_gap(len(rows.get('truth', ())), monitor.finished) if interface.PLANT in local_nodes else None
+    gap = truth_record_gap(len(truth), monitor.finished) if interface.PLANT in local_nodes else None
     if gap is not None:
         summary['record_incomplete'] = gap
         say(record_incomplete_line(gap))
-    truth = rows.get('truth') or []
     verdict = realtime_verdict(summary, truth[-1]['t'] - truth[0]['t'] if len(truth) > 1 else 0.0)
     if verdict:
         summary['realtime_verdict'] = verdict
